@@ -1,0 +1,87 @@
+"""A gymnasium env for one PGMORL problem, following the MO-Gymnasium convention.
+
+``step()`` returns the reward *vector* (one entry per objective) and the env has a
+``reward_space``.  The env is written on the ``mujoco`` bindings directly rather than on
+gymnasium's ``MujocoEnv`` because the benchmark's semantics differ from it in ways that matter:
+gymnasium calls ``mj_rnePostConstraint`` after every step (filling Humanoid's ``cfrc_ext``) and
+adds reset noise, the original never did.  The time limit is gymnasium's ``TimeLimit`` wrapper,
+added at registration (500 steps; Humanoid 1000).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import mujoco
+import numpy as np
+
+from hypermorl_ros.envs.models import build_model
+from hypermorl_ros.envs.problems import PROBLEMS, Problem
+
+
+class MOMujocoEnv(gymnasium.Env):
+    """One of the seven problems; ``problem`` is its PGMORL id, e.g. ``"MO-Hopper-v2"``."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(self, problem: str, render_mode: str | None = None,
+                 width: int = 480, height: int = 480):
+        self.problem: Problem = PROBLEMS[problem]
+        self.model = build_model(self.problem.robot)
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep * self.problem.frame_skip)
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+
+        low, high = self.model.actuator_ctrlrange.T.copy()
+        self.action_space = gymnasium.spaces.Box(low.astype(np.float32), high.astype(np.float32))
+        obs_dim = self.problem.observe(self.model, self.data).shape[0]
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float64)
+        self.reward_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.problem.obj_dim,),
+                                                 np.float64)
+        self.reward_dim = self.problem.obj_dim
+        self._ctrl_low, self._ctrl_high = low, high
+
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self._render_size = (height, width)
+        self._renderer: mujoco.Renderer | None = None
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        mujoco.mj_resetData(self.model, self.data)
+        noise = self.problem.reset_noise
+        if noise > 0.0:
+            self.data.qpos[:] += self.np_random.uniform(-noise, noise, self.model.nq)
+            self.data.qvel[:] = self.np_random.uniform(-noise, noise, self.model.nv)
+        mujoco.mj_forward(self.model, self.data)
+        return self.problem.observe(self.model, self.data), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
+        action = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
+        if self.problem.clip_action:
+            action = np.clip(action, self._ctrl_low, self._ctrl_high)
+        before = self.problem.progress(self.model, self.data)
+        self.data.ctrl[:] = action
+        mujoco.mj_step(self.model, self.data, nstep=self.problem.frame_skip)
+        objectives = self.problem.objectives(self.model, self.data, before, action, self.dt)
+        terminated = self.problem.terminated(self.model, self.data)
+        obs = self.problem.observe(self.model, self.data)
+        return obs, objectives, terminated, False, {"obj": objectives}
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            height, width = self._render_size
+            self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+        camera = "track" if self.model.ncam > 0 else -1
+        self._renderer.update_scene(self.data, camera=camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,203 @@
+"""The seven multi-objective problems of the PGMORL benchmark, one :class:`Problem` each.
+
+A problem is pure data plus small functions of ``(model, data)``: how the policy observes the
+robot, which objectives one control step earns, and when an episode terminates.  The gymnasium
+env (:mod:`hypermorl_ros.envs.mo_mujoco_env`), the evaluator and the ROS controller all call the
+same :meth:`Problem.observe`, so a policy sees exactly the same observation everywhere.
+
+Every constant here is from the spec (``hypermorl-spec.md`` §1.2), including the deliberate
+differences from standard gym (§8.5): 500-step episodes, deterministic resets except Humanoid,
+Hopper's frame skip 5, no contact forces in Ant's observation, HalfCheetah's pitch termination.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+Model = mujoco.MjModel
+Data = mujoco.MjData
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One benchmark problem.
+
+    ``progress`` is the position whose finite difference over ``dt`` is the speed objective
+    (``qpos[0]``, the Ant torso's x/y, or Humanoid's centre of mass); ``objectives`` receives its
+    value from before the step.
+    """
+
+    env_id: str
+    robot: str
+    frame_skip: int
+    objective_names: tuple[str, ...]
+    observe: Callable[[Model, Data], np.ndarray]
+    progress: Callable[[Model, Data], np.ndarray]
+    objectives: Callable[[Model, Data, np.ndarray, np.ndarray, float], np.ndarray]
+    terminated: Callable[[Model, Data], bool]
+    max_episode_steps: int = 500
+    clip_action: bool = True
+    reset_noise: float = 0.0
+
+    @property
+    def obj_dim(self) -> int:
+        return len(self.objective_names)
+
+
+def _qpos0(model: Model, data: Data) -> np.ndarray:
+    return np.array([data.qpos[0]])
+
+
+def _energy(action: np.ndarray) -> float:
+    return float(np.square(action).sum())
+
+
+# ---------------------------------------------------------------------------------------------
+# Observations: written once, used by training, evaluation and the ROS controller.
+
+
+def observe_swimmer(model: Model, data: Data) -> np.ndarray:
+    return np.concatenate([data.qpos[2:], data.qvel])
+
+
+def observe_half_cheetah(model: Model, data: Data) -> np.ndarray:
+    return np.concatenate([data.qpos[1:], data.qvel])
+
+
+def observe_planar_legged(model: Model, data: Data) -> np.ndarray:
+    """Hopper and Walker2d: everything but the x position, velocities clipped to +-10."""
+    return np.concatenate([data.qpos[1:], np.clip(data.qvel, -10.0, 10.0)])
+
+
+def observe_ant(model: Model, data: Data) -> np.ndarray:
+    """Ant without contact forces (gym's Ant-v2 adds 84 clipped ``cfrc_ext`` entries)."""
+    return np.concatenate([data.qpos[2:], data.qvel])
+
+
+def observe_humanoid(model: Model, data: Data) -> np.ndarray:
+    """Humanoid's 376 entries; ``cfrc_ext`` is written as zeros.
+
+    Under MuJoCo 2 / mujoco-py ``cfrc_ext`` was never computed, so the original benchmark (and
+    the statistics of its pretrained models) always saw zeros there (spec §8.3).
+    """
+    return np.concatenate(
+        [
+            data.qpos[2:],
+            data.qvel,
+            data.cinert.ravel(),
+            data.cvel.ravel(),
+            data.qfrc_actuator,
+            np.zeros(model.nbody * 6),
+        ]
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Objectives.  `before` is `progress` before the step, `a` the action the robot received.
+
+
+def objectives_swimmer(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+    speed = (data.qpos[0] - before[0]) / dt
+    return np.array([speed, 0.3 - 0.15 * _energy(a)])
+
+
+def objectives_half_cheetah(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+    speed = (data.qpos[0] - before[0]) / dt
+    return np.array([min(4.0, speed) + 1.0, 4.0 - _energy(a) + 1.0])
+
+
+def objectives_walker2d(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+    speed = (data.qpos[0] - before[0]) / dt
+    return np.array([speed + 1.0, 4.0 - _energy(a) + 1.0])
+
+
+def _torso_xy(model: Model, data: Data) -> np.ndarray:
+    return data.xpos[model.body("torso").id, :2].copy()
+
+
+def objectives_ant(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+    velocity = (_torso_xy(model, data) - before) / dt
+    common = 1.0 - 0.5 * _energy(a)
+    return velocity + common
+
+
+def objectives_hopper_v2(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+    speed = (data.qpos[0] - before[0]) / dt
+    other = 1.0 - 2e-4 * _energy(a)
+    height = data.qpos[1] - model.qpos0[1]
+    return np.array([1.5 * speed + other, 12.0 * height + other])
+
+
+def objectives_hopper_v3(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+    speed = (data.qpos[0] - before[0]) / dt
+    height = data.qpos[1] - model.qpos0[1]
+    return np.array([1.5 * speed + 1.0, 12.0 * height + 1.0, 4.0 - _energy(a) + 1.0])
+
+
+def _mass_center_x(model: Model, data: Data) -> np.ndarray:
+    mass = model.body_mass
+    return np.array([np.dot(mass, data.xipos[:, 0]) / mass.sum()])
+
+
+def objectives_humanoid(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+    """Energy on ``data.ctrl``, the unclipped action: MuJoCo clamps the force, not the control."""
+    speed = (_mass_center_x(model, data)[0] - before[0]) / dt
+    return np.array([1.25 * speed + 3.0, 3.0 - 4.0 * float(np.square(data.ctrl).sum()) + 3.0])
+
+
+# ---------------------------------------------------------------------------------------------
+# Terminations.
+
+
+def _never(model: Model, data: Data) -> bool:
+    return False
+
+
+def terminated_half_cheetah(model: Model, data: Data) -> bool:
+    return not abs(data.qpos[2]) < np.deg2rad(50)
+
+
+def terminated_walker2d(model: Model, data: Data) -> bool:
+    height, angle = data.qpos[1], data.qpos[2]
+    return not (0.8 < height < 2.0 and -1.0 < angle < 1.0)
+
+
+def terminated_ant(model: Model, data: Data) -> bool:
+    return not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
+
+
+def terminated_hopper(model: Model, data: Data) -> bool:
+    upright = bool(np.all(np.abs(data.qpos[2:6]) < np.deg2rad(90)))
+    return not (data.qpos[1] > 0.4 and upright)
+
+
+def terminated_humanoid(model: Model, data: Data) -> bool:
+    return not 1.0 <= data.qpos[2] <= 2.0
+
+
+_SPEED_ENERGY = ("speed", "energy efficiency")
+
+PROBLEMS: dict[str, Problem] = {
+    p.env_id: p
+    for p in (
+        Problem("MO-Swimmer-v2", "swimmer", 4, _SPEED_ENERGY, observe_swimmer, _qpos0,
+                objectives_swimmer, _never),
+        Problem("MO-HalfCheetah-v2", "half_cheetah", 5, _SPEED_ENERGY, observe_half_cheetah,
+                _qpos0, objectives_half_cheetah, terminated_half_cheetah),
+        Problem("MO-Walker2d-v2", "walker2d", 4, _SPEED_ENERGY, observe_planar_legged, _qpos0,
+                objectives_walker2d, terminated_walker2d),
+        Problem("MO-Ant-v2", "ant", 5, ("x velocity", "y velocity"), observe_ant, _torso_xy,
+                objectives_ant, terminated_ant),
+        Problem("MO-Hopper-v2", "hopper", 5, ("speed", "jump height"), observe_planar_legged,
+                _qpos0, objectives_hopper_v2, terminated_hopper),
+        Problem("MO-Humanoid-v2", "humanoid", 5, _SPEED_ENERGY, observe_humanoid,
+                _mass_center_x, objectives_humanoid, terminated_humanoid,
+                max_episode_steps=1000, clip_action=False, reset_noise=0.01),
+        Problem("MO-Hopper-v3", "hopper", 5, ("speed", "jump height", "energy efficiency"),
+                observe_planar_legged, _qpos0, objectives_hopper_v3, terminated_hopper),
+    )
+}
