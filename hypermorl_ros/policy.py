@@ -1,0 +1,121 @@
+"""The policy network of Hyper-MORL as a function of a flat parameter vector θ.
+
+The hypernet generates θ, so the policy is not an ``nn.Module`` with its own parameters: it is
+a set of functions of ``(θ, obs)``.  Every function broadcasts over leading batch dimensions, so
+the θ of K preferences run against their own observations in one call::
+
+    theta: (K, n)   obs: (K, E, S)   ->   action_mean: (K, E, A)
+
+Architecture (spec §2): a 2x64 tanh actor with a linear mean head, a separate 2x64 tanh critic
+with one value per objective, and a state-independent log-std.  The order of θ is the reference
+implementation's ``named_parameters()`` order, so its checkpoints import without reshuffling.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import torch
+
+Params = dict[str, torch.Tensor]
+
+
+@dataclass(frozen=True)
+class PolicyLayout:
+    """Where each weight lives inside θ.  Weights are (out, in), flattened row-major."""
+
+    obs_dim: int
+    act_dim: int
+    obj_dim: int
+    hidden: tuple[int, ...] = (64, 64)
+
+    @cached_property
+    def entries(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        entries: list[tuple[str, tuple[int, ...]]] = []
+        for trunk in ("actor", "critic"):
+            fan_in = self.obs_dim
+            for i, width in enumerate(self.hidden):
+                entries += [(f"{trunk}.{i}.weight", (width, fan_in)), (f"{trunk}.{i}.bias", (width,))]
+                fan_in = width
+        last = self.hidden[-1]
+        entries += [
+            ("critic.head.weight", (self.obj_dim, last)),
+            ("critic.head.bias", (self.obj_dim,)),
+            ("actor.mean.weight", (self.act_dim, last)),
+            ("actor.mean.bias", (self.act_dim,)),
+            ("log_std", (self.act_dim,)),
+        ]
+        return tuple(entries)
+
+    @cached_property
+    def n(self) -> int:
+        """The number of policy parameters the hypernet generates (actor, critic and log-std)."""
+        return sum(math.prod(shape) for _, shape in self.entries)
+
+    def split(self, theta: torch.Tensor) -> Params:
+        """Views of θ (shape ``(..., n)``) as named tensors of shape ``(..., *entry_shape)``."""
+        if theta.shape[-1] != self.n:
+            raise ValueError(f"theta has {theta.shape[-1]} entries, the layout needs {self.n}")
+        params, offset = {}, 0
+        batch = theta.shape[:-1]
+        for name, shape in self.entries:
+            size = math.prod(shape)
+            params[name] = theta[..., offset:offset + size].reshape(*batch, *shape)
+            offset += size
+        return params
+
+    def to_dict(self) -> dict:
+        return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "obj_dim": self.obj_dim,
+                "hidden": list(self.hidden)}
+
+
+def _linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    return x @ weight.transpose(-1, -2) + bias.unsqueeze(-2)
+
+
+def _trunk(params: Params, name: str, obs: torch.Tensor, depth: int) -> torch.Tensor:
+    x = obs
+    for i in range(depth):
+        x = torch.tanh(_linear(x, params[f"{name}.{i}.weight"], params[f"{name}.{i}.bias"]))
+    return x
+
+
+def action_mean(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
+    """The Gaussian mean, i.e. the deterministic action: ``(..., E, S) -> (..., E, A)``."""
+    features = _trunk(params, "actor", obs, len(layout.hidden))
+    return _linear(features, params["actor.mean.weight"], params["actor.mean.bias"])
+
+
+def values(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
+    """The vector critic, one value per objective: ``(..., E, S) -> (..., E, m)``."""
+    features = _trunk(params, "critic", obs, len(layout.hidden))
+    return _linear(features, params["critic.head.weight"], params["critic.head.bias"])
+
+
+def log_prob(layout: PolicyLayout, params: Params, obs: torch.Tensor,
+             actions: torch.Tensor) -> torch.Tensor:
+    """log π(a|s) of the diagonal Gaussian, summed over action dims: ``(..., E)``."""
+    mean = action_mean(layout, params, obs)
+    log_std = params["log_std"].unsqueeze(-2)
+    z = (actions - mean) * torch.exp(-log_std)
+    return (-0.5 * z.square() - log_std - 0.5 * math.log(2.0 * math.pi)).sum(-1)
+
+
+def initial_theta(layout: PolicyLayout, generator: torch.Generator | None = None,
+                  dtype: torch.dtype = torch.float64) -> torch.Tensor:
+    """A freshly initialised policy: orthogonal weights, zero biases, log-std 0 (spec §2.1).
+
+    Gains: √2 for hidden layers and the critic head (the reference's MOMLPBase), 1 for the mean.
+    """
+    theta = torch.zeros(layout.n, dtype=dtype)
+    params = layout.split(theta)
+    gains = {"critic.head.weight": math.sqrt(2.0), "actor.mean.weight": 1.0}
+    for name, tensor in params.items():
+        if name.endswith("weight"):
+            weight = torch.empty(tensor.shape, dtype=dtype)
+            torch.nn.init.orthogonal_(weight, gain=gains.get(name, math.sqrt(2.0)),
+                                      generator=generator)
+            tensor.copy_(weight)
+    return theta
