@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.hypernet import Hypernet
 from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
 from hypermorl_ros.policy import PolicyLayout
@@ -104,12 +104,15 @@ def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORL
     if not is_reference_checkpoint(folder):
         raise ModelFileError(f"{folder}: not a reference checkpoint (needs policy.pt and "
                              "normalization.pkl)")
-    env_id = env_id or read_env_name(folder)
+    recorded = read_env_name(folder)
+    env_id = env_id or recorded
     if env_id is None:
         raise ModelFileError(f"{folder}: no args.txt naming the env; pass the env id")
     problem = problem_for(env_id)
     if problem is None:
         raise ModelFileError(f"{folder}: {env_id!r} is not one of the seven benchmark problems")
+    if recorded is not None and problem_for(recorded) is not problem:
+        raise ModelFileError(f"{folder}: the checkpoint is for {recorded}, not {env_id}")
     try:
         state = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
     except Exception as exc:
@@ -120,13 +123,18 @@ def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORL
     head_w = state.get("target_policy.base.critic_linear.weight")
     if first is None or mean_w is None or head_w is None:
         raise ModelFileError(f"{folder / 'policy.pt'}: not a reference HyperPolicy state_dict")
+    second = state.get("target_policy.base.actor.2.weight")
+    if second is None:
+        raise ModelFileError(f"{folder / 'policy.pt'}: not a 2-layer reference policy")
     layout = PolicyLayout(obs_dim=first.shape[1], act_dim=mean_w.shape[0],
-                          obj_dim=head_w.shape[0], hidden=(first.shape[0],))
-    layout = PolicyLayout(layout.obs_dim, layout.act_dim, layout.obj_dim,
-                          hidden=(first.shape[0], state["target_policy.base.actor.2.weight"].shape[0]))
-    if layout.obj_dim != problem.obj_dim:
-        raise ModelFileError(f"{folder}: {layout.obj_dim} objectives, {env_id} has "
-                             f"{problem.obj_dim}")
+                          obj_dim=head_w.shape[0], hidden=(first.shape[0], second.shape[0]))
+    env = make_env(problem.env_id)
+    dims = (env.observation_space.shape[0], env.action_space.shape[0], problem.obj_dim)
+    env.close()
+    if (layout.obs_dim, layout.act_dim, layout.obj_dim) != dims:
+        raise ModelFileError(f"{folder}: the policy has (obs, action, objective) dims "
+                             f"{(layout.obs_dim, layout.act_dim, layout.obj_dim)}, "
+                             f"{problem.env_id} has {dims}")
     for name, shape in layout.entries:
         ref = state.get(f"target_policy.{_REFERENCE_NAMES[name]}")
         if ref is None or ref.numel() != int(np.prod(shape)):
@@ -161,8 +169,5 @@ def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORL
 def load_model(path: str | Path, env_id: str | None = None) -> HyperMORLModel:
     """A model file, or a reference checkpoint folder imported on the fly."""
     if is_reference_checkpoint(path):
-        model = import_reference(path, env_id)
-        if env_id is not None and problem_for(env_id) is not problem_for(model.env_id):
-            raise ModelFileError(f"{path}: the checkpoint is for {model.env_id}, not {env_id}")
-        return model
+        return import_reference(path, env_id)
     return HyperMORLModel.load(path, env_id)

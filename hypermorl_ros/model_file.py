@@ -133,8 +133,7 @@ class HyperMORLModel:
         try:
             payload = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as exc:  # torch raises several types for corrupt or foreign files
-            raise ModelFileError(f"{path}: not a readable model file, truncated or corrupt "
-                                 f"({_reason(exc)})") from None
+            raise ModelFileError(f"{path}: {_load_failure(exc)}") from None
         try:
             model = cls.from_payload(payload)
         except ModelFileError as exc:
@@ -222,13 +221,14 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def _reason(exc: Exception) -> str:
-    """The informative line of a ``torch.load`` error (its first lines are boilerplate)."""
+def _load_failure(exc: Exception) -> str:
+    """One line saying why ``torch.load(weights_only=True)`` failed (its text is paragraphs)."""
     lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-    for line in lines:
-        if "Unsupported global" in line or "WeightsUnpickler error" in line:
-            return line[:200]
-    return (lines[0] if lines else type(exc).__name__)[:200]
+    if lines and lines[0].startswith("Weights only load failed"):
+        detail = next((line for line in lines if "GLOBAL" in line or "global" in line), "")
+        return f"refused: the file holds pickled objects, not plain data ({detail[:160]})"
+    reason = (lines[0] if lines else type(exc).__name__)[:160]
+    return f"not a readable model file, truncated or corrupt ({reason})"
 
 
 def _exact_keys(what: str, mapping: dict, expected: set[str]) -> None:

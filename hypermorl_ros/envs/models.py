@@ -12,7 +12,6 @@ from __future__ import annotations
 import copy
 import functools
 import os
-import warnings
 from typing import Callable
 
 import gymnasium
@@ -46,9 +45,14 @@ def swimmer_spec() -> mujoco.MjSpec:
 
 
 def half_cheetah_spec() -> mujoco.MjSpec:
-    """HalfCheetah: only the floor is larger (80 instead of 40); physics is gym's."""
+    """HalfCheetah: only the floor is larger (80 instead of 40); physics is gym's.
+
+    gym's file scales the robot to 14 kg with the compiler's ``settotalmass``, which MuJoCo 4
+    deprecates; :func:`_compiled` applies the same scaling with ``mj_setTotalmass`` instead.
+    """
     spec = _load("half_cheetah.xml")
     _set_floor_size(spec, 80.0, 80.0, 80.0)
+    spec.compiler.settotalmass = -1.0
     return spec
 
 
@@ -107,13 +111,17 @@ SPEC_BUILDERS: dict[str, Callable[[], mujoco.MjSpec]] = {
 }
 
 
+# Robots whose original file rescales every body to a total mass (kg).
+TOTAL_MASS = {"half_cheetah": 14.0}
+
+
 @functools.lru_cache(maxsize=None)
 def _compiled(robot: str) -> mujoco.MjModel:
-    with warnings.catch_warnings():
-        # gym's half_cheetah.xml uses compiler settotalmass=14, which MuJoCo 4 deprecates but
-        # still honours; the model-equivalence test checks the resulting masses.
-        warnings.filterwarnings("ignore", message=".*settotalmass.*")
-        return SPEC_BUILDERS[robot]().compile()
+    model = SPEC_BUILDERS[robot]().compile()
+    if robot in TOTAL_MASS:
+        mujoco.mj_setTotalmass(model, TOTAL_MASS[robot])
+        mujoco.mj_setConst(model, mujoco.MjData(model))
+    return model
 
 
 def build_model(robot: str) -> mujoco.MjModel:

@@ -1,0 +1,34 @@
+"""``hypermorl-import``: convert a reference Hyper-MORL checkpoint into the project's model file.
+
+    hypermorl-import CHECKPOINT_DIR --out model.pt [--env MO-Swimmer-v2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.importer import import_reference
+from hypermorl_ros.model_file import ModelFileError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hypermorl-import", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("checkpoint", help="folder with policy.pt and normalization.pkl")
+    parser.add_argument("--out", required=True, help="model file to write")
+    parser.add_argument("--env", default=None, help="env id, if args.txt is missing")
+    args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    try:
+        model = import_reference(args.checkpoint, args.env)
+    except ModelFileError as exc:
+        fail(str(exc))
+    path = model.save(args.out)
+    print(f"imported {model.env_id} ({model.layout.n} policy parameters, d={model.hypernet.d}) "
+          f"-> {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

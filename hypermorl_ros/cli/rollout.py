@@ -1,0 +1,57 @@
+"""``hypermorl-rollout``: roll out each benchmark problem and print its objective vectors.
+
+One seeded episode of uniformly random actions per problem: a quick check that the seven
+problems build, step and score on this machine, with their raw single-env stepping rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.envs import make_env
+from hypermorl_ros.envs.problems import PROBLEMS
+
+
+def rollout_random(env_id: str, seed: int) -> tuple[np.ndarray, int, float]:
+    """(objective sums, episode length, steps/s) of one random-action episode."""
+    env = make_env(env_id)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    total, steps = 0.0, 0
+    start = time.perf_counter()
+    done = False
+    while not done:
+        _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        total, steps, done = total + reward, steps + 1, terminated or truncated
+    rate = steps / (time.perf_counter() - start)
+    env.close()
+    return np.asarray(total), steps, rate
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hypermorl-rollout", description=__doc__)
+    parser.add_argument("--env", action="append", help="env id (repeatable; default: all seven)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    env_ids = args.env or list(PROBLEMS)
+    print(f"{'problem':<20} {'S':>4} {'A':>3} {'m':>2} {'steps':>6} {'steps/s':>8}  objectives")
+    for env_id in env_ids:
+        try:
+            env = make_env(env_id)
+        except ValueError as exc:
+            fail(str(exc))
+        dims = env.observation_space.shape[0], env.action_space.shape[0]
+        env.close()
+        objectives, steps, rate = rollout_random(env_id, args.seed)
+        print(f"{env_id:<20} {dims[0]:>4} {dims[1]:>3} {objectives.size:>2} {steps:>6} "
+              f"{rate:>8.0f}  {np.array2string(objectives, precision=2)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

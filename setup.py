@@ -1,0 +1,65 @@
+"""hypermorl_ros: an ament_python package that also installs with plain pip.
+
+``colcon build`` runs ``setup.py install`` (or ``develop``), which puts the executables in
+``lib/hypermorl_ros/`` (setup.cfg), where ``ros2 run hypermorl_ros <exe>`` finds them under
+their short ROS names.  ``pip install`` builds a wheel instead and puts the same entry points in
+the environment's ``bin/`` under ``hypermorl-`` prefixed names only, so generic names such as
+``controller`` never land on a user's PATH.
+"""
+
+import sys
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "hypermorl_ros"
+
+# ROS executable name -> (pip console-script name, module:function)
+ENTRY_POINTS = {
+    "evaluate": ("hypermorl-evaluate", "hypermorl_ros.cli.evaluate:main"),
+    "import_reference": ("hypermorl-import", "hypermorl_ros.cli.import_reference:main"),
+    "rollout": ("hypermorl-rollout", "hypermorl_ros.cli.rollout:main"),
+}
+
+COLCON_STYLE_INSTALL = any(command in sys.argv[1:] for command in ("install", "develop"))
+console_scripts = [f"{pip} = {target}" for pip, target in ENTRY_POINTS.values()]
+if COLCON_STYLE_INSTALL:
+    console_scripts += [f"{ros} = {target}" for ros, (_, target) in ENTRY_POINTS.items()]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
+    package_data={PACKAGE: ["models/*/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/train", glob("config/train/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "numpy>=1.24",
+        "torch>=2.2",  # install torch==2.13.0 (CPU) first; see README
+        "mujoco>=3.2",
+        "gymnasium>=1.0",
+        "moocore>=0.1.4",
+        "mcap>=1.2",
+        "mcap-ros2-support>=0.5",
+        "pyyaml>=6",
+        "tqdm>=4.60",
+        "matplotlib>=3.7",
+    ],
+    extras_require={
+        # rclpy and the message packages from PyPI, for machines without a ROS 2 install.
+        "ros-pypi": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "mo-gymnasium": ["mo-gymnasium>=1.1"],
+        "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10"],
+    },
+    zip_safe=True,
+    maintainer="hypermorl_ros developers",
+    maintainer_email="hypermorl_ros@example.org",
+    description="Hyper-MORL preference-conditioned controllers with ROS 2 serving",
+    license="MIT",
+    entry_points={"console_scripts": console_scripts},
+)

@@ -1,0 +1,96 @@
+"""The policy network as a function of θ, and the hypernet that generates θ."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from hypermorl_ros.hypernet import Hypernet
+from hypermorl_ros.policy import PolicyLayout, action_mean, initial_theta, log_prob, values
+
+# Spec §2.2: n per problem, and the hypernet's trainable parameters for d = 10.
+N = {(8, 2, 2): 9734, (17, 6, 2): 11150, (27, 8, 2): 12562, (11, 3, 2): 10184,
+     (11, 3, 3): 10249, (376, 17, 2): 57828}
+
+
+@pytest.mark.parametrize("dims", sorted(N))
+def test_parameter_counts(dims: tuple[int, int, int]) -> None:
+    layout = PolicyLayout(*dims)
+    assert layout.n == N[dims]
+    m = dims[2]
+    hypernet = Hypernet(m, layout.n, d=10)
+    expected = (18_186 if m == 2 else 18_314) + 11 * layout.n
+    assert sum(p.numel() for p in hypernet.parameters()) == expected
+
+
+def _reference_forward(layout: PolicyLayout, theta: torch.Tensor, obs: torch.Tensor):
+    """The same network written with nn.Linear layers, for one θ."""
+    p = layout.split(theta)
+
+    def linear(name, x):
+        layer = torch.nn.Linear(p[f"{name}.weight"].shape[1], p[f"{name}.weight"].shape[0],
+                                dtype=torch.float64)
+        with torch.no_grad():
+            layer.weight.copy_(p[f"{name}.weight"])
+            layer.bias.copy_(p[f"{name}.bias"])
+        return layer(x)
+
+    a = torch.tanh(linear("actor.1", torch.tanh(linear("actor.0", obs))))
+    c = torch.tanh(linear("critic.1", torch.tanh(linear("critic.0", obs))))
+    return linear("actor.mean", a), linear("critic.head", c)
+
+
+def test_batched_forward_equals_one_theta_at_a_time() -> None:
+    layout = PolicyLayout(11, 3, 2)
+    g = torch.Generator().manual_seed(0)
+    thetas = torch.randn(5, layout.n, generator=g, dtype=torch.float64) * 0.1
+    obs = torch.randn(5, 7, 11, generator=g, dtype=torch.float64)
+    params = layout.split(thetas)
+    mean, value = action_mean(layout, params, obs), values(layout, params, obs)
+    assert mean.shape == (5, 7, 3) and value.shape == (5, 7, 2)
+    for k in range(5):
+        ref_mean, ref_value = _reference_forward(layout, thetas[k], obs[k])
+        torch.testing.assert_close(mean[k], ref_mean)
+        torch.testing.assert_close(value[k], ref_value)
+
+
+def test_log_prob_is_the_diagonal_gaussian() -> None:
+    layout = PolicyLayout(4, 3, 2)
+    theta = initial_theta(layout, torch.Generator().manual_seed(1))
+    theta[-3:] = torch.tensor([0.1, -0.2, 0.3], dtype=torch.float64)
+    params = layout.split(theta)
+    obs = torch.randn(6, 4, dtype=torch.float64)
+    actions = torch.randn(6, 3, dtype=torch.float64)
+    dist = torch.distributions.Normal(action_mean(layout, params, obs), params["log_std"].exp())
+    torch.testing.assert_close(log_prob(layout, params, obs, actions),
+                               dist.log_prob(actions).sum(-1))
+
+
+def test_initialisation_is_orthogonal_with_the_reference_gains() -> None:
+    layout = PolicyLayout(17, 6, 2)
+    params = layout.split(initial_theta(layout, torch.Generator().manual_seed(0)))
+    w = params["actor.1.weight"]
+    torch.testing.assert_close(w @ w.T, 2.0 * torch.eye(64, dtype=torch.float64))
+    mean = params["actor.mean.weight"]  # 6 x 64: orthonormal rows, gain 1
+    torch.testing.assert_close(mean @ mean.T, torch.eye(6, dtype=torch.float64))
+    head = params["critic.head.weight"]
+    torch.testing.assert_close(head @ head.T, 2.0 * torch.eye(2, dtype=torch.float64))
+    for name, tensor in params.items():
+        if name.endswith("bias") or name == "log_std":
+            assert torch.count_nonzero(tensor) == 0
+
+
+def test_hypernet_is_linear_in_its_code() -> None:
+    hypernet = Hypernet(2, 50, d=10)
+    with torch.no_grad():
+        hypernet.b.copy_(torch.arange(50, dtype=torch.float64))
+    prefs = torch.tensor([[0.2, 0.8], [1.0, 0.0]], dtype=torch.float64)
+    # W = 0 (Bias-HyperInit): every preference gets b.
+    torch.testing.assert_close(hypernet(prefs), hypernet.b.expand(2, 50))
+    with torch.no_grad():
+        hypernet.W.normal_()
+    code = hypernet.pref_mlp(prefs)
+    torch.testing.assert_close(hypernet(prefs), code @ hypernet.W + hypernet.b)
+    assert math.prod(hypernet(prefs).shape) == 100
