@@ -54,7 +54,8 @@ setup(
         # rclpy and the message packages from PyPI, for machines without a ROS 2 install.
         "ros-pypi": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "mo-gymnasium": ["mo-gymnasium>=1.1"],
-        "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10"],
+        # pytest and colcon for the tests; imageio for gymnasium's own MuJoCo envs (bench baseline).
+        "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10", "imageio>=2.30"],
     },
     zip_safe=True,
     maintainer="hypermorl_ros developers",

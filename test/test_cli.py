@@ -1,0 +1,51 @@
+"""The command-line tools end to end, as a user runs them (subprocesses of the venv)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from test_model_file import make_model
+
+BIN = Path(sys.executable).parent
+
+
+def run(tool: str, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / tool), *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_evaluate_writes_results(tmp_path: Path) -> None:
+    model_path = make_model().save(tmp_path / "model.pt")
+    out = tmp_path / "results.json"
+    result = run("hypermorl-evaluate", "--model", str(model_path), "--out", str(out),
+                 "--num-prefs", "10", "--workers", "2", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert "HV" in result.stdout
+    report = json.loads(out.read_text())
+    assert report["env_id"] == "MO-Hopper-v2" and report["num_prefs"] == 10
+    assert len(report["objectives"]) == 10 and len(report["model_sha256"]) == 64
+    assert report["hv"] >= 0.0 and report["ref_point"] == [0.0, 0.0]
+
+
+def test_evaluate_bad_input_is_one_line(tmp_path: Path) -> None:
+    cases = [
+        ["--model", str(tmp_path / "missing.pt")],
+        ["--model", str(make_model().save(tmp_path / "m.pt")), "--env", "MO-Ant-v2"],
+        ["--model", str(tmp_path / "m.pt"), "--num-prefs", "1"],
+    ]
+    for args in cases:
+        result = run("hypermorl-evaluate", *args, "--out", str(tmp_path / "r.json"))
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+
+
+def test_rollout_prints_every_problem() -> None:
+    result = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Hopper-v3")
+    assert result.returncode == 0, result.stderr
+    assert "MO-Swimmer-v2" in result.stdout and "MO-Hopper-v3" in result.stdout
+    bad = run("hypermorl-rollout", "--env", "MO-Nope-v1")
+    assert bad.returncode == 2 and "unknown env id" in bad.stderr
