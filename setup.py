@@ -19,6 +19,7 @@ ENTRY_POINTS = {
     "evaluate": ("hypermorl-evaluate", "hypermorl_ros.cli.evaluate:main"),
     "import_reference": ("hypermorl-import", "hypermorl_ros.cli.import_reference:main"),
     "rollout": ("hypermorl-rollout", "hypermorl_ros.cli.rollout:main"),
+    "train": ("hypermorl-train", "hypermorl_ros.cli.train:main"),
 }
 
 COLCON_STYLE_INSTALL = any(command in sys.argv[1:] for command in ("install", "develop"))
@@ -49,6 +50,7 @@ setup(
         "pyyaml>=6",
         "tqdm>=4.60",
         "matplotlib>=3.7",
+        "tensorboard>=2.10",
     ],
     extras_require={
         # rclpy and the message packages from PyPI, for machines without a ROS 2 install.

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import math
 import os
+import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import moocore
 import numpy as np
@@ -26,6 +27,9 @@ import torch
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.normalization import normalize_observation
 from hypermorl_ros.policy import PolicyLayout, action_mean
+
+if TYPE_CHECKING:
+    from hypermorl_ros.model_file import HyperMORLModel
 
 
 def preference_grid(obj_dim: int, k: int) -> np.ndarray:
@@ -99,11 +103,21 @@ def _chunks(n: int, size: int) -> list[np.ndarray]:
     return [np.arange(start, min(n, start + size)) for start in range(0, n, size)]
 
 
+def evaluation_pool(workers: int | None = None) -> ProcessPoolExecutor:
+    """A pool of rollout workers; spawned, not forked, since the parent may hold torch threads
+    or a live rclpy context."""
+    return ProcessPoolExecutor(workers or os.cpu_count() or 1, mp_context=get_context("spawn"))
+
+
 def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_mean: np.ndarray,
                     obs_var: np.ndarray, seed: int = 0, workers: int | None = None,
-                    progress: bool = False) -> RolloutResult:
-    """Roll out every θ, split over ``workers`` processes (default: one per core)."""
-    workers = workers or os.cpu_count() or 1
+                    progress: bool = False,
+                    pool: ProcessPoolExecutor | None = None) -> RolloutResult:
+    """Roll out every θ, split over ``workers`` processes (default: one per core).
+
+    Pass a ``pool`` from :func:`evaluation_pool` to reuse its processes across calls.
+    """
+    workers = workers or (pool._max_workers if pool else None) or os.cpu_count() or 1
     n = len(thetas)
     if workers <= 1 or n < 8:
         return rollout_deterministic(env_id, layout, thetas, obs_mean, obs_var, seed)
@@ -111,16 +125,51 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
     objectives = np.zeros((n, layout.obj_dim))
     lengths = np.zeros(n, dtype=np.int64)
     bar = _progress_bar(n, progress, f"evaluating {env_id}")
-    # spawn, not fork: the parent may hold torch threads or a live rclpy context.
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+    owned = pool is None
+    pool = pool or evaluation_pool(workers)
+    try:
         futures = [(chunk, pool.submit(rollout_deterministic, env_id, layout, thetas[chunk],
                                        obs_mean, obs_var, seed)) for chunk in chunks]
         for chunk, future in futures:
             result = future.result()
             objectives[chunk], lengths[chunk] = result.objectives, result.lengths
             bar.update(len(chunk))
-    bar.close()
+    finally:
+        bar.close()
+        if owned:
+            pool.shutdown()
     return RolloutResult(objectives, lengths)
+
+
+PGMORL_PROTOCOL = ("pgmorl: one deterministic episode per preference, undiscounted raw "
+                   "objective sums, HV of the non-dominated non-negative points, ref point 0")
+
+
+def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
+                   num_prefs: int | None = None, seed: int = 0, workers: int | None = None,
+                   progress: bool = False, pool: ProcessPoolExecutor | None = None) -> dict:
+    """Evaluate a model on the preference grid; the report ``hypermorl-evaluate`` writes."""
+    env_id = env_id or model.env_id
+    prefs = evaluation_preferences(model.obj_dim, num_prefs)
+    start = time.perf_counter()
+    result = evaluate_thetas(env_id, model.layout, model.generate(prefs).numpy(),
+                             model.obs_mean, model.obs_var, seed=seed, workers=workers,
+                             progress=progress, pool=pool)
+    return {
+        "env_id": env_id,
+        "protocol": PGMORL_PROTOCOL,
+        "hv": hypervolume(result.objectives),
+        "ref_point": [0.0] * model.obj_dim,
+        "sparsity": sparsity(result.objectives),
+        "num_prefs": len(prefs),
+        "num_nondominated": int(len(pareto_front(result.objectives))),
+        "seed": seed,
+        "objective_names": list(model.objective_names),
+        "preferences": prefs.tolist(),
+        "objectives": result.objectives.tolist(),
+        "episode_lengths": result.lengths.tolist(),
+        "wall_time_s": time.perf_counter() - start,
+    }
 
 
 def _progress_bar(total: int, enabled: bool, desc: str):

@@ -24,7 +24,11 @@ class RunningMeanStd:
     def update(self, batch: np.ndarray) -> None:
         """Fold in a batch of shape ``(N, *shape)``."""
         batch = np.asarray(batch, dtype=np.float64)
-        batch_mean, batch_var, batch_count = batch.mean(0), batch.var(0), batch.shape[0]
+        batch_count = batch.shape[0]
+        # (sums instead of .mean/.var: this runs every env step on small arrays)
+        batch_mean = batch.sum(0) / batch_count
+        centred = batch - batch_mean
+        batch_var = np.einsum("ij,ij->j", centred, centred) / batch_count
         delta = batch_mean - self.mean
         total = self.count + batch_count
         m2 = self.var * self.count + batch_var * batch_count

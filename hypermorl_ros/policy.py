@@ -72,6 +72,8 @@ class PolicyLayout:
 
 
 def _linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    if x.dim() == 3 and weight.dim() == 3:  # the training case (K, E, S): one fused kernel
+        return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
     return x @ weight.transpose(-1, -2) + bias.unsqueeze(-2)
 
 

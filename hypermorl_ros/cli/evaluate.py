@@ -11,15 +11,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
 from hypermorl_ros.cli.common import fail, strip_ros_args
-from hypermorl_ros.envs import problem_for
-from hypermorl_ros.evaluation import (evaluate_thetas, evaluation_preferences, hypervolume,
-                                      pareto_front, sparsity)
+from hypermorl_ros.evaluation import evaluate_model, evaluation_preferences
 from hypermorl_ros.importer import is_reference_checkpoint, load_model
 from hypermorl_ros.model_file import ModelFileError, file_sha256
 
@@ -46,48 +41,24 @@ def main(argv: list[str] | None = None) -> int:
     except ModelFileError as exc:
         fail(str(exc))
     env_id = args.env or model.env_id
-    if args.env is not None and problem_for(args.env) is None and problem_for(model.env_id):
-        fail(f"the model is for {model.env_id}, not {args.env}")
     try:
         prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
     except ValueError as exc:
         fail(str(exc))
 
-    start = time.perf_counter()
-    thetas = model.generate(prefs).numpy()
-    result = evaluate_thetas(env_id, model.layout, thetas, model.obs_mean, model.obs_var,
-                             seed=args.seed, workers=args.workers, progress=not args.quiet)
-    elapsed = time.perf_counter() - start
-    hv = hypervolume(result.objectives)
-    front = pareto_front(result.objectives)
+    report = evaluate_model(model, env_id, prefs.shape[0], seed=args.seed,
+                            workers=args.workers, progress=not args.quiet)
     model_path = Path(args.model)
     identity = ("reference checkpoint" if is_reference_checkpoint(model_path)
                 else file_sha256(model_path if model_path.is_file() else model_path / "model.pt"))
-    report = {
-        "env_id": env_id,
-        "model": str(model_path),
-        "model_sha256": identity,
-        "model_source": model.source,
-        "protocol": "pgmorl: one deterministic episode per preference, undiscounted raw "
-                    "objective sums, HV of the non-dominated non-negative points, ref point 0",
-        "hv": hv,
-        "ref_point": [0.0] * model.obj_dim,
-        "sparsity": sparsity(result.objectives),
-        "num_prefs": len(prefs),
-        "num_nondominated": int(len(front)),
-        "seed": args.seed,
-        "objective_names": model.objective_names,
-        "preferences": prefs.tolist(),
-        "objectives": result.objectives.tolist(),
-        "episode_lengths": result.lengths.tolist(),
-        "wall_time_s": elapsed,
-    }
+    report = {"model": str(model_path), "model_sha256": identity,
+              "model_source": model.source, **report}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1))
-    print(f"{env_id}: HV {hv:.6g} over {len(prefs)} preferences "
-          f"({len(front)} non-dominated, sparsity {report['sparsity']:.4g}) in {elapsed:.1f} s "
-          f"-> {out}")
+    print(f"{env_id}: HV {report['hv']:.6g} over {report['num_prefs']} preferences "
+          f"({report['num_nondominated']} non-dominated, sparsity {report['sparsity']:.4g}) in "
+          f"{report['wall_time_s']:.1f} s -> {out}")
     return 0
 
 

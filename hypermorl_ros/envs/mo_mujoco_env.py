@@ -61,13 +61,13 @@ class MOMujocoEnv(gymnasium.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
         action = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
-        if self.problem.clip_action:
-            action = np.clip(action, self._ctrl_low, self._ctrl_high)
+        if self.problem.clip_action:  # (minimum/maximum: faster than np.clip on 3-vectors)
+            action = np.minimum(np.maximum(action, self._ctrl_low), self._ctrl_high)
         before = self.problem.progress(self.model, self.data)
         self.data.ctrl[:] = action
         mujoco.mj_step(self.model, self.data, nstep=self.problem.frame_skip)
         objectives = self.problem.objectives(self.model, self.data, before, action, self.dt)
-        terminated = self.problem.terminated(self.model, self.data)
+        terminated = bool(self.problem.terminated(self.model, self.data))
         obs = self.problem.observe(self.model, self.data)
         return obs, objectives, terminated, False, {"obj": objectives}
 

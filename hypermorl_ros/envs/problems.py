@@ -53,7 +53,8 @@ def _qpos0(model: Model, data: Data) -> np.ndarray:
 
 
 def _energy(action: np.ndarray) -> float:
-    return float(np.square(action).sum())
+    """Σa² (``np.dot``: this runs every step, and small-array reductions are slow)."""
+    return float(np.dot(action, action))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -146,7 +147,7 @@ def _mass_center_x(model: Model, data: Data) -> np.ndarray:
 def objectives_humanoid(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
     """Energy on ``data.ctrl``, the unclipped action: MuJoCo clamps the force, not the control."""
     speed = (_mass_center_x(model, data)[0] - before[0]) / dt
-    return np.array([1.25 * speed + 3.0, 3.0 - 4.0 * float(np.square(data.ctrl).sum()) + 3.0])
+    return np.array([1.25 * speed + 3.0, 3.0 - 4.0 * _energy(data.ctrl) + 3.0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -157,8 +158,13 @@ def _never(model: Model, data: Data) -> bool:
     return False
 
 
+# Written as `not (x < bound)` throughout so that a NaN state terminates.
+_MAX_PITCH = float(np.deg2rad(50))
+_MAX_HOPPER_ANGLE = float(np.deg2rad(90))
+
+
 def terminated_half_cheetah(model: Model, data: Data) -> bool:
-    return not abs(data.qpos[2]) < np.deg2rad(50)
+    return not abs(data.qpos[2]) < _MAX_PITCH
 
 
 def terminated_walker2d(model: Model, data: Data) -> bool:
@@ -171,7 +177,7 @@ def terminated_ant(model: Model, data: Data) -> bool:
 
 
 def terminated_hopper(model: Model, data: Data) -> bool:
-    upright = bool(np.all(np.abs(data.qpos[2:6]) < np.deg2rad(90)))
+    upright = np.abs(data.qpos[2:6]).max() < _MAX_HOPPER_ANGLE
     return not (data.qpos[1] > 0.4 and upright)
 
 

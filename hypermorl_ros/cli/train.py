@@ -1,0 +1,128 @@
+"""``hypermorl-train``: learn a Hyper-MORL hypernet for one problem.
+
+    hypermorl-train --env MO-Hopper-v2 --out runs/hopper [--config FILE] [--total-steps N]
+                    [--seed S] [--resume] [--quiet]
+
+Without --config the problem's ``config/train/<problem>.yaml`` (the paper's settings) is used.
+DIR receives config.yaml, checkpoint.pt (every iteration, written atomically), log.csv,
+tensorboard/, evaluations/ and, at the end, model.pt.  A run stopped at any moment (Ctrl-C
+saves and exits 0; even SIGKILL) continues with --resume.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
+                                           load_config)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hypermorl-train", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", help="env id (default: the config's env_id)")
+    parser.add_argument("--out", required=True, help="run folder")
+    parser.add_argument("--config", help="training config YAML")
+    parser.add_argument("--total-steps", type=int, help="env-step budget (overrides config)")
+    parser.add_argument("--seed", type=int, help="seed (overrides config)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument("--quiet", action="store_true", help="log lines instead of a bar")
+    return parser
+
+
+def resolve_config(args: argparse.Namespace) -> TrainConfig:
+    """The config file (explicit, or the problem's default), then the command-line overrides."""
+    if args.resume:
+        saved = Path(args.out) / "config.yaml"
+        if not saved.is_file():
+            raise ConfigError(f"{args.out}: nothing to resume (no config.yaml)")
+        if args.config or args.total_steps is not None or args.seed is not None:
+            raise ConfigError("--resume continues a run with its own config; drop --config, "
+                              "--total-steps and --seed")
+        return load_config(saved)
+    if args.config:
+        config = load_config(args.config)
+    else:
+        if not args.env:
+            raise ConfigError("give --env or --config")
+        path = default_config_path(args.env)
+        config = load_config(path) if path else TrainConfig()
+    changes = {"env_id": args.env, "total_steps": args.total_steps, "seed": args.seed}
+    config = config.replace(**{k: v for k, v in changes.items() if v is not None})
+    if config.total_steps <= 0:
+        raise ConfigError(f"no budget for {config.env_id or 'this env'}: pass --total-steps")
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()):
+        raise ConfigError(f"{out} exists and is not empty; use --resume to continue that run "
+                          "or choose another --out")
+    return config
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    try:
+        config = resolve_config(args)
+        from hypermorl_ros.training.trainer import Trainer
+        progress = ProgressReporter(quiet=args.quiet)
+        trainer = Trainer(config, args.out, resume=args.resume, on_iteration=progress)
+    except (ConfigError, ValueError) as exc:
+        fail(str(exc).splitlines()[0])
+    progress.start(trainer)
+    # Ctrl-C: stop where we are; the last completed iteration is already checkpointed.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        model = trainer.run()
+    except KeyboardInterrupt:
+        progress.close()
+        print(f"interrupted: continue with  hypermorl-train --out {args.out} --resume",
+              file=sys.stderr)
+        return 0
+    progress.close()
+    print(f"done: {trainer.env_steps} env steps, model -> {Path(args.out) / 'model.pt'}"
+          + (f", last HV {trainer.last_hv:.6g}" if trainer.last_hv is not None else ""))
+    del model
+    return 0
+
+
+class ProgressReporter:
+    """A tqdm bar over env steps (stage, steps/s, ETA, last HV), or log lines with --quiet."""
+
+    def __init__(self, quiet: bool):
+        self.quiet, self.bar = quiet, None
+
+    def start(self, trainer) -> None:
+        if not self.quiet:
+            from tqdm import tqdm
+            self.bar = tqdm(total=trainer.planned_env_steps, initial=trainer.env_steps,
+                            unit="step", unit_scale=True, dynamic_ncols=True,
+                            desc=trainer.config.env_id)
+
+    def __call__(self, row: dict) -> None:
+        hv = row.get("last_hv")
+        if self.bar is not None:
+            self.bar.update(row["env_steps"] - self.bar.n)
+            postfix = {"stage": row["stage"], "it": row["iteration"]}
+            if row.get("steps_per_s"):
+                postfix["steps/s"] = f"{row['steps_per_s']:.0f}"
+            if hv is not None:
+                postfix["HV"] = f"{hv:.4g}"
+            self.bar.set_postfix(postfix, refresh=False)
+        else:
+            fields = [f"{row['stage']} {row['iteration']}", f"{row['env_steps']} steps"]
+            if row.get("steps_per_s"):
+                fields.append(f"{row['steps_per_s']:.0f} steps/s")
+            if row.get("hv") not in (None, ""):
+                fields.append(f"HV {row['hv']:.6g}")
+            print(" | ".join(fields), flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The Hyper-MORL trainer: warm-up with one policy, then Pareto-set learning of the hypernet."""

@@ -1,0 +1,145 @@
+"""Every training option, with the paper's defaults (spec §4.1), loadable from YAML.
+
+``config/train/<problem>.yaml`` sets the per-problem values (budget, envs per preference, K);
+anything not set there keeps the default below.  A key that is not an option is an error, so a
+typo never silently trains with a default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot be trained; the message is one line."""
+
+
+@dataclass
+class TrainConfig:
+    env_id: str = ""
+    total_steps: int = 0          # env-step budget N of both stages together
+    seed: int = 0
+
+    # Rollouts: num_steps x num_envs per preference and iteration (8192; Humanoid 16384).
+    num_envs: int = 4
+    num_steps: int = 2048
+    num_workers: int = 0          # env worker processes; 0 = one per core
+
+    # PPO (the reference's MOPG core).
+    gamma: float = 0.995
+    gae_lambda: float = 0.95
+    ppo_epochs: int = 10
+    num_minibatches: int = 32
+    clip: float = 0.2
+    value_coef: float = 0.5
+    entropy_coef: float = 0.0
+    max_grad_norm: float = 0.5
+    adam_eps: float = 1e-5
+    warmup_lr: float = 5e-5
+    psl_lr: float = 5e-5
+
+    # Hyper-MORL.
+    warmup_fraction: float = 0.15   # α
+    pref_splits: int = 5            # k of the stratified sampler: K = k+1 (m=2), (k+1)(k+2)/2 (m=3)
+    hypernet_dim: int = 10          # d
+    hypernet_hidden: list[int] = field(default_factory=lambda: [128, 128])
+    policy_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    reset_logstd: bool = True
+
+    # Normalization (observations are always clipped to +-10: the model format relies on it).
+    reward_clip: float = 10.0
+
+    # Bookkeeping.
+    eval_interval: int = 10        # PSL iterations between evaluations (and warm-up iterations)
+    eval_num_prefs: int = 0        # 0 = 200 (m=2) / 406 (m=3)
+
+    @property
+    def steps_per_iteration(self) -> int:
+        """Env steps one policy collects per iteration (P in the spec)."""
+        return self.num_steps * self.num_envs
+
+    def num_preferences(self, obj_dim: int) -> int:
+        k = self.pref_splits
+        return k + 1 if obj_dim == 2 else (k + 1) * (k + 2) // 2
+
+    def iterations(self, obj_dim: int) -> tuple[int, int]:
+        """(warm-up iterations W_it, PSL iterations T), as the reference computes them."""
+        per_iteration = self.steps_per_iteration
+        warmup = int(self.warmup_fraction * self.total_steps) // per_iteration
+        psl = int((1.0 - self.warmup_fraction) * self.total_steps) // per_iteration
+        return warmup, psl // self.num_preferences(obj_dim)
+
+    def validate(self, obj_dim: int) -> None:
+        if not self.env_id:
+            raise ConfigError("no env id (--env or env_id in the config)")
+        if self.num_steps % self.num_minibatches:
+            raise ConfigError(f"num_steps {self.num_steps} is not a multiple of "
+                              f"num_minibatches {self.num_minibatches}")
+        if not 0.0 <= self.warmup_fraction < 1.0:
+            raise ConfigError(f"warmup_fraction must be in [0, 1), not {self.warmup_fraction}")
+        _, psl = self.iterations(obj_dim)
+        if psl < 1:
+            need = int(self.num_preferences(obj_dim) * self.steps_per_iteration
+                       / (1.0 - self.warmup_fraction)) + 1
+            raise ConfigError(f"a budget of {self.total_steps} env steps is too small for one "
+                              f"Pareto-set-learning iteration (needs at least {need})")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> "TrainConfig":
+        return from_dict({**self.to_dict(), **changes})
+
+
+def from_dict(values: dict[str, Any], source: str = "config") -> TrainConfig:
+    known = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise ConfigError(f"{source}: unknown option(s) {', '.join(unknown)}")
+    config = TrainConfig()
+    for name, value in values.items():
+        default = getattr(config, name)
+        if isinstance(default, bool) and not isinstance(value, bool):
+            raise ConfigError(f"{source}: {name} must be true or false, not {value!r}")
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{source}: {name} must be a number, not {value!r}")
+            value = type(default)(value) if isinstance(default, float) else value
+            if isinstance(default, int) and not float(value).is_integer():
+                raise ConfigError(f"{source}: {name} must be an integer, not {value!r}")
+            value = int(value) if isinstance(default, int) else value
+        setattr(config, name, value)
+    return config
+
+
+def load_config(path: str | os.PathLike) -> TrainConfig:
+    path = Path(path)
+    try:
+        values = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{path}: cannot read config ({str(exc).splitlines()[0]})") from None
+    if not isinstance(values, dict):
+        raise ConfigError(f"{path}: a config is a mapping of option: value")
+    return from_dict(values, str(path))
+
+
+def default_config_path(env_id: str) -> Path | None:
+    """``config/train/<problem>.yaml`` for a benchmark problem, wherever the package lives.
+
+    Looked up in the install prefix's share folder (pip, colcon) and next to the sources (an
+    editable install or a checkout).
+    """
+    name = f"{env_id.removeprefix('hypermorl_ros/')}.yaml"
+    candidates = [Path(sys.prefix) / "share" / "hypermorl_ros" / "config" / "train" / name,
+                  Path(__file__).resolve().parents[2] / "config" / "train" / name]
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            candidates.append(Path(prefix) / "share" / "hypermorl_ros" / "config" / "train" / name)
+    return next((path for path in candidates if path.is_file()), None)

@@ -1,0 +1,134 @@
+"""Collecting on-policy rollouts for K preferences at once, and their GAE returns.
+
+One :class:`RolloutCollector` owns the envs of every preference slot (K x E of them, stepped by
+:class:`ParallelEnvs`) and the normalization shared by all preferences: the running statistics
+of the raw observations and the per-objective reward scaling by the standard deviation of the
+discounted return (spec §2.3).  Each control step is one batched policy forward for all slots.
+The envs keep running across iterations, as the reference's collectors do.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from hypermorl_ros.normalization import EPSILON, RunningMeanStd, normalize_observation
+from hypermorl_ros.policy import PolicyLayout, action_mean, values
+from hypermorl_ros.training.parallel_envs import ParallelEnvs
+
+
+@dataclass
+class Rollout:
+    """``T`` steps of ``K`` slots x ``E`` envs; rewards and values in normalized units."""
+
+    obs: torch.Tensor          # (T, K, E, S) normalized observations the policy saw
+    actions: torch.Tensor      # (T, K, E, A)
+    log_probs: torch.Tensor    # (T, K, E)
+    values: torch.Tensor       # (T + 1, K, E, m), the last row bootstraps
+    rewards: torch.Tensor      # (T, K, E, m) scaled rewards
+    masks: torch.Tensor        # (T + 1, K, E): 0 where the previous step ended the episode
+    bad_masks: torch.Tensor    # (T + 1, K, E): 0 where the previous step hit the time limit
+    raw_reward_sums: np.ndarray  # (K, m) raw rewards summed over the rollout, for logging
+    episodes_finished: int
+
+
+def compute_returns(rollout: Rollout, gamma: float, gae_lambda: float) -> torch.Tensor:
+    """Per-objective GAE returns ``(T, K, E, m)`` with the reference's time-limit handling.
+
+    A step that ended in a time-limit truncation gets advantage 0 (its return is its own value):
+    the reference's ``use_proper_time_limits`` rule, which neither bootstraps nor penalises it.
+    """
+    values, rewards = rollout.values, rollout.rewards
+    masks, bad = rollout.masks.unsqueeze(-1), rollout.bad_masks.unsqueeze(-1)
+    returns = torch.zeros_like(rewards)
+    gae = torch.zeros_like(values[0])
+    for t in reversed(range(rewards.shape[0])):
+        delta = rewards[t] + gamma * values[t + 1] * masks[t + 1] - values[t]
+        gae = (delta + gamma * gae_lambda * masks[t + 1] * gae) * bad[t + 1]
+        returns[t] = gae + values[t]
+    return returns
+
+
+class RewardScaler:
+    """Divides each objective's reward by the std of its discounted return (no mean shift)."""
+
+    def __init__(self, num_envs: int, obj_dim: int, gamma: float, clip: float):
+        self.rms = RunningMeanStd((obj_dim,))
+        self.discounted = np.zeros((num_envs, obj_dim))
+        self.gamma, self.clip = gamma, clip
+
+    def __call__(self, rewards: np.ndarray, done: np.ndarray) -> np.ndarray:
+        """Scaled rewards ``(N, m)``; the discounted return restarts where ``done``."""
+        self.discounted = self.discounted * self.gamma + rewards
+        self.rms.update(self.discounted)
+        scaled = np.clip(rewards / np.sqrt(self.rms.var + EPSILON), -self.clip, self.clip)
+        self.discounted[done] = 0.0
+        return scaled
+
+
+class RolloutCollector:
+    """The K x E envs of a training run and the normalization state they share."""
+
+    def __init__(self, env_id: str, layout: PolicyLayout, num_slots: int, envs_per_slot: int,
+                 num_steps: int, gamma: float, reward_clip: float, seed: int,
+                 num_workers: int = 0):
+        self.layout, self.num_steps = layout, num_steps
+        self.num_slots, self.envs_per_slot = num_slots, envs_per_slot
+        self.num_envs = num_slots * envs_per_slot
+        self.envs = ParallelEnvs(env_id, self.num_envs, layout.obs_dim, layout.obj_dim,
+                                 layout.act_dim, seed, num_workers)
+        self.obs_rms = RunningMeanStd((layout.obs_dim,))
+        self.rewards = RewardScaler(self.num_envs, layout.obj_dim, gamma, reward_clip)
+        self._raw_obs = self.envs.reset()  # also waits until every worker is up
+
+    def _observe(self, raw: np.ndarray) -> np.ndarray:
+        """Fold raw observations into the running statistics, then normalize them."""
+        self.obs_rms.update(raw)
+        return normalize_observation(raw, self.obs_rms.mean, self.obs_rms.var)
+
+    @torch.no_grad()
+    def collect(self, thetas: torch.Tensor, generator: torch.Generator) -> Rollout:
+        """Roll out ``thetas[k]`` (shape ``(K, n)``) in slot k's envs for ``num_steps`` steps."""
+        T, K, E = self.num_steps, self.num_slots, self.envs_per_slot
+        S, A, m = self.layout.obs_dim, self.layout.act_dim, self.layout.obj_dim
+        params = self.layout.split(thetas)
+        log_std = params["log_std"].unsqueeze(1)                        # (K, 1, A)
+        std = log_std.exp()
+        log_norm = (log_std + 0.5 * math.log(2.0 * math.pi)).sum(-1)    # (K, 1)
+        obs_buf = torch.zeros(T + 1, K, E, S, dtype=torch.float64)
+        act_buf = torch.zeros(T, K, E, A, dtype=torch.float64)
+        reward_buf = torch.zeros(T, K, E, m, dtype=torch.float64)
+        masks = torch.ones(T + 1, K, E, dtype=torch.float64)
+        bad_masks = torch.ones(T + 1, K, E, dtype=torch.float64)
+        # All exploration noise at once: one call instead of one per step.
+        noise = torch.randn(T, K, E, A, generator=generator, dtype=torch.float64)
+        raw_sums = np.zeros((K, m))
+        finished = 0
+
+        obs_buf[0] = torch.as_tensor(self._observe(self._raw_obs)).reshape(K, E, S)
+        for t in range(T):
+            actions = action_mean(self.layout, params, obs_buf[t]) + std * noise[t]
+            act_buf[t] = actions
+            result = self.envs.step(actions.reshape(K * E, A).numpy())
+            done = result.terminated | result.truncated
+            reward_buf[t] = torch.as_tensor(self.rewards(result.rewards, done)).reshape(K, E, m)
+            masks[t + 1] = torch.as_tensor(~done).reshape(K, E)
+            bad_masks[t + 1] = torch.as_tensor(~result.truncated).reshape(K, E)
+            raw_sums += result.rewards.reshape(K, E, m).sum(axis=1)
+            finished += int(done.sum())
+            self._raw_obs = result.obs
+            obs_buf[t + 1] = torch.as_tensor(self._observe(result.obs)).reshape(K, E, S)
+
+        # Values do not influence the actions, so they are computed once for the whole rollout
+        # (including the bootstrap row), in one batched forward per preference.
+        flat = obs_buf.transpose(0, 1).reshape(K, (T + 1) * E, S)
+        value_buf = values(self.layout, params, flat).reshape(K, T + 1, E, m).transpose(0, 1)
+        logp_buf = -0.5 * noise.square().sum(-1) - log_norm              # log π(a|s), exactly
+        return Rollout(obs_buf[:T], act_buf, logp_buf, value_buf.contiguous(), reward_buf, masks,
+                       bad_masks, raw_sums, finished)
+
+    def close(self) -> None:
+        self.envs.close()

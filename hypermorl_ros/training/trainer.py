@@ -1,0 +1,400 @@
+"""The Hyper-MORL training loop: warm-up, Bias-HyperInit, Pareto-set learning (spec §4).
+
+Read :meth:`Trainer.run` first; it is the whole algorithm:
+
+1. **Warm-up** (α of the budget): one policy, trained with multi-objective PPO on the equal
+   preference (1/m, ..., 1/m).
+2. **Bias-HyperInit**: reset the policy's log-std to 0, then start the hypernet with b = that
+   policy and W = 0, so θ(ω) is the warm-up policy for every ω.
+3. **Pareto-set learning**: each iteration samples K stratified preferences, rolls out the K
+   generated policies, and updates the hypernet with the average of their PPO losses.
+
+Every iteration ends with a checkpoint (atomically written), so a run killed at any moment,
+even with SIGKILL, continues from its last completed iteration with ``resume=True``.  The envs'
+episodes are not part of a checkpoint: a resumed run starts fresh episodes.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+import yaml
+
+from hypermorl_ros.envs import make_env, problem_for
+from hypermorl_ros.evaluation import (default_num_prefs, evaluate_model, evaluation_pool,
+                                      rollout_deterministic)
+from hypermorl_ros.hypernet import Hypernet
+from hypermorl_ros.model_file import HyperMORLModel, atomic_write_bytes
+from hypermorl_ros.normalization import RunningMeanStd
+from hypermorl_ros.policy import PolicyLayout, initial_theta
+from hypermorl_ros.training.config import ConfigError, TrainConfig
+from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, scalarized_batch
+from hypermorl_ros.training.rollout import RolloutCollector, compute_returns
+from hypermorl_ros.training.sampler import sample_preferences
+
+CHECKPOINT = "checkpoint.pt"
+CHECKPOINT_FORMAT = "hypermorl_ros/checkpoint"
+LOG_FIELDS = ["stage", "iteration", "env_steps", "wall_time_s", "lr", "policy_loss",
+              "value_loss", "approx_kl", "clip_fraction", "rollout_s", "update_s",
+              "steps_per_s", "mean_reward", "hv", "eval_objectives"]
+STAGES = ("warmup", "psl", "done")
+
+
+@dataclass
+class EnvInfo:
+    """What the trainer needs to know of an env before it starts workers."""
+
+    env_id: str
+    obs_dim: int
+    act_dim: int
+    obj_dim: int
+    objective_names: list[str]
+
+
+def describe_env(env_id: str) -> EnvInfo:
+    env = make_env(env_id)
+    try:
+        reward_space = getattr(env.unwrapped, "reward_space", None)
+        if reward_space is None:
+            raise ConfigError(f"{env_id} has no reward_space: not a multi-objective env")
+        obj_dim = int(reward_space.shape[0])
+        problem = problem_for(env_id)
+        names = (list(problem.objective_names) if problem
+                 else [f"objective {i}" for i in range(obj_dim)])
+        return EnvInfo(problem.env_id if problem else env_id,
+                       int(env.observation_space.shape[0]), int(env.action_space.shape[0]),
+                       obj_dim, names)
+    finally:
+        env.close()
+
+
+class Trainer:
+    """One training run writing into ``out_dir``.
+
+    ``on_iteration`` (optional) is called with each log row, e.g. to drive a progress bar.
+    """
+
+    def __init__(self, config: TrainConfig, out_dir: str | Path, *, resume: bool = False,
+                 on_iteration: Callable[[dict[str, Any]], None] | None = None):
+        self.out = Path(out_dir)
+        self.on_iteration = on_iteration
+        self.env = describe_env(config.env_id)
+        config.env_id = self.env.env_id
+        config.validate(self.env.obj_dim)
+        self.config = config
+        self.layout = PolicyLayout(self.env.obs_dim, self.env.act_dim, self.env.obj_dim,
+                                   tuple(config.policy_hidden))
+        self.warmup_iterations, self.psl_iterations = config.iterations(self.env.obj_dim)
+        self.num_prefs = config.num_preferences(self.env.obj_dim)
+
+        # Fresh state; replaced by the checkpoint's when resuming.
+        self.stage, self.iteration, self.env_steps, self.wall_time = "warmup", 0, 0, 0.0
+        self.last_hv: float | None = None
+        self.evaluated_at = -1  # the PSL iteration of the last evaluation
+        self.torch_rng = torch.Generator().manual_seed(config.seed)
+        self.np_rng = np.random.default_rng(config.seed)
+        theta = initial_theta(self.layout, self.torch_rng)
+        self.generator: torch.nn.Module = SinglePolicy(theta)
+        self.optimizer = self._optimizer(config.warmup_lr)
+        self.obs_rms = RunningMeanStd((self.env.obs_dim,))
+        self.obj_rms = RunningMeanStd((self.env.obj_dim,))
+        self._collector: RolloutCollector | None = None
+        self._pool = None
+        if self.warmup_iterations == 0:
+            self._start_psl()
+        if resume:
+            self._load_checkpoint()
+
+    # -- the algorithm ----------------------------------------------------------------------
+
+    def run(self) -> HyperMORLModel:
+        """Train to the end of the budget and write ``model.pt``; returns the model."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(self.out / "config.yaml",
+                           yaml.safe_dump(self.config.to_dict(), sort_keys=False).encode())
+        try:
+            while self.stage == "warmup" and self.iteration < self.warmup_iterations:
+                self._iteration(self._equal_preference(), self._warmup_lr(self.iteration + 1))
+                if self.iteration % self.config.eval_interval == 0:
+                    self._log_warmup_evaluation()
+            if self.stage == "warmup":
+                self._start_psl()
+                self._save_checkpoint()
+            while self.stage == "psl":
+                if self._evaluation_due():
+                    self._evaluate()
+                if self.iteration == self.psl_iterations:
+                    break
+                preferences = torch.as_tensor(sample_preferences(
+                    self.env.obj_dim, self.config.pref_splits, self.np_rng))
+                # lr set before the update, reaching 0 on the last iteration, as the reference.
+                lr = self.config.psl_lr * (1.0 - (self.iteration + 1) / self.psl_iterations)
+                self._iteration(preferences, lr)
+            self.stage = "done"
+            self._save_checkpoint()
+            model = self.model()
+            model.save(self.out / "model.pt")
+            return model
+        finally:
+            self.close()
+
+    def _iteration(self, preferences: torch.Tensor, lr: float) -> None:
+        """Collect K rollouts with θ(ω_k), then one PPO update of the generator."""
+        config = self.config
+        collector = self._rollout_collector(len(preferences))
+        start = time.perf_counter()
+        with torch.no_grad():
+            thetas = self.generator(preferences).detach().clone()
+        rollout = collector.collect(thetas, self.torch_rng)
+        self.obs_rms, self.obj_rms = collector.obs_rms, collector.rewards.rms
+        rollout_s = time.perf_counter() - start
+
+        returns = compute_returns(rollout, config.gamma, config.gae_lambda)
+        batch = scalarized_batch(rollout, returns, preferences,
+                                 torch.as_tensor(self.obj_rms.var))
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        torch.set_num_threads(2)  # the env workers idle during the update
+        stats = ppo_update(self.generator, self.optimizer, preferences, self.layout, batch,
+                           epochs=config.ppo_epochs, num_minibatches=config.num_minibatches,
+                           clip=config.clip, value_coef=config.value_coef,
+                           entropy_coef=config.entropy_coef,
+                           max_grad_norm=config.max_grad_norm, rng=self.torch_rng)
+        torch.set_num_threads(1)
+        update_s = time.perf_counter() - start - rollout_s
+
+        steps = rollout.log_probs.numel()
+        self.iteration += 1
+        self.env_steps += steps
+        self.wall_time += rollout_s + update_s
+        self._log({"lr": lr, "policy_loss": stats.policy_loss, "value_loss": stats.value_loss,
+                   "approx_kl": stats.approx_kl, "clip_fraction": stats.clip_fraction,
+                   "rollout_s": rollout_s, "update_s": update_s,
+                   "steps_per_s": steps / (rollout_s + update_s),
+                   "mean_reward": _vector(rollout.raw_reward_sums.sum(0) / steps)})
+        self._save_checkpoint()
+
+    def _start_psl(self) -> None:
+        """Bias-HyperInit: b = the warm-up policy (log-std reset to 0), W = 0."""
+        theta = self.generator.theta.detach().clone()
+        if self.config.reset_logstd:
+            self.layout.split(theta)["log_std"].zero_()
+        hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
+                            tuple(self.config.hypernet_hidden))
+        with torch.no_grad():
+            hypernet.b.copy_(theta)
+        self.generator = hypernet
+        self.optimizer = self._optimizer(self.config.psl_lr)
+        self.stage, self.iteration = "psl", 0
+        if self._collector is not None and self._collector.num_slots != self.num_prefs:
+            self._collector.close()
+            self._collector = None
+
+    def _optimizer(self, lr: float) -> torch.optim.Optimizer:
+        return torch.optim.Adam(self.generator.parameters(), lr=lr, eps=self.config.adam_eps,
+                                fused=True)
+
+    def _warmup_lr(self, iteration: int) -> float:
+        """The reference sets lr after each update to lr0·(1 − (it−1)/W), so iteration it runs
+        with lr0·(1 − (it−2)/W) from the second iteration on."""
+        return self.config.warmup_lr * (1.0 - max(iteration - 2, 0) / self.warmup_iterations)
+
+    def _equal_preference(self) -> torch.Tensor:
+        m = self.env.obj_dim
+        return torch.full((1, m), 1.0 / m, dtype=torch.float64)
+
+    def _rollout_collector(self, num_slots: int) -> RolloutCollector:
+        if self._collector is None or self._collector.num_slots != num_slots:
+            if self._collector is not None:
+                self._collector.close()
+            config = self.config
+            self._collector = RolloutCollector(
+                config.env_id, self.layout, num_slots, config.num_envs, config.num_steps,
+                config.gamma, config.reward_clip, config.seed, config.num_workers)
+            # The shared statistics carry over between stages and across a resume.
+            self._collector.obs_rms = self.obs_rms
+            self._collector.rewards.rms = self.obj_rms
+        return self._collector
+
+    def close(self) -> None:
+        if self._collector is not None:
+            self._collector.close()
+            self._collector = None
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+    # -- the model, evaluation and logs -----------------------------------------------------
+
+    def model(self) -> HyperMORLModel:
+        """The current hypernet as a model file object (a warm-up policy has W = 0)."""
+        if isinstance(self.generator, Hypernet):
+            hypernet = self.generator
+        else:
+            hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
+                                tuple(self.config.hypernet_hidden))
+            with torch.no_grad():
+                hypernet.b.copy_(self.generator.theta)
+        return HyperMORLModel(
+            env_id=self.env.env_id, objective_names=self.env.objective_names,
+            layout=self.layout, hypernet=hypernet, obs_mean=self.obs_rms.mean.copy(),
+            obs_var=self.obs_rms.var.copy(), obs_count=self.obs_rms.count,
+            obj_var=self.obj_rms.var.copy(), obj_count=self.obj_rms.count,
+            source=f"hypermorl_ros trainer ({self.stage}, {self.env_steps} env steps)",
+            training_config=self.config.to_dict())
+
+    def _evaluation_due(self) -> bool:
+        """At PSL iteration 0, every eval_interval iterations and at the end, once each
+        (also after a resume that interrupted an evaluation)."""
+        periodic = self.iteration % self.config.eval_interval == 0
+        return ((periodic or self.iteration == self.psl_iterations)
+                and self.evaluated_at != self.iteration)
+
+    def _evaluate(self) -> None:
+        if self._pool is None:
+            self._pool = evaluation_pool(self.config.num_workers or None)
+        num_prefs = self.config.eval_num_prefs or default_num_prefs(self.env.obj_dim)
+        report = evaluate_model(self.model(), num_prefs=num_prefs, seed=self.config.seed,
+                                pool=self._pool)
+        self.last_hv, self.evaluated_at = report["hv"], self.iteration
+        evaluations = self.out / "evaluations"
+        evaluations.mkdir(exist_ok=True)
+        name = f"psl_{self.iteration:05d}.json"
+        atomic_write_bytes(evaluations / name, json.dumps(report, indent=1).encode())
+        self._log({"hv": report["hv"]})
+        self._save_checkpoint()
+
+    def _log_warmup_evaluation(self) -> None:
+        """A deterministic equal-preference episode, as the reference logs during warm-up."""
+        theta = self.generator(self._equal_preference()).detach().numpy()
+        result = rollout_deterministic(self.env.env_id, self.layout, theta, self.obs_rms.mean,
+                                       self.obs_rms.var, self.config.seed)
+        self._log({"eval_objectives": _vector(result.objectives[0])})
+
+    def _log(self, values: dict[str, Any]) -> None:
+        row = {"stage": self.stage, "iteration": self.iteration, "env_steps": self.env_steps,
+               "wall_time_s": round(self.wall_time, 3), **values}
+        path = self.out / "log.csv"
+        new = not path.exists()
+        with open(path, "a", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        self._tensorboard(row)
+        if self.on_iteration is not None:
+            self.on_iteration({**row, "last_hv": self.last_hv})
+
+    def _tensorboard(self, row: dict[str, Any]) -> None:
+        if not hasattr(self, "_tb"):
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError:  # tensorboard is optional; the CSV has everything
+                self._tb = None
+            else:
+                self._tb = SummaryWriter(str(self.out / "tensorboard"), purge_step=self.env_steps)
+        if self._tb is None:
+            return
+        for key, value in row.items():
+            if isinstance(value, (int, float)) and key not in ("iteration", "env_steps"):
+                self._tb.add_scalar(f"{row['stage']}/{key}", value, self.env_steps)
+        self._tb.flush()
+
+    # -- checkpoints ------------------------------------------------------------------------
+
+    def _checkpoint_state(self) -> dict[str, Any]:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "config": self.config.to_dict(),
+            "stage": self.stage,
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "wall_time": self.wall_time,
+            "last_hv": self.last_hv,
+            "evaluated_at": self.evaluated_at,
+            "generator": self.generator.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "obs_rms": _rms_state(self.obs_rms),
+            "obj_rms": _rms_state(self.obj_rms),
+            "torch_rng": self.torch_rng.get_state(),
+            "numpy_rng": self.np_rng.bit_generator.state,
+        }
+
+    def _save_checkpoint(self) -> None:
+        buffer = io.BytesIO()
+        torch.save(self._checkpoint_state(), buffer)
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(self.out / CHECKPOINT, buffer.getvalue())
+
+    def _load_checkpoint(self) -> None:
+        path = self.out / CHECKPOINT
+        if not path.is_file():
+            raise ConfigError(f"{path}: no checkpoint to resume from")
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            raise ConfigError(f"{path}: unreadable checkpoint ({str(exc).splitlines()[0]})") \
+                from None
+        if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+            raise ConfigError(f"{path}: not a hypermorl_ros checkpoint")
+        if state["config"] != self.config.to_dict():
+            raise ConfigError(f"{path}: the run was started with another config; resume "
+                              "without --config/--total-steps/--seed")
+        self.stage, self.iteration = state["stage"], state["iteration"]
+        self.env_steps, self.wall_time = state["env_steps"], state["wall_time"]
+        self.last_hv, self.evaluated_at = state["last_hv"], state["evaluated_at"]
+        if self.stage != "warmup":
+            self._start_psl()
+            self.stage, self.iteration = state["stage"], state["iteration"]
+        self.generator.load_state_dict(state["generator"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.obs_rms, self.obj_rms = _rms_from(state["obs_rms"]), _rms_from(state["obj_rms"])
+        self.torch_rng.set_state(state["torch_rng"])
+        self.np_rng.bit_generator.state = state["numpy_rng"]
+        self._truncate_log()
+
+    def _truncate_log(self) -> None:
+        """Drop log rows written after the checkpoint (work that the resume redoes)."""
+        path = self.out / "log.csv"
+        if not path.exists():
+            return
+        with open(path, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        order = STAGES.index(self.stage)
+        keep = [row for row in rows
+                if (STAGES.index(row["stage"]), int(row["iteration"]))
+                <= (order, self.iteration)]
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=LOG_FIELDS)
+        writer.writeheader()
+        writer.writerows(keep)
+        atomic_write_bytes(path, text.getvalue().encode())
+
+    @property
+    def planned_env_steps(self) -> int:
+        per_iteration = self.config.steps_per_iteration
+        return per_iteration * (self.warmup_iterations + self.psl_iterations * self.num_prefs)
+
+
+def _vector(values: np.ndarray) -> str:
+    """A vector as one CSV cell: space-separated numbers."""
+    return " ".join(f"{x:.6g}" for x in values)
+
+
+def _rms_state(rms: RunningMeanStd) -> dict[str, Any]:
+    return {"mean": torch.as_tensor(rms.mean), "var": torch.as_tensor(rms.var),
+            "count": rms.count}
+
+
+def _rms_from(state: dict[str, Any]) -> RunningMeanStd:
+    rms = RunningMeanStd(tuple(state["mean"].shape))
+    rms.mean, rms.var, rms.count = state["mean"].numpy(), state["var"].numpy(), state["count"]
+    return rms

@@ -1,0 +1,168 @@
+"""Real training on real MuJoCo at tiny budgets, and the trainer's command line.
+
+The budgets are small (seconds to a minute of training), so these tests use shorter rollouts
+and a larger learning rate than the paper; everything else is the real algorithm.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from hypermorl_ros.evaluation import rollout_deterministic
+from hypermorl_ros.model_file import HyperMORLModel
+from hypermorl_ros.training.config import TrainConfig
+from hypermorl_ros.training.trainer import Trainer
+
+BIN = Path(sys.executable).parent
+
+
+def _rows(run: Path) -> list[dict]:
+    with open(run / "log.csv", newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_warmup_improves_and_psl_learns_the_trade_off(tmp_path: Path) -> None:
+    warmup, psl, K = 20 * 1024, 20 * 6 * 1024, 6
+    total = warmup + psl + 50
+    config = TrainConfig(env_id="MO-Swimmer-v2", total_steps=total, num_steps=256,
+                         num_minibatches=8, warmup_fraction=warmup / total + 1e-6,
+                         warmup_lr=3e-4, psl_lr=1e-3, eval_num_prefs=10, eval_interval=10,
+                         seed=0)
+    trainer = Trainer(config, tmp_path)
+    assert (trainer.warmup_iterations, trainer.psl_iterations, trainer.num_prefs) == (20, 20, K)
+    model = trainer.run()
+
+    rows = _rows(tmp_path)
+    warm = [r for r in rows if r["stage"] == "warmup" and r["mean_reward"]]
+    equal_pref = [np.mean([float(x) for x in r["mean_reward"].split()]) for r in warm]
+    assert np.mean(equal_pref[-5:]) > 1.5 * np.mean(equal_pref[:5])  # seed 0: 0.05 -> 0.10
+
+    prefs = np.array([[1.0, 0.0], [0.0, 1.0]])
+    thetas = model.generate(prefs).numpy()
+    assert np.abs(thetas[0] - thetas[1]).max() > 1e-3  # different policies
+    result = rollout_deterministic("MO-Swimmer-v2", model.layout, thetas, model.obs_mean,
+                                   model.obs_var)
+    (speed_fast, energy_fast), (speed_frugal, energy_frugal) = result.objectives
+    assert speed_fast > speed_frugal + 5.0      # seed 0: 44.5 vs 32.6
+    assert energy_frugal > energy_fast + 20.0   # seed 0: 145.5 vs 73.5
+
+    hv_rows = [r for r in rows if r["hv"]]
+    assert [int(r["iteration"]) for r in hv_rows] == [0, 10, 20]
+    assert len(list((tmp_path / "evaluations").glob("psl_*.json"))) == 3
+    assert (tmp_path / "tensorboard").is_dir()
+    saved = HyperMORLModel.load(tmp_path / "model.pt", env_id="MO-Swimmer-v2")
+    np.testing.assert_allclose(saved.generate(prefs).numpy(), thetas)
+
+
+SMALL = {"env_id": "MO-Swimmer-v2", "total_steps": 4 * 512 + 3 * 6 * 512 + 100,
+         "num_steps": 128, "num_minibatches": 4, "ppo_epochs": 2, "eval_num_prefs": 4,
+         "eval_interval": 2, "seed": 3}
+
+
+def _start(args: list[str]) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "hypermorl-train"), *args, "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def _wait_for_rows(run: Path, count: int, process: subprocess.Popen, timeout: float = 120) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if (run / "log.csv").exists() and len(_rows(run)) >= count:
+            return
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.05)
+    raise AssertionError("the run made no progress")
+
+
+def _check_completed(run: Path) -> None:
+    """Every iteration logged exactly once, and a valid final model."""
+    warmup, psl = TrainConfig(**SMALL).iterations(obj_dim=2)
+    assert warmup >= 3 and psl >= 2
+    rows = [r for r in _rows(run) if r["rollout_s"]]
+    keys = [(r["stage"], int(r["iteration"])) for r in rows]
+    assert keys == ([("warmup", i) for i in range(1, warmup + 1)]
+                    + [("psl", i) for i in range(1, psl + 1)])
+    model = HyperMORLModel.load(run / "model.pt", env_id="MO-Swimmer-v2")
+    assert model.training_config["total_steps"] == SMALL["total_steps"]
+
+
+def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
+    config = tmp_path / "small.yaml"
+    config.write_text(yaml.safe_dump(SMALL))
+    run = tmp_path / "run"
+    process = _start(["--config", str(config), "--out", str(run)])
+    _wait_for_rows(run, 3, process)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+    assert not (run / "model.pt").exists()
+    resumed = _start(["--out", str(run), "--resume"])
+    out, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, err
+    assert "done:" in out
+    _check_completed(run)
+
+    # The model it wrote evaluates with hypermorl-evaluate.
+    results = tmp_path / "results.json"
+    evaluate = subprocess.run([str(BIN / "hypermorl-evaluate"), "--model", str(run), "--out",
+                               str(results), "--num-prefs", "5", "--quiet"],
+                              capture_output=True, text=True, timeout=300)
+    assert evaluate.returncode == 0, evaluate.stderr
+    assert len(json.loads(results.read_text())["objectives"]) == 5
+
+
+def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
+    config = tmp_path / "small.yaml"
+    config.write_text(yaml.safe_dump(SMALL))
+    run = tmp_path / "run"
+    process = _start(["--config", str(config), "--out", str(run)])
+    _wait_for_rows(run, 2, process)
+    os.killpg(process.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 0, err
+    assert "--resume" in err
+    assert (run / "checkpoint.pt").is_file()
+    resumed = _start(["--out", str(run), "--resume"])
+    _, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, err
+    _check_completed(run)
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--env", "MO-Nope-v1", "--total-steps", "100000"], "unknown env id"),
+    (["--env", "MO-Swimmer-v2", "--total-steps", "1000"], "too small for one"),
+    (["--env", "MO-Swimmer-v2", "--resume"], "nothing to resume"),
+])
+def test_bad_input_is_one_line_before_any_work(tmp_path: Path, args, message) -> None:
+    result = subprocess.run([str(BIN / "hypermorl-train"), *args, "--out", str(tmp_path / "r")],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_bad_config_and_occupied_out_dir(tmp_path: Path) -> None:
+    config = tmp_path / "typo.yaml"
+    config.write_text("env_id: MO-Swimmer-v2\ntotal_step: 100000\n")
+    result = subprocess.run([str(BIN / "hypermorl-train"), "--config", str(config), "--out",
+                             str(tmp_path / "r")], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "unknown option(s) total_step" in result.stderr
+    occupied = tmp_path / "occupied"
+    occupied.mkdir()
+    (occupied / "notes.txt").write_text("keep me")
+    result = subprocess.run([str(BIN / "hypermorl-train"), "--env", "MO-Swimmer-v2", "--out",
+                             str(occupied)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "not empty" in result.stderr
+    assert (occupied / "notes.txt").read_text() == "keep me"

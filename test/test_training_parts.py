@@ -1,0 +1,129 @@
+"""The trainer's parts in isolation: sampler, GAE, reward scaling, the hypernet gradient."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hypermorl_ros.hypernet import Hypernet
+from hypermorl_ros.policy import PolicyLayout, initial_theta
+from hypermorl_ros.training.config import ConfigError, TrainConfig, from_dict
+from hypermorl_ros.training.ppo import Batch, ppo_losses
+from hypermorl_ros.training.rollout import Rollout, RewardScaler, compute_returns
+from hypermorl_ros.training.sampler import sample_preferences
+
+
+def test_sampler_statistics_two_objectives() -> None:
+    rng = np.random.default_rng(0)
+    samples = np.array([sample_preferences(2, 5, rng) for _ in range(3000)])
+    assert samples.shape == (3000, 6, 2)
+    np.testing.assert_allclose(samples.sum(-1), 1.0)
+    assert (samples >= 0).all()
+    # End slots are exactly the vertices about half of the time (spec §4.4) ...
+    assert abs((samples[:, 0, 0] == 0.0).mean() - 0.5) < 0.05
+    assert abs((samples[:, 5, 0] == 1.0).mean() - 0.5) < 0.05
+    # ... and inner slots are uniform within ±0.1 of their grid point.
+    for slot in range(1, 5):
+        w = samples[:, slot, 0]
+        assert w.min() >= slot / 5 - 0.1 - 1e-9 and w.max() <= slot / 5 + 0.1 + 1e-9
+        hist, _ = np.histogram(w, bins=4, range=(slot / 5 - 0.1, slot / 5 + 0.1))
+        assert hist.min() > 0.8 * hist.mean()
+
+
+def test_sampler_three_objectives() -> None:
+    rng = np.random.default_rng(1)
+    samples = np.array([sample_preferences(3, 4, rng) for _ in range(300)])
+    assert samples.shape == (300, 15, 3)
+    np.testing.assert_allclose(samples.sum(-1), 1.0)
+    assert (samples >= -1e-12).all()
+    # Every slot stays near its own grid point (cell half-width 1/8 per coordinate, +projection).
+    from hypermorl_ros.evaluation import preference_grid
+    grid = preference_grid(3, 4)
+    assert np.abs(samples - grid).max() < 0.25
+
+
+def _rollout(rewards, values, masks, bad_masks) -> Rollout:
+    def t(x):
+        return torch.tensor(x, dtype=torch.float64).reshape(len(x), 1, 1, -1).squeeze(-1)
+    r = torch.tensor(rewards, dtype=torch.float64).reshape(-1, 1, 1, 1)
+    v = torch.tensor(values, dtype=torch.float64).reshape(-1, 1, 1, 1)
+    T = r.shape[0]
+    return Rollout(torch.zeros(T, 1, 1, 1), torch.zeros(T, 1, 1, 1), torch.zeros(T, 1, 1), v, r,
+                   t(masks), t(bad_masks), np.zeros((1, 1)), 0)
+
+
+def test_gae_by_hand_with_termination_and_truncation() -> None:
+    gamma, lam = 0.9, 0.5
+    # Steps 0-1: an episode that terminates at step 1; step 2 hits the time limit; step 3 runs.
+    rollout = _rollout(rewards=[1.0, 2.0, 3.0, 4.0], values=[0.5, 0.4, 0.3, 0.2, 0.1],
+                       masks=[1, 1, 0, 0, 1], bad_masks=[1, 1, 1, 0, 1])
+    returns = compute_returns(rollout, gamma, lam)[:, 0, 0, 0]
+    a3 = 4.0 + gamma * 0.1 - 0.2
+    a2 = 0.0                       # truncation: no bootstrap, advantage 0 (proper time limits)
+    a1 = 2.0 - 0.4                 # terminal: no bootstrap
+    a0 = (1.0 + gamma * 0.4 - 0.5) + gamma * lam * a1
+    expected = torch.tensor([a0 + 0.5, a1 + 0.4, a2 + 0.3, a3 + 0.2], dtype=torch.float64)
+    torch.testing.assert_close(returns, expected)
+
+
+def test_reward_scaling_divides_by_return_std() -> None:
+    scaler = RewardScaler(num_envs=2, obj_dim=2, gamma=0.5, clip=10.0)
+    rewards = np.array([[1.0, 10.0], [1.0, 10.0]])
+    for _ in range(50):
+        scaled = scaler(rewards, np.array([False, False]))
+    # The discounted return converges to r / (1 - γ) = 2r: std shrinks, and both objectives
+    # get the same scaled value although their raw scales differ 10x.
+    assert scaled[0, 0] == pytest.approx(scaled[0, 1], rel=1e-4)  # (up to the prior var 1)
+    scaler(rewards, np.array([True, False]))
+    np.testing.assert_array_equal(scaler.discounted[0], 0.0)
+
+
+def test_hypernet_gradient_is_the_average_of_per_preference_gradients() -> None:
+    """Backprop of mean_k L_k(θ(ω_k)) equals the reference's surrogate Σ_k g_k·θ(ω_k) / K."""
+    torch.manual_seed(0)
+    layout = PolicyLayout(5, 2, 2, hidden=(8, 8))
+    hypernet = Hypernet(2, layout.n, d=4, hidden=(16, 16))
+    with torch.no_grad():
+        hypernet.b.copy_(initial_theta(layout))
+        hypernet.W.normal_(0.0, 0.05)
+    K, B = 3, 16
+    prefs = torch.tensor([[0.0, 1.0], [0.3, 0.7], [1.0, 0.0]], dtype=torch.float64)
+    d = torch.float64
+    batch = Batch(torch.randn(K, B, 5, dtype=d), torch.randn(K, B, 2, dtype=d),
+                  torch.randn(K, B, dtype=d) - 2.0, torch.randn(K, B, 2, dtype=d),
+                  torch.randn(K, B, 2, dtype=d), torch.randn(K, B, dtype=d))
+    kwargs = dict(clip=0.2, value_coef=0.5, entropy_coef=0.01)
+
+    hypernet.zero_grad()
+    losses, _ = ppo_losses(layout, hypernet(prefs), batch, **kwargs)
+    losses.mean().backward()
+    direct = [p.grad.clone() for p in hypernet.parameters()]
+
+    hypernet.zero_grad()
+    per_pref = []
+    for k in range(K):
+        theta = hypernet(prefs[k:k + 1]).detach().requires_grad_()
+        one = Batch(*(x[k:k + 1] for x in (batch.obs, batch.actions, batch.log_probs,
+                                           batch.values, batch.returns, batch.advantages)))
+        loss, _ = ppo_losses(layout, theta, one, **kwargs)
+        (grad,) = torch.autograd.grad(loss.sum(), theta)
+        per_pref.append(grad)
+    surrogate = (torch.cat(per_pref) * hypernet(prefs)).sum() / K
+    surrogate.backward()
+    for a, p in zip(direct, hypernet.parameters()):
+        torch.testing.assert_close(a, p.grad)
+    assert any(g.abs().sum() > 0 for g in direct)
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ConfigError, match="unknown option"):
+        from_dict({"env_id": "MO-Hopper-v2", "learning_rate": 1.0})
+    with pytest.raises(ConfigError, match="must be a number"):
+        from_dict({"total_steps": "lots"})
+    config = TrainConfig(env_id="MO-Hopper-v2", total_steps=10_000)
+    with pytest.raises(ConfigError, match="too small for one"):
+        config.validate(obj_dim=2)
+    assert TrainConfig(env_id="x", total_steps=48_000_000).iterations(2) == (878, 830)
+    assert TrainConfig(env_id="x", total_steps=120_000_000, pref_splits=4).iterations(3) == \
+        (2197, 830)
