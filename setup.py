@@ -20,6 +20,9 @@ ENTRY_POINTS = {
     "import_reference": ("hypermorl-import", "hypermorl_ros.cli.import_reference:main"),
     "rollout": ("hypermorl-rollout", "hypermorl_ros.cli.rollout:main"),
     "train": ("hypermorl-train", "hypermorl_ros.cli.train:main"),
+    "sim_bridge": ("hypermorl-sim-bridge", "hypermorl_ros.ros.sim_bridge:main"),
+    "controller": ("hypermorl-controller", "hypermorl_ros.ros.controller:main"),
+    "replay": ("hypermorl-replay", "hypermorl_ros.ros.replay:main"),
 }
 
 COLCON_STYLE_INSTALL = any(command in sys.argv[1:] for command in ("install", "develop"))

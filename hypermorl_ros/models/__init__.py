@@ -1,0 +1,18 @@
+"""Models shipped with the package: ``hypermorl_ros/models/<problem>/model.pt``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+DEFAULT_PROBLEM = "MO-Hopper-v2"
+MODELS = Path(__file__).resolve().parent
+
+
+def shipped_model_path(problem: str) -> Path | None:
+    path = MODELS / problem.removeprefix("hypermorl_ros/") / "model.pt"
+    return path if path.is_file() else None
+
+
+def default_model_path() -> Path | None:
+    """The default model (MO-Hopper-v2), if this installation ships it."""
+    return shipped_model_path(DEFAULT_PROBLEM)

@@ -1,0 +1,254 @@
+"""``controller``: a preference-conditioned effort controller served from a Hyper-MORL model.
+
+Subscribes to ``/preference`` (std_msgs/Float64MultiArray), ``/joint_states`` and, for robots
+with a free root, ``/odom``.  Every new joint state becomes the policy's observation (the
+problem's one observation function, joints matched by name), is normalized with the model's
+statistics, and the generated policy's mean action is published on
+``/effort_controller/commands`` (JointGroupEffortController convention).
+
+θ(ω) is generated once per preference change, not per step; with ``preference_ramp_time`` > 0
+the preference moves linearly to the new one over that time and θ follows it.  The active
+preference is published latched on ``~/active_preference`` and is also the ``preference``
+parameter; ``~/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz) reports the model, the
+preference, control latency and rejected messages.  Bad input never stops the controller:
+invalid preferences are rejected (the last valid one stays), unusable joint states give zero
+efforts, efforts are clamped to the actuator ranges and are never non-finite.
+
+With ``record`` set, the run is recorded to MCAP (rosbag2 layout): ``/preference``,
+``/joint_states``, ``/odom``, ``/objectives`` and the commands.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from hypermorl_ros.importer import load_model
+from hypermorl_ros.model_file import ModelFileError, file_sha256
+from hypermorl_ros.models import default_model_path
+from hypermorl_ros.ros.joints import StateError
+from hypermorl_ros.ros.message_definitions import type_name_of
+from hypermorl_ros.ros.node_main import run_node
+from hypermorl_ros.ros.recorder import McapRecorder, recording_path
+from hypermorl_ros.ros.sim_bridge import STATE_QOS, objectives_message
+from hypermorl_ros.serving import PolicyServer, PreferenceError, validate_preference
+
+LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Recording must not drop messages at 1 kHz: a deep reliable queue per recorded topic.
+RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
+
+
+class Controller(Node):
+    def __init__(self, **kwargs):
+        super().__init__("controller", **kwargs)
+        describe = ParameterDescriptor
+        self.declare_parameter("model", "", describe(
+            description="model file, run folder or reference checkpoint folder "
+                        "(empty: the shipped default model)", read_only=True))
+        self.declare_parameter("preference_ramp_time", 0.0, describe(
+            description="seconds over which ω moves linearly to a new preference (0: jump)"))
+        self.declare_parameter("state_timeout", 0.5, describe(
+            description="joint states older than this (s, node clock) give zero efforts"))
+        self.declare_parameter("record", "", describe(
+            description="MCAP recording: a .mcap path, a directory (time-stamped file) or "
+                        "empty (off)", read_only=True))
+        self.declare_parameter("command_topic", "/effort_controller/commands", describe(
+            description="where efforts are published", read_only=True))
+
+        path = self.get_parameter("model").value or default_model_path()
+        if not path:
+            raise ValueError("no model: set -p model:=PATH (no shipped default model found)")
+        try:
+            model = load_model(path)
+        except ModelFileError as exc:
+            raise ValueError(str(exc)) from None
+        self.server = PolicyServer(model)
+        self.model_path = str(path)
+        self.obj_dim = model.obj_dim
+        self.declare_parameter("preference", [1.0 / model.obj_dim] * model.obj_dim, describe(
+            description="the active preference ω (normalized to sum 1); default: equal"))
+        self.rejected_preferences = 0
+        self.rejected_states = 0
+        self.commands_sent = 0
+        self.latencies: deque[float] = deque(maxlen=2000)
+        self.odometry = None
+        self.ramp: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self._setting_parameter = False
+
+        command_topic = self.get_parameter("command_topic").value
+        self.command_pub = self.create_publisher(Float64MultiArray, command_topic, STATE_QOS)
+        self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
+                                                LATCHED_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
+        self.create_subscription(Float64MultiArray, "/preference", self.on_preference,
+                                 STATE_QOS)
+        self.create_subscription(JointState, "/joint_states", self.on_joint_state, STATE_QOS)
+        if self.server.joints.free_qpos_adr is not None:
+            self.create_subscription(Odometry, "/odom", self.on_odometry, STATE_QOS)
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self.publish_status, clock=steady)
+
+        self.recorder = None
+        try:
+            initial = validate_preference(self.get_parameter("preference").value, self.obj_dim)
+        except PreferenceError as exc:
+            raise ValueError(f"parameter preference: {exc}") from None
+        self.apply_preference(initial, ramp=False)
+        self.recorder = self.start_recording(command_topic)
+        if self.recorder is not None:
+            self.create_timer(0.1, self.recorder.flush, clock=steady)
+        self.get_logger().info(
+            f"serving {model.env_id} from {self.model_path}; commands on {command_topic} for "
+            f"[{', '.join(self.server.joints.command_joints)}]"
+            + (f"; recording to {self.recorder.path}" if self.recorder else ""))
+
+    # -- preferences ------------------------------------------------------------------------
+
+    def apply_preference(self, target: np.ndarray, ramp: bool = True) -> None:
+        ramp_time = float(self.get_parameter("preference_ramp_time").value)
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if ramp and ramp_time > 0:
+            self.ramp = (self.server.preference.copy(), target, now, ramp_time)
+        else:
+            self.ramp = None
+            self.server.set_preference(target)
+        self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
+        self._setting_parameter = True
+        try:
+            self.set_parameters([Parameter("preference", Parameter.Type.DOUBLE_ARRAY,
+                                           [float(x) for x in target])])
+        finally:
+            self._setting_parameter = False
+
+    def advance_ramp(self) -> None:
+        if self.ramp is None:
+            return
+        start, target, t0, duration = self.ramp
+        fraction = min(1.0, max(0.0, (self.get_clock().now().nanoseconds * 1e-9 - t0)
+                                / duration))
+        self.server.set_preference((1.0 - fraction) * start + fraction * target)
+        if fraction >= 1.0:
+            self.ramp = None
+
+    def on_preference(self, msg: Float64MultiArray) -> None:
+        try:
+            target = validate_preference(msg.data, self.obj_dim)
+        except PreferenceError as exc:
+            self.rejected_preferences += 1
+            self.get_logger().warning(f"rejected preference {list(msg.data)[:8]}: {exc}; "
+                                      "keeping the last valid one", throttle_duration_sec=1.0)
+            return
+        self.apply_preference(target)
+
+    def on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name == "preference" and not self._setting_parameter:
+                try:
+                    target = validate_preference(parameter.value, self.obj_dim)
+                except PreferenceError as exc:
+                    self.rejected_preferences += 1
+                    return SetParametersResult(successful=False, reason=str(exc))
+                self.apply_preference(target)
+        return SetParametersResult(successful=True)
+
+    # -- control ----------------------------------------------------------------------------
+
+    def on_odometry(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        v, w = msg.twist.twist.linear, msg.twist.twist.angular
+        self.odometry = (np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]),
+                         np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z]))
+
+    def on_joint_state(self, msg: JointState) -> None:
+        received = time.perf_counter()
+        self.advance_ramp()
+        efforts = np.zeros(len(self.server.low))
+        try:
+            age = (self.get_clock().now().nanoseconds
+                   - (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)) * 1e-9
+            if age > float(self.get_parameter("state_timeout").value):
+                raise StateError(f"joint state is {age:.3f} s old")
+            efforts = self.server.act(msg.name, msg.position, msg.velocity, msg.effort,
+                                      self.odometry)
+        except (StateError, ValueError, TypeError, IndexError) as exc:
+            self.rejected_states += 1
+            self.get_logger().warning(f"zero efforts: {exc}", throttle_duration_sec=1.0)
+        self.command_pub.publish(Float64MultiArray(data=efforts.tolist()))
+        self.commands_sent += 1
+        self.latencies.append(time.perf_counter() - received)
+
+    # -- status and recording ---------------------------------------------------------------
+
+    def publish_status(self) -> None:
+        latency = np.array(self.latencies) * 1e3 if self.latencies else np.zeros(1)
+        values = {
+            "model": self.model_path,
+            "env_id": self.server.model.env_id,
+            "preference": " ".join(f"{x:.4f}" for x in self.server.preference),
+            "latency_p50_ms": f"{np.percentile(latency, 50):.3f}",
+            "latency_p99_ms": f"{np.percentile(latency, 99):.3f}",
+            "commands_sent": str(self.commands_sent),
+            "rejected_preferences": str(self.rejected_preferences),
+            "rejected_states": str(self.rejected_states),
+        }
+        if self.recorder is not None:
+            values["recording"] = f"{self.recorder.path} ({self.recorder.count} messages)"
+        status = DiagnosticStatus(name="hypermorl_ros/controller", hardware_id="",
+                                  level=DiagnosticStatus.OK, message="serving",
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.status_pub.publish(msg)
+
+    def start_recording(self, command_topic: str) -> McapRecorder | None:
+        target = self.get_parameter("record").value
+        if not target:
+            return None
+        path = recording_path(target)
+        identity = file_sha256(self.model_path) if os.path.isfile(self.model_path) else ""
+        recorder = McapRecorder(path, {
+            "model": self.model_path, "model_sha256": identity,
+            "env_id": self.server.model.env_id, "model_source": self.server.model.source,
+            "objective_names": ",".join(self.server.model.objective_names)})
+        topics = [("/preference", Float64MultiArray), ("/joint_states", JointState),
+                  ("/objectives", Float64MultiArray), (command_topic, Float64MultiArray)]
+        if self.server.joints.free_qpos_adr is not None:
+            topics.append(("/odom", Odometry))
+        for topic, msg_type in topics:
+            recorder.add_topic(topic, type_name_of(msg_type), STATE_QOS)
+            self.create_subscription(msg_type, topic, self._recording_callback(recorder, topic),
+                                     RECORD_QOS, raw=True)
+        return recorder
+
+    @staticmethod
+    def _recording_callback(recorder: McapRecorder, topic: str):
+        def record(data: bytes, info: dict) -> None:
+            recorder.write(topic, data, publish_time_ns=info.get("source_timestamp"))
+        return record
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(Controller, "controller", __doc__, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""Recording serialized ROS messages to MCAP with rosbag2's layout.
+
+Layout (what ``ros2 bag record -s mcap`` writes): profile ``ros2``; one ``ros2msg`` schema per
+type holding the full definition; ``cdr`` channels whose metadata carries
+``offered_qos_profiles`` and ``topic_type_hash``; plus a ``hypermorl`` metadata record naming
+the model that produced the run.  Messages are stored exactly as received (raw CDR bytes).
+
+Chunks are small and the file is flushed from a timer, so a recorder killed with SIGKILL leaves
+a file readable up to its last complete chunk (:func:`hypermorl_ros.ros.bag.read_messages`
+reads such a file); a normal close writes the summary and footer.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer
+from rclpy.qos import QoSProfile
+
+from hypermorl_ros.ros.message_definitions import message_definition, type_hash
+
+CHUNK_SIZE = 64 * 1024
+
+# rosbag2 writes an infinite duration as the largest representable time.
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+
+
+def qos_yaml(qos: QoSProfile) -> str:
+    """``offered_qos_profiles`` metadata for one publisher, in rosbag2's YAML form."""
+    def duration(value) -> dict:
+        ns = value.nanoseconds
+        return _INFINITE if ns <= 0 or ns >= 2**63 - 1 else {"sec": ns // 10**9,
+                                                             "nsec": ns % 10**9}
+
+    def name(policy) -> str:
+        return policy.name.lower()
+
+    lines = [
+        f"- history: {name(qos.history)}",
+        f"  depth: {qos.depth}",
+        f"  reliability: {name(qos.reliability)}",
+        f"  durability: {name(qos.durability)}",
+    ]
+    for key, value in (("deadline", qos.deadline), ("lifespan", qos.lifespan)):
+        d = duration(value)
+        lines += [f"  {key}:", f"    sec: {d['sec']}", f"    nsec: {d['nsec']}"]
+    lines.append(f"  liveliness: {name(qos.liveliness)}")
+    d = duration(qos.liveliness_lease_duration)
+    lines += ["  liveliness_lease_duration:", f"    sec: {d['sec']}", f"    nsec: {d['nsec']}",
+              "  avoid_ros_namespace_conventions: false"]
+    return "\n".join(lines)
+
+
+def recording_path(target: str | os.PathLike) -> Path:
+    """A file path for ``record``: a ``.mcap`` path as given, a directory gets a stamped file."""
+    target = Path(target)
+    if target.suffix == ".mcap":
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return target
+    target.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    return target / f"hypermorl_{stamp}.mcap"
+
+
+class McapRecorder:
+    """Thread-safe MCAP writer of raw CDR messages; ``close()`` finalizes the file."""
+
+    def __init__(self, path: str | os.PathLike, metadata: dict[str, str],
+                 chunk_size: int = CHUNK_SIZE):
+        from hypermorl_ros import __version__
+
+        self.path = Path(path)
+        self._file = open(self.path, "wb")
+        self._writer = Writer(self._file, chunk_size=chunk_size,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library=f"hypermorl_ros {__version__}")
+        self._writer.add_metadata("hypermorl", {k: str(v) for k, v in metadata.items()})
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._sequence: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self.count = 0
+        self._closed = False
+
+    def add_topic(self, topic: str, type_name: str, qos: QoSProfile) -> None:
+        with self._lock:
+            if type_name not in self._schemas:
+                self._schemas[type_name] = self._writer.register_schema(
+                    name=type_name, encoding="ros2msg",
+                    data=message_definition(type_name).encode())
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="cdr", schema_id=self._schemas[type_name],
+                metadata={"offered_qos_profiles": qos_yaml(qos),
+                          "topic_type_hash": type_hash(type_name)})
+            self._sequence[topic] = 0
+
+    def write(self, topic: str, data: bytes, log_time_ns: int | None = None,
+              publish_time_ns: int | None = None) -> None:
+        log_time = time.time_ns() if log_time_ns is None else log_time_ns
+        with self._lock:
+            if self._closed:
+                return
+            sequence = self._sequence[topic]
+            self._sequence[topic] = sequence + 1
+            self._writer.add_message(self._channels[topic], log_time=log_time, data=data,
+                                     publish_time=publish_time_ns or log_time, sequence=sequence)
+            self.count += 1
+
+    def flush(self) -> None:
+        """Hand completed chunks to the OS (call periodically)."""
+        with self._lock:
+            if not self._closed:
+                self._file.flush()
+
+    def close(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._writer.finish()
+            self._file.close()

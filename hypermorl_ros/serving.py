@@ -1,0 +1,84 @@
+"""Serving a learned Pareto set: preference in, policy out, joint states in, efforts out.
+
+:class:`PolicyServer` is the controller without ROS: it validates preferences, generates
+θ(ω) once per preference (not per step), rebuilds the policy observation from joint states with
+the problem's one observation function, and returns efforts that are always finite and inside
+the actuator ranges.  The ROS ``controller`` node is a thin layer over it.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import torch
+
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs.models import build_model
+from hypermorl_ros.model_file import HyperMORLModel
+from hypermorl_ros.policy import action_mean
+from hypermorl_ros.ros.joints import JointMap, StateError
+
+
+class PreferenceError(ValueError):
+    """A preference that cannot be used; the message says why."""
+
+
+def validate_preference(values, obj_dim: int) -> np.ndarray:
+    """A preference normalized to sum 1, or :class:`PreferenceError` saying what is wrong."""
+    try:
+        w = np.asarray(values, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise PreferenceError("not a list of numbers") from None
+    if w.size != obj_dim:
+        raise PreferenceError(f"{w.size} entries, the model has {obj_dim} objectives")
+    if not np.isfinite(w).all():
+        raise PreferenceError("non-finite entry")
+    if (w < 0).any():
+        raise PreferenceError("negative entry")
+    if w.sum() <= 0:
+        raise PreferenceError("all entries are zero")
+    return w / w.sum()
+
+
+class PolicyServer:
+    """A model, bound to the MuJoCo model of its problem."""
+
+    def __init__(self, model: HyperMORLModel):
+        self.model = model
+        self.problem = problem_for(model.env_id)
+        if self.problem is None:
+            raise ValueError(f"{model.env_id} is not one of the benchmark problems; the "
+                             "controller serves those (it needs their joint layout)")
+        self.mj_model = build_model(self.problem.robot)
+        self.mj_data = mujoco.MjData(self.mj_model)
+        self.joints = JointMap.from_model(self.mj_model)
+        self.low, self.high = self.joints.ctrl_low, self.joints.ctrl_high
+        self.preference = np.full(model.obj_dim, 1.0 / model.obj_dim)
+        self._params: dict[str, torch.Tensor] = {}
+        self.set_preference(self.preference)
+
+    def set_preference(self, preference: np.ndarray) -> None:
+        """Generate θ(ω) for an already-validated preference."""
+        self.preference = np.asarray(preference, dtype=np.float64)
+        with torch.no_grad():
+            theta = self.model.generate(self.preference[None])
+        self._params = self.model.layout.split(theta)  # (1, ...) each
+
+    def observation(self, names, positions, velocities, efforts, odometry=None) -> np.ndarray:
+        self.joints.load(self.mj_model, self.mj_data, names, positions, velocities, efforts,
+                         odometry)
+        return self.problem.observe(self.mj_model, self.mj_data)
+
+    def act(self, names, positions, velocities, efforts, odometry=None) -> np.ndarray:
+        """Efforts for one joint state (the deterministic action), clamped to the ranges.
+
+        Raises :class:`StateError` for a state that cannot be used; never returns non-finite
+        values (a non-finite policy output becomes zeros).
+        """
+        obs = self.observation(names, positions, velocities, efforts, odometry)
+        x = torch.as_tensor(self.model.normalize(obs)).reshape(1, 1, -1)
+        with torch.no_grad():
+            action = action_mean(self.model.layout, self._params, x).numpy().reshape(-1)
+        if not np.isfinite(action).all():
+            return np.zeros_like(action)
+        return np.minimum(np.maximum(action, self.low), self.high)

@@ -1,0 +1,74 @@
+"""Real rclpy over loopback DDS for tests: node processes and an in-test probe node."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Callable, Iterator
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+BIN = Path(sys.executable).parent
+
+
+def start_node(executable: str, *parameters: str, log: Path | None = None) -> subprocess.Popen:
+    """``hypermorl-<executable> --ros-args -p a:=b ...`` in its own process group."""
+    args = [str(BIN / f"hypermorl-{executable}"), "--ros-args"]
+    for parameter in parameters:
+        args += ["-p", parameter]
+    output = open(log, "w") if log else subprocess.DEVNULL
+    return subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def stop_node(process: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20) -> int:
+    if process.poll() is None:
+        os.killpg(process.pid, sig)
+    try:
+        return process.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        return process.wait()
+
+
+class Probe:
+    """A node inside the test, spun by hand in bounded loops."""
+
+    def __init__(self, node: Node, executor: SingleThreadedExecutor):
+        self.node, self.executor = node, executor
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float = 30.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return condition()
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+
+@contextmanager
+def probe_node(name: str = "probe") -> Iterator[Probe]:
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield Probe(node, executor)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -1,0 +1,59 @@
+"""The sim bridge and the controller in separate processes close the loop over loopback DDS."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.qos import QoSProfile
+from std_msgs.msg import Float64MultiArray
+
+from hypermorl_ros.evaluation import rollout_deterministic
+from hypermorl_ros.importer import import_reference
+from reference_data import reference_path
+from ros_helpers import probe_node, start_node, stop_node
+
+
+@pytest.fixture(scope="module")
+def swimmer_model(tmp_path_factory) -> Path:
+    """The authors' pretrained MO-Swimmer-v2 hypernet, imported (a model that really trades)."""
+    model = import_reference(reference_path("upstream-checkpoints", "MO-Swimmer-v2"))
+    return model.save(tmp_path_factory.mktemp("model") / "model.pt")
+
+
+def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path) -> None:
+    bridge = start_node("sim-bridge", "problem:=MO-Swimmer-v2", "lockstep:=true",
+                        log=tmp_path / "bridge.log")
+    controller = start_node("controller", f"model:={swimmer_model}", "preference:=[1.0, 0.0]",
+                            "use_sim_time:=true", log=tmp_path / "controller.log")
+    episodes: list[np.ndarray] = []
+    try:
+        with probe_node() as probe:
+            probe.node.create_subscription(
+                Float64MultiArray, "/sim_bridge/episode_return",
+                lambda msg: episodes.append(np.array(msg.data)), QoSProfile(depth=10))
+            pub = probe.node.create_publisher(Float64MultiArray, "/preference",
+                                              QoSProfile(depth=10))
+            assert probe.spin_until(lambda: len(episodes) >= 1, timeout=120), \
+                (tmp_path / "controller.log").read_text()
+            assert probe.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+            pub.publish(Float64MultiArray(data=[0.0, 1.0]))
+            # Episode 2 switches preference midway; episode 3 runs on (0, 1) throughout.
+            assert probe.spin_until(lambda: len(episodes) >= 3, timeout=120)
+    finally:
+        assert stop_node(controller) == 0
+        assert stop_node(bridge) == 0
+
+    from hypermorl_ros.model_file import HyperMORLModel
+    model = HyperMORLModel.load(swimmer_model)
+    prefs = np.array([[1.0, 0.0], [0.0, 1.0]])
+    expected = rollout_deterministic("MO-Swimmer-v2", model.layout,
+                                     model.generate(prefs).numpy(), model.obs_mean,
+                                     model.obs_var).objectives
+    fast, frugal = episodes[0], episodes[2]
+    print("closed loop", fast, frugal, "evaluate", expected)
+    assert fast[0] > frugal[0] and frugal[1] > fast[1]  # the trade-off follows ω
+    # Lockstep makes the loop the evaluator's rollout: same numbers up to float round-off.
+    np.testing.assert_allclose(fast, expected[0], rtol=1e-6)
+    np.testing.assert_allclose(frugal, expected[1], rtol=1e-6)

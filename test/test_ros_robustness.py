@@ -1,0 +1,176 @@
+"""The controller under malformed input, and its preference handling, over real DDS."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from hypermorl_ros.envs import make_env
+from hypermorl_ros.hypernet import Hypernet
+from hypermorl_ros.model_file import HyperMORLModel
+from hypermorl_ros.policy import PolicyLayout, initial_theta
+from ros_helpers import probe_node, start_node, stop_node
+
+JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints
+
+
+def random_swimmer_model(path: Path) -> Path:
+    """An untrained but well-formed MO-Swimmer-v2 model with preference-dependent θ."""
+    torch.manual_seed(0)
+    layout = PolicyLayout(8, 2, 2)
+    hypernet = Hypernet(2, layout.n)
+    with torch.no_grad():
+        hypernet.b.copy_(initial_theta(layout, torch.Generator().manual_seed(0)))
+        hypernet.W.normal_(0.0, 0.3)
+    model = HyperMORLModel("MO-Swimmer-v2", ["speed", "energy efficiency"], layout, hypernet,
+                           obs_mean=np.zeros(8), obs_var=np.ones(8))
+    return model.save(path)
+
+
+def valid_state(rng: np.random.Generator) -> JointState:
+    msg = JointState(name=list(JOINTS))
+    msg.position = rng.uniform(-1, 1, 5).tolist()
+    msg.velocity = rng.uniform(-3, 3, 5).tolist()
+    return msg
+
+
+def malformed_states(rng: np.random.Generator, count: int):
+    kinds = ["missing", "nan", "inf", "lengths", "names", "stale", "empty", "huge", "dupes"]
+    for i in range(count):
+        msg, kind = valid_state(rng), kinds[i % len(kinds)]
+        if kind == "missing":
+            keep = sorted(rng.choice(5, size=int(rng.integers(0, 5)), replace=False))
+            msg.name = [JOINTS[k] for k in keep]
+            msg.position = [msg.position[k] for k in keep]
+            msg.velocity = [msg.velocity[k] for k in keep]
+        elif kind == "nan":
+            msg.position[int(rng.integers(5))] = math.nan
+        elif kind == "inf":
+            msg.velocity[int(rng.integers(5))] = -math.inf
+        elif kind == "lengths":
+            msg.position = msg.position[: int(rng.integers(0, 5))]
+        elif kind == "names":
+            msg.name = [f"joint_{k}" for k in range(5)]
+        elif kind == "stale":
+            msg.header.stamp = Time(sec=1)  # long ago (the node clock is wall time here)
+        elif kind == "empty":
+            msg = JointState()
+        elif kind == "huge":
+            msg.position = (rng.normal(size=5) * 1e300).tolist()
+        elif kind == "dupes":
+            msg.name = [JOINTS[0]] * 5
+        yield msg
+
+
+def malformed_preferences(rng: np.random.Generator, count: int):
+    for i in range(count):
+        kind = i % 6
+        if kind == 0:
+            data = rng.uniform(0, 1, int(rng.choice([0, 1, 3, 7]))).tolist()
+        elif kind == 1:
+            data = [math.nan, 0.5]
+        elif kind == 2:
+            data = [math.inf, 1.0]
+        elif kind == 3:
+            data = [-0.5, 1.5]
+        elif kind == 4:
+            data = [0.0, 0.0]
+        else:
+            data = [-math.inf, math.nan]
+        yield Float64MultiArray(data=data)
+
+
+def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
+    model = random_swimmer_model(tmp_path / "model.pt")
+    controller = start_node("controller", f"model:={model}", "use_sim_time:=false",
+                            "state_timeout:=5.0", log=tmp_path / "controller.log")
+    low, high = make_env("MO-Swimmer-v2").action_space.low, make_env("MO-Swimmer-v2").action_space.high
+    commands: list[list[float]] = []
+    active: list[list[float]] = []
+    status: list[DiagnosticArray] = []
+    rng = np.random.default_rng(0)
+    try:
+        with probe_node() as probe:
+            node = probe.node
+            node.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                     lambda m: commands.append(list(m.data)),
+                                     QoSProfile(depth=1000))
+            node.create_subscription(
+                Float64MultiArray, "/controller/active_preference",
+                lambda m: active.append(list(m.data)),
+                QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            node.create_subscription(DiagnosticArray, "/controller/status", status.append,
+                                     QoSProfile(depth=10))
+            states = node.create_publisher(JointState, "/joint_states", QoSProfile(depth=100))
+            prefs = node.create_publisher(Float64MultiArray, "/preference", QoSProfile(depth=100))
+            assert probe.spin_until(lambda: states.get_subscription_count() > 0
+                                    and prefs.get_subscription_count() > 0, timeout=60)
+            assert probe.spin_until(lambda: active == [[0.5, 0.5]], timeout=20)
+
+            now = node.get_clock().now().to_msg()
+            bad_states = malformed_states(rng, 5000)
+            bad_prefs = malformed_preferences(rng, 5000)
+            for i, (state, pref) in enumerate(zip(bad_states, bad_prefs)):
+                if state.header.stamp.sec == 0:
+                    state.header.stamp = now
+                states.publish(state)
+                prefs.publish(pref)
+                if i % 50 == 0:
+                    probe.spin_for(0.005)
+            probe.spin_for(2.0)
+
+            # Valid input is still answered, and the last valid preference is unchanged.
+            assert active[-1] == [0.5, 0.5]
+            count = len(commands)
+            good = valid_state(rng)
+            good.header.stamp = node.get_clock().now().to_msg()
+            states.publish(good)
+            assert probe.spin_until(lambda: len(commands) > count, timeout=10)
+            zero_pref = list(commands[-1])
+            prefs.publish(Float64MultiArray(data=[3.0, 1.0]))  # normalized to (0.75, 0.25)
+            assert probe.spin_until(lambda: active[-1] == [0.75, 0.25], timeout=10)
+            good.header.stamp = node.get_clock().now().to_msg()
+            states.publish(good)
+            assert probe.spin_until(lambda: len(commands) > count + 1, timeout=10)
+            assert commands[-1] != zero_pref  # a new θ for the new preference
+
+            # The preference is also a runtime parameter, validated the same way.
+            client = node.create_client(SetParameters, "/controller/set_parameters")
+            assert client.wait_for_service(timeout_sec=10)
+
+            def set_preference(values):
+                request = SetParameters.Request(parameters=[
+                    Parameter("preference", Parameter.Type.DOUBLE_ARRAY, values).to_parameter_msg()])
+                future = client.call_async(request)
+                assert probe.spin_until(future.done, timeout=10)
+                return future.result().results[0]
+
+            assert not set_preference([-1.0, 2.0]).successful
+            assert set_preference([0.0, 2.0]).successful
+            assert probe.spin_until(lambda: active[-1] == [0.0, 1.0], timeout=10)
+            seen = len(status)
+            assert probe.spin_until(lambda: len(status) > seen, timeout=5)
+            assert controller.poll() is None
+    finally:
+        assert stop_node(controller) == 0
+
+    # The controller keeps the latest messages (queue depth 10), so it sees a share of the
+    # 10,000 sent; every one it saw was rejected with a reason.
+    values = {kv.key: kv.value for kv in status[-1].status[0].values}
+    assert int(values["rejected_preferences"]) >= 200
+    assert int(values["rejected_states"]) >= 200
+    array = np.array(commands)
+    assert len(array) > 200
+    assert np.isfinite(array).all()
+    assert (array >= low - 1e-12).all() and (array <= high + 1e-12).all()
