@@ -29,4 +29,10 @@ class Hypernet(nn.Module):
         self.obj_dim, self.n, self.d, self.hidden = obj_dim, n, d, tuple(hidden)
 
     def forward(self, preferences: torch.Tensor) -> torch.Tensor:
-        return self.pref_mlp(preferences) @ self.W + self.b
+        # The layers are applied functionally: a preference change in the ROS controller must
+        # be cheap, and nn.Module call overhead is most of the cost at this size.
+        x = preferences
+        for layer in self.pref_mlp:
+            x = (torch.nn.functional.linear(x, layer.weight, layer.bias)
+                 if isinstance(layer, nn.Linear) else torch.relu(x))
+        return torch.addmm(self.b, x, self.W) if x.dim() == 2 else x @ self.W + self.b

@@ -54,17 +54,17 @@ class PolicyLayout:
         """The number of policy parameters the hypernet generates (actor, critic and log-std)."""
         return sum(math.prod(shape) for _, shape in self.entries)
 
+    @cached_property
+    def sizes(self) -> tuple[int, ...]:
+        return tuple(math.prod(shape) for _, shape in self.entries)
+
     def split(self, theta: torch.Tensor) -> Params:
         """Views of θ (shape ``(..., n)``) as named tensors of shape ``(..., *entry_shape)``."""
         if theta.shape[-1] != self.n:
             raise ValueError(f"theta has {theta.shape[-1]} entries, the layout needs {self.n}")
-        params, offset = {}, 0
         batch = theta.shape[:-1]
-        for name, shape in self.entries:
-            size = math.prod(shape)
-            params[name] = theta[..., offset:offset + size].reshape(*batch, *shape)
-            offset += size
-        return params
+        return {name: part.reshape(*batch, *shape)
+                for (name, shape), part in zip(self.entries, torch.split(theta, self.sizes, -1))}
 
     def to_dict(self) -> dict:
         return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "obj_dim": self.obj_dim,

@@ -54,19 +54,20 @@ class PolicyServer:
         self.joints = JointMap.from_model(self.mj_model)
         self.low, self.high = self.joints.ctrl_low, self.joints.ctrl_high
         self.preference = np.full(model.obj_dim, 1.0 / model.obj_dim)
-        self._params: dict[str, torch.Tensor] = {}
+        # θ lives in one buffer whose named views are made once; a preference change only
+        # overwrites the buffer, which keeps it well under the 0.2 ms budget.
+        self._theta = torch.zeros(1, model.layout.n, dtype=torch.float64)
+        self._params = model.layout.split(self._theta)
         self.set_preference(self.preference)
 
     def set_preference(self, preference: np.ndarray) -> None:
         """Generate θ(ω) for an already-validated preference."""
         self.preference = np.asarray(preference, dtype=np.float64)
-        with torch.no_grad():
-            theta = self.model.generate(self.preference[None])
-        self._params = self.model.layout.split(theta)  # (1, ...) each
+        self._theta.copy_(self.model.generate(self.preference[None]))
 
     def observation(self, names, positions, velocities, efforts, odometry=None) -> np.ndarray:
         self.joints.load(self.mj_model, self.mj_data, names, positions, velocities, efforts,
-                         odometry)
+                         odometry, forward=self.problem.observe_needs_forward)
         return self.problem.observe(self.mj_model, self.mj_data)
 
     def act(self, names, positions, velocities, efforts, odometry=None) -> np.ndarray:

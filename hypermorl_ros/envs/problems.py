@@ -42,6 +42,10 @@ class Problem:
     max_episode_steps: int = 500
     clip_action: bool = True
     reset_noise: float = 0.0
+    # Whether `observe` reads quantities that mj_forward derives (inertias, velocities of
+    # bodies, actuator forces), not just qpos/qvel: a controller rebuilding the state must then
+    # run mj_forward first.
+    observe_needs_forward: bool = False
 
     @property
     def obj_dim(self) -> int:
@@ -202,7 +206,8 @@ PROBLEMS: dict[str, Problem] = {
                 _qpos0, objectives_hopper_v2, terminated_hopper),
         Problem("MO-Humanoid-v2", "humanoid", 5, _SPEED_ENERGY, observe_humanoid,
                 _mass_center_x, objectives_humanoid, terminated_humanoid,
-                max_episode_steps=1000, clip_action=False, reset_noise=0.01),
+                max_episode_steps=1000, clip_action=False, reset_noise=0.01,
+                observe_needs_forward=True),
         Problem("MO-Hopper-v3", "hopper", 5, ("speed", "jump height", "energy efficiency"),
                 observe_planar_legged, _qpos0, objectives_hopper_v3, terminated_hopper),
     )

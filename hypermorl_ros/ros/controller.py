@@ -88,6 +88,7 @@ class Controller(Node):
         self.odometry = None
         self.ramp: tuple[np.ndarray, np.ndarray, float, float] | None = None
         self._setting_parameter = False
+        self.state_timeout = float(self.get_parameter("state_timeout").value)
 
         command_topic = self.get_parameter("command_topic").value
         self.command_pub = self.create_publisher(Float64MultiArray, command_topic, STATE_QOS)
@@ -157,6 +158,8 @@ class Controller(Node):
 
     def on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         for parameter in parameters:
+            if parameter.name == "state_timeout":
+                self.state_timeout = float(parameter.value)
             if parameter.name == "preference" and not self._setting_parameter:
                 try:
                     target = validate_preference(parameter.value, self.obj_dim)
@@ -181,7 +184,7 @@ class Controller(Node):
         try:
             age = (self.get_clock().now().nanoseconds
                    - (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)) * 1e-9
-            if age > float(self.get_parameter("state_timeout").value):
+            if age > self.state_timeout:
                 raise StateError(f"joint state is {age:.3f} s old")
             efforts = self.server.act(msg.name, msg.position, msg.velocity, msg.effort,
                                       self.odometry)

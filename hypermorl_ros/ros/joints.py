@@ -83,24 +83,29 @@ class JointMap:
     # -- controller side --------------------------------------------------------------------
 
     def load(self, model: mujoco.MjModel, data: mujoco.MjData, names: list[str],
-             positions, velocities, efforts, odometry=None) -> None:
-        """Write a joint-state message (and odometry) into ``data`` and run ``mj_forward``.
+             positions, velocities, efforts, odometry=None, forward: bool = True) -> None:
+        """Write a joint-state message (and odometry) into ``data``; ``mj_forward`` if asked.
 
         Joints are matched by name, in any order; every joint of the model must be present
         and finite.  Efforts become the actuator controls (effort / gear), which is what the
-        Humanoid observation reads back as ``qfrc_actuator``.
+        Humanoid observation reads back as ``qfrc_actuator`` after ``mj_forward``.
         """
-        index = self.index
         if len(positions) != len(names) or len(velocities) != len(names):
             raise StateError(f"{len(names)} names but {len(positions)} positions and "
                              f"{len(velocities)} velocities")
-        found = {name: i for i, name in enumerate(names) if name in index}
-        missing = [name for name in self.names if name not in found]
-        if missing:
-            raise StateError(f"joint state lacks joint(s) {', '.join(missing)}")
-        order = np.array([found[name] for name in self.names], dtype=int)
-        pos = np.asarray(positions, dtype=np.float64)[order]
-        vel = np.asarray(velocities, dtype=np.float64)[order]
+        if tuple(names) == self.names:  # the usual case: our own bridge's order
+            found = {name: i for i, name in enumerate(names)}
+            pos = np.asarray(positions, dtype=np.float64)
+            vel = np.asarray(velocities, dtype=np.float64)
+        else:
+            index = self.index
+            found = {name: i for i, name in enumerate(names) if name in index}
+            missing = [name for name in self.names if name not in found]
+            if missing:
+                raise StateError(f"joint state lacks joint(s) {', '.join(missing)}")
+            order = np.array([found[name] for name in self.names], dtype=int)
+            pos = np.asarray(positions, dtype=np.float64)[order]
+            vel = np.asarray(velocities, dtype=np.float64)[order]
         if not (np.isfinite(pos).all() and np.isfinite(vel).all()):
             raise StateError("joint state holds non-finite values")
         data.qpos[self.qpos_adr], data.qvel[self.dof_adr] = pos, vel
@@ -125,4 +130,5 @@ class JointMap:
             ctrl = np.array([by_joint[name] for name in self.command_joints]) / self.gear
             if np.isfinite(ctrl).all():
                 data.ctrl[:] = ctrl
-        mujoco.mj_forward(model, data)
+        if forward:
+            mujoco.mj_forward(model, data)

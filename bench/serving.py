@@ -1,0 +1,207 @@
+"""Serving speed: θ generation, cross-process control latency, and MCAP recorder throughput.
+
+    python bench/serving.py [--problem MO-Hopper-v2] [--messages 2000]
+
+Each figure comes with a baseline measured in the same run:
+(a) preference change -> new θ ready, against one control step of the generated policy;
+(b) /joint_states published -> command received, across processes over loopback DDS at the
+    problem's control rate (p50 / p99), against an echo node that answers with no work;
+(c) recorder throughput of serialized JointState messages, against mcap's bare Writer.
+The model is an untrained hypernet of the problem's real size (speed does not depend on it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hypermorl_ros.envs import make_env, problem_for
+from hypermorl_ros.hypernet import Hypernet
+from hypermorl_ros.model_file import HyperMORLModel
+from hypermorl_ros.policy import PolicyLayout, initial_theta
+from hypermorl_ros.serving import PolicyServer
+
+ECHO = """
+import rclpy
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+rclpy.init()
+node = rclpy.create_node("echo")
+pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", QoSProfile(depth=10))
+node.create_subscription(JointState, "/joint_states",
+                         lambda m: pub.publish(Float64MultiArray(data=[0.0, 0.0, 0.0])),
+                         QoSProfile(depth=10))
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+rclpy.try_shutdown()
+"""
+
+
+def untrained_model(problem_id: str, path: Path) -> Path:
+    env = make_env(problem_id)
+    problem = problem_for(problem_id)
+    layout = PolicyLayout(env.observation_space.shape[0], env.action_space.shape[0],
+                          problem.obj_dim)
+    hypernet = Hypernet(problem.obj_dim, layout.n)
+    with torch.no_grad():
+        hypernet.b.copy_(initial_theta(layout, torch.Generator().manual_seed(0)))
+        hypernet.W.normal_(0.0, 0.01)
+    model = HyperMORLModel(problem.env_id, list(problem.objective_names), layout, hypernet,
+                           obs_mean=np.zeros(layout.obs_dim), obs_var=np.ones(layout.obs_dim))
+    return model.save(path)
+
+
+def bench_theta(model_path: Path, repeats: int = 2000) -> tuple[float, float]:
+    torch.set_num_threads(1)
+    server = PolicyServer(HyperMORLModel.load(model_path))
+    sim = make_env(server.model.env_id).unwrapped
+    sim.reset(seed=0)
+    names = list(server.joints.names)
+    positions, velocities, efforts = server.joints.joint_state(sim.data)
+    odometry = server.joints.odometry(sim.data) if server.joints.free_qpos_adr is not None else None
+    prefs = np.random.default_rng(0).dirichlet(np.ones(server.model.obj_dim), repeats)
+    start = time.perf_counter()
+    for w in prefs:
+        server.set_preference(w)
+    theta = (time.perf_counter() - start) / repeats
+    start = time.perf_counter()
+    for _ in range(repeats):
+        server.act(names, positions, velocities, efforts, odometry)
+    step = (time.perf_counter() - start) / repeats
+    return theta, step
+
+
+def round_trips(problem_id: str, count: int) -> np.ndarray:
+    """Ping-pong latencies (s) of joint states -> command at the control rate."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from hypermorl_ros.ros.joints import JointMap
+
+    sim = make_env(problem_id).unwrapped
+    sim.reset(seed=0)
+    joints = JointMap.from_model(sim.model)
+    period = sim.dt
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("bench_probe", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    replies: list[float] = []
+    node.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                             lambda _: replies.append(time.perf_counter()), QoSProfile(depth=10))
+    pub = node.create_publisher(JointState, "/joint_states", QoSProfile(depth=10))
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    positions, velocities, efforts = joints.joint_state(sim.data)
+    latencies = []
+    for i in range(count + 20):
+        msg = JointState(name=list(joints.names), position=positions.tolist(),
+                         velocity=velocities.tolist(), effort=efforts.tolist())
+        msg.header.stamp = node.get_clock().now().to_msg()
+        seen = len(replies)
+        sent = time.perf_counter()
+        pub.publish(msg)
+        while len(replies) == seen and time.perf_counter() - sent < 1.0:
+            executor.spin_once(timeout_sec=0.001)
+        if len(replies) > seen and i >= 20:  # the first 20 warm the path up
+            latencies.append(replies[-1] - sent)
+        time.sleep(max(0.0, period - (time.perf_counter() - sent)))
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    return np.array(latencies)
+
+
+def measure_process(command: list[str], problem_id: str, count: int) -> np.ndarray:
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               start_new_session=True)
+    try:
+        time.sleep(3.0)  # let it start (imports, model load, discovery)
+        return round_trips(problem_id, count)
+    finally:
+        os.killpg(process.pid, signal.SIGINT)
+        process.wait(timeout=20)
+
+
+def bench_recorder(messages: int = 50000) -> tuple[float, float]:
+    from mcap.writer import CompressionType, Writer
+    from rclpy.qos import QoSProfile
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from hypermorl_ros.ros.recorder import McapRecorder
+
+    msg = JointState(name=[f"joint_{i}" for i in range(7)], position=[0.1] * 7,
+                     velocity=[0.2] * 7, effort=[0.3] * 7)
+    data = serialize_message(msg)
+    with tempfile.TemporaryDirectory() as folder:
+        recorder = McapRecorder(Path(folder) / "a.mcap", {"bench": "1"})
+        recorder.add_topic("/joint_states", "sensor_msgs/msg/JointState", QoSProfile(depth=10))
+        start = time.perf_counter()
+        for i in range(messages):
+            recorder.write("/joint_states", data, log_time_ns=i)
+        recorder.close()
+        ours = messages / (time.perf_counter() - start)
+        with open(Path(folder) / "b.mcap", "wb") as handle:
+            writer = Writer(handle, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
+            writer.start(profile="ros2")
+            schema = writer.register_schema("sensor_msgs/msg/JointState", "ros2msg", b"")
+            channel = writer.register_channel("/joint_states", "cdr", schema)
+            start = time.perf_counter()
+            for i in range(messages):
+                writer.add_message(channel, log_time=i, data=data, publish_time=i, sequence=i)
+            writer.finish()
+            bare = messages / (time.perf_counter() - start)
+    return ours, bare
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--problem", default="MO-Hopper-v2")
+    parser.add_argument("--messages", type=int, default=2000)
+    args = parser.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    with tempfile.TemporaryDirectory() as folder:
+        model = untrained_model(args.problem, Path(folder) / "model.pt")
+        theta, step = bench_theta(model)
+        print(f"(a) preference -> θ ready: {theta * 1e3:.3f} ms   one control step: "
+              f"{step * 1e3:.3f} ms   ratio {theta / step:.2f}")
+        bin_dir = Path(sys.executable).parent
+        controller = measure_process(
+            [str(bin_dir / "hypermorl-controller"), "--ros-args", "-p", f"model:={model}",
+             "-p", "use_sim_time:=false", "-p", "state_timeout:=5.0"], args.problem,
+            args.messages)
+        echo = measure_process([sys.executable, "-c", ECHO], args.problem, args.messages)
+    rate = 1.0 / make_env(args.problem).unwrapped.dt
+    c50, c99 = np.percentile(controller, [50, 99]) * 1e3
+    e50, e99 = np.percentile(echo, [50, 99]) * 1e3
+    print(f"(b) joint_states -> command at {rate:.0f} Hz, {len(controller)} round trips: "
+          f"controller p50 {c50:.3f} ms p99 {c99:.3f} ms   echo p50 {e50:.3f} ms "
+          f"p99 {e99:.3f} ms   ratio p50 {c50 / e50:.2f} p99 {c99 / e99:.2f}")
+    ours, bare = bench_recorder()
+    print(f"(c) recorder: {ours:.0f} msg/s   bare mcap Writer: {bare:.0f} msg/s   "
+          f"ratio {ours / bare:.2f}")
+
+
+if __name__ == "__main__":
+    main()

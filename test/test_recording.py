@@ -1,0 +1,132 @@
+"""MCAP recording by the controller: no loss at 1 kHz, two independent readers, SIGINT/SIGKILL,
+and replay republishing every message."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from hypermorl_ros.ros.bag import read_recording
+from ros_helpers import BIN, probe_node, start_node, stop_node
+from test_ros_robustness import JOINTS, random_swimmer_model
+
+RATE_HZ = 1000
+
+
+def _publish_at_rate(probe, publisher, count: int, rng) -> None:
+    period = 1.0 / RATE_HZ
+    start = time.perf_counter()
+    for i in range(count):
+        msg = JointState(name=list(JOINTS))
+        msg.header.stamp = probe.node.get_clock().now().to_msg()
+        msg.position = rng.uniform(-1, 1, 5).tolist()
+        msg.velocity = rng.uniform(-1, 1, 5).tolist()
+        publisher.publish(msg)
+        while time.perf_counter() < start + (i + 1) * period:
+            pass
+
+
+def _record(tmp_path: Path, count: int, stop_signal: int) -> tuple[Path, int]:
+    """Run a recording controller, feed it ``count`` joint states at 1 kHz, stop it."""
+    model = random_swimmer_model(tmp_path / "model.pt")
+    bag = tmp_path / "run.mcap"
+    controller = start_node("controller", f"model:={model}", f"record:={bag}",
+                            "use_sim_time:=false", "state_timeout:=5.0",
+                            log=tmp_path / "controller.log")
+    rng = np.random.default_rng(0)
+    try:
+        with probe_node() as probe:
+            states = probe.node.create_publisher(JointState, "/joint_states",
+                                                 QoSProfile(depth=1000))
+            prefs = probe.node.create_publisher(Float64MultiArray, "/preference",
+                                                QoSProfile(depth=10))
+            assert probe.spin_until(lambda: states.get_subscription_count() >= 2
+                                    and prefs.get_subscription_count() >= 2, timeout=60)
+            prefs.publish(Float64MultiArray(data=[1.0, 0.0]))
+            _publish_at_rate(probe, states, count // 2, rng)
+            prefs.publish(Float64MultiArray(data=[0.0, 1.0]))
+            _publish_at_rate(probe, states, count - count // 2, rng)
+            probe.spin_for(1.0)  # deliveries drain; the flush timer hands chunks to the OS
+    finally:
+        code = stop_node(controller, stop_signal)
+    return bag, code
+
+
+def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(tmp_path) -> None:
+    count = 3000
+    bag, code = _record(tmp_path, count, signal.SIGINT)
+    assert code == 0
+    recording = read_recording(bag)
+    assert not recording.truncated and recording.profile == "ros2"
+    counts = {topic: sum(m.topic == topic for m in recording.messages)
+              for topic in recording.topics}
+    assert counts["/joint_states"] == count          # nothing lost at 1 kHz
+    assert counts["/preference"] == 2
+    assert counts["/effort_controller/commands"] > 0
+    assert recording.metadata["hypermorl"]["env_id"] == "MO-Swimmer-v2"
+    assert len(recording.metadata["hypermorl"]["model_sha256"]) == 64
+    channel_meta = recording.channels["/joint_states"][1]
+    assert channel_meta["topic_type_hash"].startswith("RIHS01_")
+    assert "reliability: reliable" in channel_meta["offered_qos_profiles"]
+
+    # Reader 1: mcap_ros2 decodes every message from the embedded ros2msg schemas.
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(bag, "rb") as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        decoded = [d for _, _, _, d in reader.iter_decoded_messages()]
+    assert len(decoded) == len(recording.messages)
+    assert any(getattr(d, "name", None) == JOINTS for d in decoded)
+
+    # Reader 2: rosbags, with its own CDR implementation and the Jazzy type store.
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        messages = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
+    assert len(messages) == len(recording.messages)
+
+    # replay --info summarises the two preference segments.
+    info = subprocess.run([str(BIN / "hypermorl-replay"), str(bag), "--info"],
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and "/joint_states" in info.stdout
+
+    # Replay republishes every recorded message.
+    received: dict[str, int] = {}
+    with probe_node("listener") as probe:
+        for topic, msg_type in (("/joint_states", JointState), ("/preference", Float64MultiArray),
+                                ("/effort_controller/commands", Float64MultiArray)):
+            probe.node.create_subscription(
+                msg_type, topic, lambda _, t=topic: received.__setitem__(t, received.get(t, 0) + 1),
+                QoSProfile(depth=10000))
+        replay = subprocess.Popen([str(BIN / "hypermorl-replay"), str(bag), "--rate", "2"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert probe.spin_until(lambda: replay.poll() is not None
+                                and received.get("/joint_states", 0) >= count, timeout=120)
+        probe.spin_for(0.5)
+        out, err = replay.communicate()
+    assert replay.returncode == 0, err
+    assert received == {t: c for t, c in counts.items() if c}, (out, err)
+
+
+def test_sigkill_leaves_a_readable_recording(tmp_path) -> None:
+    count = 2000
+    bag, _ = _record(tmp_path, count, signal.SIGKILL)
+    recording = read_recording(bag)
+    assert recording.truncated
+    states = [m for m in recording.messages if m.topic == "/joint_states"]
+    # Everything up to the last complete chunk (64 KiB) survives.
+    assert len(states) >= count // 2
+    from rclpy.serialization import deserialize_message
+    for message in states:
+        deserialize_message(message.data, JointState)
+    info = subprocess.run([str(BIN / "hypermorl-replay"), str(bag), "--info"],
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and "TRUNCATED" in info.stdout
