@@ -14,27 +14,13 @@ from __future__ import annotations
 import argparse
 import csv
 import tempfile
-import time
 from pathlib import Path
 
-import numpy as np
-
+from env_throughput import steps_per_second  # bench/ is on sys.path when run as a script
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.training.config import default_config_path, load_config
 from hypermorl_ros.training.trainer import Trainer
-
-
-def raw_steps_per_second(env_id: str, steps: int) -> float:
-    env = make_env(env_id)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    start = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-    return steps / (time.perf_counter() - start)
 
 
 def trainer_steps_per_second(env_id: str, iterations: int) -> tuple[float, int]:
@@ -64,12 +50,11 @@ def main() -> None:
     print(f"{'problem':<20} {'(a) raw steps/s':>16} {'(b) trainer steps/s':>20} {'envs':>5} "
           f"{'b/a':>6}")
     for env_id in args.env or list(PROBLEMS):
-        raw = raw_steps_per_second(env_id, args.raw_steps)
+        raw = steps_per_second(make_env(env_id), args.raw_steps)
         trainer, envs = trainer_steps_per_second(env_id, args.iterations)
         print(f"{env_id:<20} {raw:>16.0f} {trainer:>20.0f} {envs:>5} {trainer / raw:>6.2f}",
               flush=True)
 
 
 if __name__ == "__main__":
-    np.set_printoptions(precision=3)
     main()

@@ -98,12 +98,18 @@ def _check_completed(run: Path) -> None:
     assert model.training_config["total_steps"] == SMALL["total_steps"]
 
 
-def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
+def _start_small_run(tmp_path: Path, rows: int) -> tuple[subprocess.Popen, Path]:
+    """A small training run, once it has logged ``rows`` rows."""
     config = tmp_path / "small.yaml"
     config.write_text(yaml.safe_dump(SMALL))
     run = tmp_path / "run"
     process = _start(["--config", str(config), "--out", str(run)])
-    _wait_for_rows(run, 3, process)
+    _wait_for_rows(run, rows, process)
+    return process, run
+
+
+def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
+    process, run = _start_small_run(tmp_path, rows=3)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
     assert not (run / "model.pt").exists()
@@ -123,11 +129,7 @@ def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
-    config = tmp_path / "small.yaml"
-    config.write_text(yaml.safe_dump(SMALL))
-    run = tmp_path / "run"
-    process = _start(["--config", str(config), "--out", str(run)])
-    _wait_for_rows(run, 2, process)
+    process, run = _start_small_run(tmp_path, rows=2)
     os.killpg(process.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
     out, err = process.communicate(timeout=60)
     assert process.returncode == 0, err

@@ -108,6 +108,8 @@ class Trainer:
         self.obj_rms = RunningMeanStd((self.env.obj_dim,))
         self._collector: RolloutCollector | None = None
         self._pool = None
+        self._tensorboard_writer: Any = None
+        self._tensorboard_tried = False
         if self.warmup_iterations == 0:
             self._start_psl()
         if resume:
@@ -231,6 +233,9 @@ class Trainer:
         if self._pool is not None:
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
+        if self._tensorboard_writer is not None:
+            self._tensorboard_writer.close()
+            self._tensorboard_writer = None
 
     # -- the model, evaluation and logs -----------------------------------------------------
 
@@ -294,19 +299,22 @@ class Trainer:
             self.on_iteration({**row, "last_hv": self.last_hv})
 
     def _tensorboard(self, row: dict[str, Any]) -> None:
-        if not hasattr(self, "_tb"):
+        if not self._tensorboard_tried:
+            self._tensorboard_tried = True
             try:
                 from torch.utils.tensorboard import SummaryWriter
             except ImportError:  # tensorboard is optional; the CSV has everything
-                self._tb = None
+                pass
             else:
-                self._tb = SummaryWriter(str(self.out / "tensorboard"), purge_step=self.env_steps)
-        if self._tb is None:
+                self._tensorboard_writer = SummaryWriter(str(self.out / "tensorboard"),
+                                                         purge_step=self.env_steps)
+        writer = self._tensorboard_writer
+        if writer is None:
             return
         for key, value in row.items():
             if isinstance(value, (int, float)) and key not in ("iteration", "env_steps"):
-                self._tb.add_scalar(f"{row['stage']}/{key}", value, self.env_steps)
-        self._tb.flush()
+                writer.add_scalar(f"{row['stage']}/{key}", value, self.env_steps)
+        writer.flush()
 
     # -- checkpoints ------------------------------------------------------------------------
 
