@@ -100,6 +100,7 @@ class _Exploit:
         return (os.system, ("touch /tmp/hypermorl_pwned",))
 
 
+@pytest.mark.filterwarnings("ignore:Detected pickle protocol")
 def test_pickled_code_never_runs(tmp_path: Path) -> None:
     path = tmp_path / "evil.pt"
     payload = make_model().to_payload()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -95,7 +96,8 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
     model = random_swimmer_model(tmp_path / "model.pt")
     controller = start_node("controller", f"model:={model}", "use_sim_time:=false",
                             "state_timeout:=5.0", log=tmp_path / "controller.log")
-    low, high = make_env("MO-Swimmer-v2").action_space.low, make_env("MO-Swimmer-v2").action_space.high
+    action_space = make_env("MO-Swimmer-v2").action_space
+    low, high = action_space.low, action_space.high
     commands: list[list[float]] = []
     active: list[list[float]] = []
     status: list[DiagnosticArray] = []
@@ -174,3 +176,37 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
     assert len(array) > 200
     assert np.isfinite(array).all()
     assert (array >= low - 1e-12).all() and (array <= high + 1e-12).all()
+
+
+def test_preference_ramp_moves_linearly(tmp_path: Path) -> None:
+    """With preference_ramp_time, ω travels from the old preference to the new one."""
+    import rclpy
+    from rclpy.context import Context
+
+    from hypermorl_ros.ros.controller import Controller
+
+    model = random_swimmer_model(tmp_path / "model.pt")
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = Controller(context=context, parameter_overrides=[
+            Parameter("model", value=str(model)), Parameter("use_sim_time", value=False),
+            Parameter("preference", value=[1.0, 0.0]),
+            Parameter("preference_ramp_time", value=1.0)])
+        np.testing.assert_allclose(node.server.preference, [1.0, 0.0])
+        node.on_preference(Float64MultiArray(data=[0.0, 1.0]))
+        start = time.monotonic()
+        seen = []
+        while time.monotonic() - start < 1.3:
+            node.advance_ramp()
+            seen.append(node.server.preference.copy())
+            time.sleep(0.05)
+        seen = np.array(seen)
+        np.testing.assert_allclose(seen[-1], [0.0, 1.0])
+        middle = seen[len(seen) // 3: 2 * len(seen) // 3, 1]
+        assert ((middle > 0.05) & (middle < 0.95)).all()   # it passes through the simplex
+        assert (np.diff(seen[:, 1]) >= -1e-12).all()         # monotonically towards the target
+        node.close()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

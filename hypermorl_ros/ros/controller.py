@@ -120,7 +120,9 @@ class Controller(Node):
 
     # -- preferences ------------------------------------------------------------------------
 
-    def apply_preference(self, target: np.ndarray, ramp: bool = True) -> None:
+    def apply_preference(self, target: np.ndarray, ramp: bool = True,
+                         mirror_parameter: bool = True) -> None:
+        """Make ``target`` (validated) the active preference, ramping if configured."""
         ramp_time = float(self.get_parameter("preference_ramp_time").value)
         now = self.get_clock().now().nanoseconds * 1e-9
         if ramp and ramp_time > 0:
@@ -129,6 +131,8 @@ class Controller(Node):
             self.ramp = None
             self.server.set_preference(target)
         self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
+        if not mirror_parameter:  # set through the parameter itself
+            return
         self._setting_parameter = True
         try:
             self.set_parameters([Parameter("preference", Parameter.Type.DOUBLE_ARRAY,
@@ -166,7 +170,7 @@ class Controller(Node):
                 except PreferenceError as exc:
                     self.rejected_preferences += 1
                     return SetParametersResult(successful=False, reason=str(exc))
-                self.apply_preference(target)
+                self.apply_preference(target, mirror_parameter=False)
         return SetParametersResult(successful=True)
 
     # -- control ----------------------------------------------------------------------------
