@@ -16,7 +16,7 @@ from hypermorl_ros.envs import problem_for
 from hypermorl_ros.envs.models import build_model
 from hypermorl_ros.model_file import HyperMORLModel
 from hypermorl_ros.policy import action_mean
-from hypermorl_ros.ros.joints import JointMap, StateError
+from hypermorl_ros.ros.joints import JointMap
 
 
 class PreferenceError(ValueError):

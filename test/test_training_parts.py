@@ -50,7 +50,7 @@ def _rollout(rewards, values, masks, bad_masks) -> Rollout:
     v = torch.tensor(values, dtype=torch.float64).reshape(-1, 1, 1, 1)
     T = r.shape[0]
     return Rollout(torch.zeros(T, 1, 1, 1), torch.zeros(T, 1, 1, 1), torch.zeros(T, 1, 1), v, r,
-                   t(masks), t(bad_masks), np.zeros((1, 1)), 0)
+                   t(masks), t(bad_masks), np.zeros((1, 1)))
 
 
 def test_gae_by_hand_with_termination_and_truncation() -> None:

@@ -26,7 +26,6 @@ import time
 from collections import deque
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -44,7 +43,7 @@ from hypermorl_ros.ros.joints import StateError
 from hypermorl_ros.ros.message_definitions import type_name_of
 from hypermorl_ros.ros.node_main import run_node
 from hypermorl_ros.ros.recorder import McapRecorder, recording_path
-from hypermorl_ros.ros.sim_bridge import STATE_QOS, objectives_message
+from hypermorl_ros.ros.sim_bridge import STATE_QOS
 from hypermorl_ros.serving import PolicyServer, PreferenceError, validate_preference
 
 LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -32,7 +32,6 @@ class Rollout:
     masks: torch.Tensor        # (T + 1, K, E): 0 where the previous step ended the episode
     bad_masks: torch.Tensor    # (T + 1, K, E): 0 where the previous step hit the time limit
     raw_reward_sums: np.ndarray  # (K, m) raw rewards summed over the rollout, for logging
-    episodes_finished: int
 
 
 def compute_returns(rollout: Rollout, gamma: float, gae_lambda: float) -> torch.Tensor:
@@ -106,7 +105,6 @@ class RolloutCollector:
         # All exploration noise at once: one call instead of one per step.
         noise = torch.randn(T, K, E, A, generator=generator, dtype=torch.float64)
         raw_sums = np.zeros((K, m))
-        finished = 0
 
         obs_buf[0] = torch.as_tensor(self._observe(self._raw_obs)).reshape(K, E, S)
         for t in range(T):
@@ -118,7 +116,6 @@ class RolloutCollector:
             masks[t + 1] = torch.as_tensor(~done).reshape(K, E)
             bad_masks[t + 1] = torch.as_tensor(~result.truncated).reshape(K, E)
             raw_sums += result.rewards.reshape(K, E, m).sum(axis=1)
-            finished += int(done.sum())
             self._raw_obs = result.obs
             obs_buf[t + 1] = torch.as_tensor(self._observe(result.obs)).reshape(K, E, S)
 
@@ -128,7 +125,7 @@ class RolloutCollector:
         value_buf = values(self.layout, params, flat).reshape(K, T + 1, E, m).transpose(0, 1)
         logp_buf = -0.5 * noise.square().sum(-1) - log_norm              # log π(a|s), exactly
         return Rollout(obs_buf[:T], act_buf, logp_buf, value_buf.contiguous(), reward_buf, masks,
-                       bad_masks, raw_sums, finished)
+                       bad_masks, raw_sums)
 
     def close(self) -> None:
         self.envs.close()
