@@ -111,8 +111,12 @@ def test_resets_are_deterministic_except_humanoid() -> None:
 def test_humanoid_cfrc_ext_is_zero_and_others_are_not() -> None:
     env = make_env("MO-Humanoid-v2")
     env.reset(seed=0)
-    for _ in range(40):  # long enough for the feet to touch the floor
-        obs, *_ = env.step(env.action_space.sample())
+    data = env.unwrapped.data
+    for _ in range(200):  # until a foot touches the floor
+        obs, *_ = env.step(np.zeros(17))
+        if data.ncon > 0:
+            break
+    assert data.ncon > 0
     np.testing.assert_array_equal(obs[292:], 0.0)
     assert np.abs(obs[45:185]).sum() > 0  # cinert is real
     mujoco.mj_rnePostConstraint(env.unwrapped.model, env.unwrapped.data)

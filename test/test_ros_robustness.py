@@ -131,20 +131,28 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
                     probe.spin_for(0.005)
             probe.spin_for(2.0)
 
+            # Let the controller work through what it queued, until it falls quiet.
+            quiet_since, last = time.monotonic(), len(commands)
+            while time.monotonic() - quiet_since < 0.5:
+                probe.spin_for(0.05)
+                if len(commands) != last:
+                    quiet_since, last = time.monotonic(), len(commands)
+
+            def answer(state: JointState) -> list[float]:
+                seen = len(commands)
+                state.header.stamp = node.get_clock().now().to_msg()
+                states.publish(state)
+                assert probe.spin_until(lambda: len(commands) > seen, timeout=10)
+                return commands[-1]
+
             # Valid input is still answered, and the last valid preference is unchanged.
             assert active[-1] == [0.5, 0.5]
-            count = len(commands)
             good = valid_state(rng)
-            good.header.stamp = node.get_clock().now().to_msg()
-            states.publish(good)
-            assert probe.spin_until(lambda: len(commands) > count, timeout=10)
-            zero_pref = list(commands[-1])
+            before = answer(good)
+            assert np.abs(before).sum() > 0
             prefs.publish(Float64MultiArray(data=[3.0, 1.0]))  # normalized to (0.75, 0.25)
             assert probe.spin_until(lambda: active[-1] == [0.75, 0.25], timeout=10)
-            good.header.stamp = node.get_clock().now().to_msg()
-            states.publish(good)
-            assert probe.spin_until(lambda: len(commands) > count + 1, timeout=10)
-            assert commands[-1] != zero_pref  # a new θ for the new preference
+            assert answer(good) != before  # a new θ for the new preference
 
             # The preference is also a runtime parameter, validated the same way.
             client = node.create_client(SetParameters, "/controller/set_parameters")

@@ -34,6 +34,11 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
     except ValueError as exc:  # a parameter that cannot work: say so on one line
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError:
+        # Ctrl-C shuts the context down from rclpy's signal handler; a spin that was just
+        # building its wait set then fails on the dead context.  That is a clean stop.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             close = getattr(node, "close", None)
