@@ -189,8 +189,12 @@ class Trainer:
         theta = self.generator.theta.detach().clone()
         if self.config.reset_logstd:
             self.layout.split(theta)["log_std"].zero_()
-        hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
-                            tuple(self.config.hypernet_hidden))
+        # f_μ gets PyTorch's default init, drawn from a seed of the run's own generator so that
+        # a run is reproducible without touching the global RNG.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(int(torch.randint(2**62, (1,), generator=self.torch_rng)))
+            hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
+                                tuple(self.config.hypernet_hidden))
         with torch.no_grad():
             hypernet.b.copy_(theta)
         self.generator = hypernet
