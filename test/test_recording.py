@@ -106,7 +106,8 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(tmp_
                 msg_type, topic, lambda _, t=topic: received.__setitem__(t, received.get(t, 0) + 1),
                 QoSProfile(depth=10000))
         # Half speed: one Python subscriber takes a few thousand messages a second.
-        replay = subprocess.Popen([str(BIN / "hypermorl-replay"), str(bag), "--rate", "0.5"],
+        replay = subprocess.Popen([str(BIN / "hypermorl-replay"), str(bag), "--rate", "0.5",
+                                   "--wait", "30"],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert probe.spin_until(lambda: replay.poll() is not None
                                 and received.get("/joint_states", 0) >= count, timeout=120)

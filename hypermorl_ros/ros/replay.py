@@ -1,6 +1,6 @@
 """``replay``: play an MCAP recording back onto ROS topics, or summarise it.
 
-    replay FILE [--rate R] [--loop] [--topics T ...] [--clock]
+    replay FILE [--rate R] [--loop] [--topics T ...] [--clock] [--wait S]
     replay FILE --info
 
 Messages are republished as recorded (raw CDR bytes) with their recorded timing, scaled by
@@ -67,7 +67,7 @@ def print_info(recording: Recording) -> None:
             print(f"  {label:<24} {steps:>7} steps  " + "  ".join(f"{x:.3f}" for x in total))
 
 
-def play(recording: Recording, rate: float, loop: bool, clock: bool) -> int:
+def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float) -> int:
     """Publish every message with its recorded timing; returns the number published."""
     import rclpy
     from rclpy.qos import QoSProfile
@@ -82,10 +82,12 @@ def play(recording: Recording, rate: float, loop: bool, clock: bool) -> int:
     publishers = {topic: node.create_publisher(message_class(type_name), topic, qos)
                   for topic, type_name in recording.topics.items()}
     clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=10)) if clock else None
-    # Give subscribers a moment to discover us before the first message goes out.
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline and not any(p.get_subscription_count()
-                                                  for p in publishers.values()):
+    # Discovery takes up to seconds: give every topic that has messages time to find its
+    # subscribers before the first message goes out (messages are volatile).
+    used = {message.topic for message in recording.messages}
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline and not all(publishers[t].get_subscription_count()
+                                                  for t in used):
         time.sleep(0.05)
     published = 0
     try:
@@ -125,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--topics", nargs="+", help="only these topics")
     parser.add_argument("--clock", action="store_true", help="also publish /clock")
     parser.add_argument("--info", action="store_true", help="summarise instead of playing")
+    parser.add_argument("--wait", type=float, default=2.0,
+                        help="seconds to wait for subscribers on every recorded topic")
     args = parser.parse_args(rclpy.utilities.remove_ros_args(["replay", *argv])[1:])
     path = Path(args.file)
     if not path.is_file():
@@ -140,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     if recording.truncated:
         print(f"warning: {path} was truncated; replaying the {len(recording.messages)} "
               "messages it holds", file=sys.stderr)
-    published = play(recording, args.rate, args.loop, args.clock)
+    published = play(recording, args.rate, args.loop, args.clock, args.wait)
     print(f"published {published} messages from {path}")
     return 0
 
