@@ -117,7 +117,7 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
 
     Pass a ``pool`` from :func:`evaluation_pool` to reuse its processes across calls.
     """
-    workers = workers or (pool._max_workers if pool else None) or os.cpu_count() or 1
+    workers = workers or os.cpu_count() or 1
     n = len(thetas)
     if workers <= 1 or n < 8:
         return rollout_deterministic(env_id, layout, thetas, obs_mean, obs_var, seed)

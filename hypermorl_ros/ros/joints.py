@@ -11,6 +11,7 @@ actuator, in :attr:`JointMap.command_joints` order, in the actuator's control un
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -57,7 +58,7 @@ class JointMap:
                    free_dof, root_body, tuple(command), actuator_dof,
                    model.actuator_gear[:, 0].copy(), low.copy(), high.copy())
 
-    @property
+    @cached_property
     def index(self) -> dict[str, int]:
         return {name: i for i, name in enumerate(self.names)}
 

@@ -123,11 +123,11 @@ class SimBridge(Node):
         self.publish_state()
 
     def advance(self, command: np.ndarray) -> None:
-        """One control step with ``command``; publishes its objectives and the new state."""
+        """One control step with ``command``; publishes its objectives and the new state
+        (``publish_state`` advances ``/clock``)."""
         _, objectives, terminated, truncated, _ = self.env.step(command)
         self.sim_time_ns += self.dt_ns
         self.episode_return += objectives
-        self.clock_pub.publish(Clock(clock=stamp(self.sim_time_ns)))
         self.objectives_pub.publish(objectives_message(objectives, self.problem.objective_names))
         if terminated or truncated:
             self.episode_pub.publish(objectives_message(self.episode_return,
