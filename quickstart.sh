@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set everything up in ./.venv (first run: a few minutes; later runs: seconds), then run a job.
 #
-#   ./quickstart.sh main    the main job (see README)
+#   ./quickstart.sh main    the main job: hypermorl-demo, a ROS 2 preference sweep (see README)
 #   ./quickstart.sh test    the whole test suite
 #   ./quickstart.sh shell   a shell with the environment set (for development)
 set -euo pipefail
@@ -48,7 +48,7 @@ export PATH=$VENV/bin:$PATH
 
 case $JOB in
   main)
-    exec hypermorl-rollout "$@" ;;
+    exec hypermorl-demo "$@" ;;
   test)
     # pytest exits 5 when it collects nothing: that is a failure here, not a pass.
     exec python -m pytest -q -p no:cacheprovider "$@" ;;

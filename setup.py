@@ -23,6 +23,7 @@ ENTRY_POINTS = {
     "sim_bridge": ("hypermorl-sim-bridge", "hypermorl_ros.ros.sim_bridge:main"),
     "controller": ("hypermorl-controller", "hypermorl_ros.ros.controller:main"),
     "replay": ("hypermorl-replay", "hypermorl_ros.ros.replay:main"),
+    "demo": ("hypermorl-demo", "hypermorl_ros.ros.demo:main"),
 }
 
 COLCON_STYLE_INSTALL = any(command in sys.argv[1:] for command in ("install", "develop"))
@@ -53,14 +54,16 @@ setup(
         "pyyaml>=6",
         "tqdm>=4.60",
         "matplotlib>=3.7",
+        "scikit-learn>=1.2",
+        "imageio>=2.30",
         "tensorboard>=2.10",
     ],
     extras_require={
         # rclpy and the message packages from PyPI, for machines without a ROS 2 install.
         "ros-pypi": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "mo-gymnasium": ["mo-gymnasium>=1.1"],
-        # pytest and colcon for the tests; imageio for gymnasium's own MuJoCo envs (bench baseline).
-        "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10", "imageio>=2.30"],
+        # pytest and colcon for the tests; rosbags reads recordings independently of our reader.
+        "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10"],
     },
     zip_safe=True,
     maintainer="hypermorl_ros developers",

@@ -7,4 +7,6 @@ sim_bridge:
     command_timeout: 0.5           # s without a command before efforts drop to zero
     command_topic: /effort_controller/commands
     seed: 0                        # reset seed (only Humanoid's reset noise uses it)
+    start_paused: false            # true: wait for ~/pause false before stepping
+    pause_at_episode_end: false    # true: hold after every episode (the next is reset)
     republish_period: 0.5          # lockstep: re-publish the state when idle this long (s)

@@ -78,7 +78,7 @@ class HyperMORLModel:
     @torch.no_grad()
     def generate(self, preferences: np.ndarray | torch.Tensor) -> torch.Tensor:
         """θ for each preference: ``(P, m) -> (P, n)`` (or ``(m,) -> (n,)``)."""
-        prefs = torch.as_tensor(np.asarray(preferences, dtype=np.float64))
+        prefs = torch.as_tensor(np.ascontiguousarray(preferences, dtype=np.float64))
         return self.hypernet(prefs)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:

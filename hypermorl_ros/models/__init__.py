@@ -13,6 +13,11 @@ def shipped_model_path(problem: str) -> Path | None:
     return path if path.is_file() else None
 
 
+def shipped_problems() -> list[str]:
+    """The problems this installation ships a model for, in name order."""
+    return sorted(path.parent.name for path in MODELS.glob("*/model.pt"))
+
+
 def default_model_path() -> Path | None:
     """The default model (MO-Hopper-v2), if this installation ships it."""
     return shipped_model_path(DEFAULT_PROBLEM)

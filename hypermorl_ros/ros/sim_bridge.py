@@ -3,7 +3,9 @@
 Publishes ``/joint_states`` (every named 1-DoF joint: position, velocity, applied actuator
 effort), ``/odom`` (the free root body of Ant and Humanoid), ``/clock`` (sim time, continuous
 across episodes) and ``/objectives`` (the reward vector of each control step), all stamped with
-sim time; at the end of an episode also ``~/episode_return`` (the summed objectives).
+sim time; at the end of an episode also ``~/episode_return`` (the summed objectives).  The
+services ``~/reset`` and ``~/pause`` restart the episode and hold the simulation; with
+``pause_at_episode_end`` every episode ends paused, the next one already reset.
 Subscribes to ``/effort_controller/commands`` (std_msgs/Float64MultiArray, one value per
 actuator, in the order of :attr:`JointMap.command_joints`).
 
@@ -66,6 +68,12 @@ class SimBridge(Node):
             description="reset seed (only Humanoid's reset noise uses it)", read_only=True))
         self.declare_parameter("command_topic", "/effort_controller/commands", describe(
             description="Float64MultiArray effort commands, one per actuator", read_only=True))
+        self.declare_parameter("start_paused", False, describe(
+            description="start paused; ~/pause (std_srvs/SetBool) false starts stepping",
+            read_only=True))
+        self.declare_parameter("pause_at_episode_end", False, describe(
+            description="pause after each episode (the next one is already reset), so a "
+                        "driver can change the preference between episodes"))
         self.declare_parameter("republish_period", 0.5, describe(
             description="lockstep: re-publish the state after this many idle seconds, so a "
                         "controller that starts late gets going"))
@@ -80,7 +88,7 @@ class SimBridge(Node):
         self.seed = int(self.get_parameter("seed").value)
         self.dt_ns = int(round(self.sim.dt * 1e9))
         self.sim_time_ns = 0
-        self.paused = False
+        self.paused = bool(self.get_parameter("start_paused").value)
         self.command = np.zeros(self.sim.model.nu)
         self.last_command_wall = -np.inf
         self.last_publish_wall = time.monotonic()
@@ -134,6 +142,8 @@ class SimBridge(Node):
                                                         self.problem.objective_names))
             self.episodes += 1
             self.reset_episode()
+            if self.get_parameter("pause_at_episode_end").value:
+                self.paused = True
         else:
             self.publish_state()
 

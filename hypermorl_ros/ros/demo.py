@@ -1,0 +1,392 @@
+"""``demo``: preference-conditioned control end to end, in one command.
+
+    hypermorl-demo [--problem MO-Hopper-v2 | --model PATH] [--num-prefs 5] [--ramp-time 0.5]
+                   [--real-time] [--out hypermorl_demo] [--no-gif] [--seed 0]
+
+Starts ``sim_bridge`` and ``controller`` as two processes talking over loopback DDS, then
+drives them from a third node: for each preference of a sweep across the simplex it publishes
+``/preference`` (the controller ramps to it over ``--ramp-time`` sim seconds), lets the
+simulation run one episode (``~/pause``, with the bridge's ``pause_at_episode_end``) and
+collects the episode's objectives from ``/sim_bridge/episode_return``.  The controller records
+the run to MCAP.  At the end it prints, per preference, the objectives achieved in the loop
+next to the point the model's own evaluation predicts (one deterministic rollout of θ(ω) in
+the training env) and writes into ``--out``:
+
+* ``demo.mcap``: the recording (replay it with ``hypermorl-replay``),
+* ``demo.png``: the achieved points over the model's evaluated front,
+* ``episode_<i>.gif``: each episode, rendered offscreen from the recording (EGL or OSMesa),
+* ``demo.json``: everything in the table.
+
+By default the bridge runs in lockstep (one control step per command, as fast as the two
+processes answer); ``--real-time`` runs it at wall-clock speed, for watching.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.evaluation import preference_grid, rollout_deterministic
+from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
+from hypermorl_ros.models import DEFAULT_PROBLEM, shipped_model_path, shipped_problems
+
+STARTUP_TIMEOUT_S = 90.0
+
+
+def sweep_preferences(obj_dim: int, count: int) -> np.ndarray:
+    """At least ``count`` evenly spaced preferences covering the simplex, corners included."""
+    if count < 2:
+        raise ValueError("--num-prefs must be at least 2")
+    if obj_dim == 2:
+        return preference_grid(2, count - 1)[::-1].copy()  # from (1, 0) to (0, 1)
+    k = 1
+    while (k + 1) * (k + 2) // 2 < count:
+        k += 1
+    return preference_grid(obj_dim, k)
+
+
+def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
+    """(model path, a line saying where it came from); unknown or missing ones exit clearly."""
+    if model:
+        return Path(model), f"model {model}"
+    if problem is not None and problem_for(problem) is None:
+        fail(f"unknown problem {problem!r}; the problems are {', '.join(PROBLEMS)}")
+    shipped = shipped_problems()
+    if problem is None:
+        if not shipped:
+            fail("this installation ships no model; train one with hypermorl-train and pass "
+                 "--model RUN_DIR")
+        problem = DEFAULT_PROBLEM if DEFAULT_PROBLEM in shipped else shipped[0]
+        origin = ("the default model" if problem == DEFAULT_PROBLEM else
+                  f"the shipped {problem} model ({DEFAULT_PROBLEM}, the default, is not "
+                  "shipped in this installation)")
+    else:
+        problem = problem_for(problem).env_id
+        origin = f"the shipped {problem} model"
+    path = shipped_model_path(problem)
+    if path is None:
+        fail(f"no shipped model for {problem} (shipped: {', '.join(shipped) or 'none'}); "
+             f"train one with hypermorl-train --env {problem} --out runs/{problem} and pass "
+             "--model runs/" + problem)
+    return path, origin
+
+
+@dataclass
+class Episode:
+    preference: np.ndarray
+    achieved: np.ndarray
+    start_ns: int   # sim time of the episode's first state
+    end_ns: int     # sim time when it ended (the next episode's first state)
+
+
+class NodeProcesses:
+    """The sim bridge and controller processes, with their logs; stopped with Ctrl-C's signal."""
+
+    def __init__(self, out: Path):
+        self.out, self.processes = out, {}
+
+    def start(self, name: str, module: str, parameters: dict[str, object]) -> None:
+        args = [sys.executable, "-m", module, "--ros-args"]
+        for key, value in parameters.items():
+            args += ["-p", f"{key}:={value}"]
+        log = open(self.out / f"{name}.log", "w")
+        self.processes[name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                                start_new_session=True)
+
+    def check_alive(self) -> None:
+        for name, process in self.processes.items():
+            if process.poll() is not None:
+                tail = (self.out / f"{name}.log").read_text().strip().splitlines()[-3:]
+                raise RuntimeError(f"{name} exited with status {process.returncode}: "
+                                   + " | ".join(tail))
+
+    def stop(self) -> None:
+        for process in self.processes.values():
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGINT)
+        for process in self.processes.values():
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+class Conductor:
+    """The demo's own node: publishes preferences, un-pauses the bridge, collects returns."""
+
+    def __init__(self, processes: NodeProcesses):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64MultiArray
+        from std_srvs.srv import SetBool
+
+        from hypermorl_ros.ros.controller import LATCHED_QOS
+        from hypermorl_ros.ros.sim_bridge import STATE_QOS
+
+        self.processes = processes
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("demo", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.Float64MultiArray, self.SetBool = Float64MultiArray, SetBool
+        self.returns: list[np.ndarray] = []
+        self.active: np.ndarray | None = None
+        self.clock_ns = 0
+        self.preference_pub = self.node.create_publisher(Float64MultiArray, "/preference",
+                                                         STATE_QOS)
+        self.node.create_subscription(Float64MultiArray, "/sim_bridge/episode_return",
+                                      lambda m: self.returns.append(np.array(m.data)),
+                                      STATE_QOS)
+        self.node.create_subscription(Float64MultiArray, "/controller/active_preference",
+                                      self._on_active, LATCHED_QOS)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, STATE_QOS)
+        self.pause_client = self.node.create_client(SetBool, "/sim_bridge/pause")
+
+    def _on_active(self, msg) -> None:
+        self.active = np.array(msg.data)
+
+    def _on_clock(self, msg) -> None:
+        self.clock_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
+
+    def spin_until(self, condition, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
+            self.processes.check_alive()
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_ready(self) -> None:
+        self.spin_until(lambda: self.pause_client.service_is_ready()
+                        and self.preference_pub.get_subscription_count() > 0
+                        and self.active is not None,
+                        STARTUP_TIMEOUT_S, "sim_bridge and controller to come up")
+
+    def set_paused(self, paused: bool) -> None:
+        future = self.pause_client.call_async(self.SetBool.Request(data=paused))
+        self.spin_until(future.done, 10.0, "the /sim_bridge/pause service")
+
+    def run_episode(self, preference: np.ndarray, timeout: float) -> Episode:
+        """Publish ω, wait until the controller has it, run one episode, return its result."""
+        message = self.Float64MultiArray(data=[float(w) for w in preference])
+        self.preference_pub.publish(message)
+        first = published = time.monotonic()
+        while self.active is None or not np.allclose(self.active, preference, atol=1e-12):
+            if time.monotonic() - published > 1.0:  # re-send: discovery may lose the first
+                self.preference_pub.publish(message)
+                published = time.monotonic()
+            if time.monotonic() - first > STARTUP_TIMEOUT_S:
+                raise TimeoutError("the controller never took the preference "
+                                   f"{message.data.tolist()}")
+            self.processes.check_alive()
+            self.executor.spin_once(timeout_sec=0.02)
+        start_ns, count = self.clock_ns, len(self.returns)
+        self.set_paused(False)
+        self.spin_until(lambda: len(self.returns) > count, timeout, "the episode to end")
+        self.spin_for(0.2)  # the bridge is paused again; let its last /clock arrive
+        return Episode(preference, self.returns[count], start_ns, self.clock_ns)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def episode_qpos(recording_path: Path, model: HyperMORLModel,
+                 episodes: list[Episode]) -> tuple[list[np.ndarray], int]:
+    """Each episode's qpos rows, rebuilt from the recorded joint states (and odometry).
+
+    Returns the rows and how many joint-state messages the recording holds.
+    """
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from hypermorl_ros.envs import make_env
+    from hypermorl_ros.ros.bag import read_recording
+    from hypermorl_ros.ros.joints import JointMap
+
+    recording = read_recording(recording_path, {"/joint_states", "/odom"})
+    env = make_env(model.env_id)
+    sim = env.unwrapped
+    joints = JointMap.from_model(sim.model)
+    odometry: dict[int, tuple] = {}
+    states: dict[int, JointState] = {}  # by stamp: a reset publishes one state twice
+    for message in recording.messages:
+        if message.topic == "/odom":
+            odom = deserialize_message(message.data, Odometry)
+            p, q = odom.pose.pose.position, odom.pose.pose.orientation
+            v, w = odom.twist.twist.linear, odom.twist.twist.angular
+            odometry[odom.header.stamp.sec * 10**9 + odom.header.stamp.nanosec] = (
+                [p.x, p.y, p.z], [q.x, q.y, q.z, q.w], [v.x, v.y, v.z], [w.x, w.y, w.z])
+        else:
+            state = deserialize_message(message.data, JointState)
+            states[state.header.stamp.sec * 10**9 + state.header.stamp.nanosec] = state
+    rows: list[np.ndarray] = []
+    for episode in episodes:
+        qpos = []
+        for stamp in sorted(s for s in states if episode.start_ns <= s < episode.end_ns):
+            state = states[stamp]
+            joints.load(sim.model, sim.data, list(state.name), state.position, state.velocity,
+                        state.effort, odometry.get(stamp), forward=False)
+            qpos.append(sim.data.qpos.copy())
+        rows.append(np.array(qpos).reshape(-1, sim.model.nq))
+    env.close()
+    return rows, sum(1 for m in recording.messages if m.topic == "/joint_states")
+
+
+def format_table(names: list[str], episodes: list[Episode], predicted: np.ndarray,
+                 lengths: list[int]) -> str:
+    """A Markdown table: preference, achieved and predicted objectives, relative gap."""
+    header = (["#", "preference"] + [f"{n} achieved" for n in names]
+              + [f"{n} predicted" for n in names] + ["gap", "steps"])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for i, (episode, point, length) in enumerate(zip(episodes, predicted, lengths)):
+        gap = np.linalg.norm(episode.achieved - point) / max(np.linalg.norm(point), 1e-9)
+        cells = ([str(i), "(" + ", ".join(f"{w:.2f}" for w in episode.preference) + ")"]
+                 + [f"{v:.1f}" for v in episode.achieved] + [f"{v:.1f}" for v in point]
+                 + [f"{100 * gap:.1f} %", str(length)])
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hypermorl-demo", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--problem", help=f"a shipped model's problem (default "
+                        f"{DEFAULT_PROBLEM})")
+    source.add_argument("--model", help="a model file or run folder instead of a shipped one")
+    parser.add_argument("--num-prefs", type=int, default=5, help="preferences in the sweep")
+    parser.add_argument("--ramp-time", type=float, default=0.5,
+                        help="sim seconds over which each new preference ramps in")
+    parser.add_argument("--real-time", action="store_true",
+                        help="simulate at wall-clock speed instead of lockstep")
+    parser.add_argument("--out", default="hypermorl_demo", help="output folder")
+    parser.add_argument("--seed", type=int, default=0, help="the bridge's reset seed")
+    parser.add_argument("--no-gif", action="store_true", help="skip the offscreen videos")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    from hypermorl_ros.importer import load_model
+
+    path, origin = resolve_model(args.problem, args.model)
+    try:
+        model = load_model(path)
+    except ModelFileError as exc:
+        fail(str(exc))
+    problem = problem_for(model.env_id)
+    if problem is None:
+        fail(f"{path} is a model for {model.env_id}, which the sim bridge does not simulate "
+             f"(it runs {', '.join(PROBLEMS)})")
+    try:
+        preferences = sweep_preferences(model.obj_dim, args.num_prefs)
+    except ValueError as exc:
+        fail(str(exc))
+    if args.ramp_time < 0:
+        fail("--ramp-time must be >= 0")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    recording = out / "demo.mcap"
+    recording.unlink(missing_ok=True)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    mode = "real time" if args.real_time else "lockstep"
+    print(f"hypermorl-demo: {problem.env_id} with {origin}, {len(preferences)} preferences, "
+          f"{mode}, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}", flush=True)
+
+    started = time.perf_counter()
+    processes = NodeProcesses(out)
+    conductor = None
+    try:
+        processes.start("sim_bridge", "hypermorl_ros.ros.sim_bridge", {
+            "problem": problem.env_id, "lockstep": str(not args.real_time).lower(),
+            "real_time_factor": 1.0, "start_paused": "true", "pause_at_episode_end": "true",
+            "republish_period": 0.1, "seed": args.seed})
+        processes.start("controller", "hypermorl_ros.ros.controller", {
+            "model": str(path), "use_sim_time": "true", "record": str(recording),
+            "preference_ramp_time": args.ramp_time,
+            "preference": "[" + ", ".join(repr(float(w)) for w in preferences[0]) + "]"})
+        conductor = Conductor(processes)
+        conductor.wait_ready()
+        episodes = []
+        episode_timeout = 300.0 if args.real_time else 120.0
+        for i, preference in enumerate(preferences):
+            episode = conductor.run_episode(preference, episode_timeout)
+            episodes.append(episode)
+            print(f"  episode {i}: ω=({', '.join(f'{w:.2f}' for w in preference)}) -> "
+                  + ", ".join(f"{n} {v:.1f}" for n, v in zip(model.objective_names,
+                                                              episode.achieved)), flush=True)
+    except (RuntimeError, TimeoutError) as exc:
+        fail(f"{exc} (node logs in {out})")
+    finally:
+        if conductor is not None:
+            conductor.close()
+        processes.stop()
+    loop_s = time.perf_counter() - started
+
+    thetas = model.generate(preferences).numpy()
+    predicted = np.stack([rollout_deterministic(
+        model.env_id, model.layout, thetas[i:i + 1], model.obs_mean, model.obs_var,
+        seed=args.seed + i).objectives[0] for i in range(len(preferences))])
+    qpos, recorded_states = episode_qpos(recording, model, episodes)
+    lengths = [len(rows) for rows in qpos]
+    table = format_table(list(model.objective_names), episodes, predicted, lengths)
+    print(f"\n{problem.env_id}: objectives achieved in the ROS loop vs predicted by the "
+          f"model's evaluation (first {args.ramp_time:g} s of each episode ramp from the "
+          f"previous preference)\n\n{table}\n")
+
+    from hypermorl_ros.plots import demo_figure, save
+
+    results_path = path.parent / "results.json" if path.is_file() else path / "results.json"
+    front = json.loads(results_path.read_text()) if results_path.is_file() else None
+    achieved = np.stack([e.achieved for e in episodes])
+    picture = save(demo_figure(front, preferences, achieved, predicted, model.objective_names,
+                               f"{problem.env_id}: ROS loop vs learned front"), out / "demo.png")
+    gifs, gif_note = [], "videos skipped (--no-gif)"
+    if not args.no_gif:
+        from hypermorl_ros.rendering import render_gifs
+
+        gifs, gif_note = render_gifs(model.env_id, {f"episode_{i}": rows
+                                                    for i, rows in enumerate(qpos)}, out)
+    summary = {
+        "env_id": model.env_id, "model": str(path), "mode": mode, "seed": args.seed,
+        "ramp_time_s": args.ramp_time, "objective_names": list(model.objective_names),
+        "preferences": preferences.tolist(), "achieved": achieved.tolist(),
+        "predicted": predicted.tolist(), "episode_lengths": lengths,
+        "recording": str(recording), "recorded_joint_states": recorded_states,
+        "loop_wall_time_s": loop_s, "gifs": [str(g) for g in gifs],
+    }
+    (out / "demo.json").write_text(json.dumps(summary, indent=1))
+    print(f"recording: {recording} ({recorded_states} joint states); plot: {picture[0]}; "
+          f"{gif_note}" + (f": {', '.join(g.name for g in gifs)}" if gifs else ""))
+    print(f"ROS loop {loop_s:.1f} s, total {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""``hypermorl-demo`` end to end: real sim_bridge and controller processes over loopback DDS."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hypermorl_ros.models import shipped_model_path
+from hypermorl_ros.rendering import frame_plan, render_gifs
+from hypermorl_ros.ros.bag import read_recording
+from hypermorl_ros.ros.demo import sweep_preferences
+
+BIN = Path(sys.executable).parent
+
+
+def demo(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / "hypermorl-demo"), *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
+def test_demo_sweep_matches_the_evaluation(tmp_path: Path) -> None:
+    """Without a ramp, every episode in the ROS loop is the training env's own rollout."""
+    result = demo("--problem", "MO-Swimmer-v2", "--num-prefs", "3", "--ramp-time", "0",
+                  "--no-gif", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "| # | preference |" in result.stdout
+    summary = json.loads((tmp_path / "demo.json").read_text())
+    achieved, predicted = np.array(summary["achieved"]), np.array(summary["predicted"])
+    np.testing.assert_allclose(achieved, predicted, rtol=1e-6)
+    # The behaviour follows the preference: more speed weight, more speed.
+    assert achieved[0, 0] > achieved[1, 0] > achieved[2, 0]
+    assert achieved[0, 1] < achieved[2, 1]
+    assert summary["episode_lengths"] == [500, 500, 500]
+    recording = read_recording(tmp_path / "demo.mcap")
+    assert not recording.truncated
+    topics = {m.topic for m in recording.messages}
+    assert {"/preference", "/joint_states", "/objectives", "/effort_controller/commands"} <= topics
+    assert summary["recorded_joint_states"] >= 1500
+    assert (tmp_path / "demo.png").stat().st_size > 10_000
+
+
+@pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
+def test_demo_with_ramp_stays_close_to_the_evaluation(tmp_path: Path) -> None:
+    result = demo("--problem", "MO-Swimmer-v2", "--num-prefs", "2", "--ramp-time", "2",
+                  "--no-gif", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads((tmp_path / "demo.json").read_text())
+    achieved, predicted = np.array(summary["achieved"]), np.array(summary["predicted"])
+    np.testing.assert_allclose(achieved[0], predicted[0], rtol=1e-6)  # no ramp into the first
+    assert not np.allclose(achieved[1], predicted[1], rtol=1e-6)      # a 2 s ramp shows
+    assert np.linalg.norm(achieved[1] - predicted[1]) < 0.2 * np.linalg.norm(predicted[1])
+
+
+def test_demo_bad_input_is_one_line(tmp_path: Path) -> None:
+    cases = [(["--problem", "MO-Nope-v1"], "unknown problem"),
+             (["--problem", "MO-Humanoid-v2"], "no shipped model for MO-Humanoid-v2"),
+             (["--model", str(tmp_path / "missing.pt")], "not found"),
+             (["--num-prefs", "1"], "at least 2")]
+    for args, expected in cases:
+        result = demo(*args, "--out", str(tmp_path / "out"), timeout=60)
+        assert result.returncode == 2, result.stdout + result.stderr
+        assert expected in result.stderr and result.stderr.startswith("error: ")
+
+
+def test_sweep_covers_the_simplex() -> None:
+    two = sweep_preferences(2, 5)
+    np.testing.assert_allclose(two[0], [1, 0])
+    np.testing.assert_allclose(two[-1], [0, 1])
+    three = sweep_preferences(3, 5)
+    assert len(three) == 6 and np.allclose(three.sum(axis=1), 1)
+    assert {tuple(p) for p in np.eye(3)} <= {tuple(p) for p in three}
+
+
+def test_render_gifs_of_a_short_episode(tmp_path: Path) -> None:
+    """Real offscreen rendering where the machine has it; otherwise a clear reason."""
+    from hypermorl_ros.envs import make_env
+
+    env = make_env("MO-Hopper-v2")
+    env.reset(seed=0)
+    rows = []
+    for _ in range(40):
+        env.step(env.action_space.sample())
+        rows.append(env.unwrapped.data.qpos.copy())
+    env.close()
+    gifs, note = render_gifs("MO-Hopper-v2", {"hop": np.array(rows)}, tmp_path)
+    if not gifs:
+        assert "libegl1" in note and "libosmesa6" in note
+        pytest.skip(note)
+    import imageio.v3 as iio
+
+    frames = iio.imread(gifs[0])
+    stride, _ = frame_plan(40, env.unwrapped.dt)
+    assert frames.shape == (len(range(0, 40, stride)), 240, 320, 3)
+    assert frames[0].std() > 1.0 and not np.array_equal(frames[0], frames[-1])
+    assert not (tmp_path / "episodes.npz").exists()
