@@ -16,8 +16,11 @@ PACKAGE = "hypermorl_ros"
 
 # ROS executable name -> (pip console-script name, module:function)
 ENTRY_POINTS = {
+    "ablation": ("hypermorl-ablation", "hypermorl_ros.ablation:main"),
     "evaluate": ("hypermorl-evaluate", "hypermorl_ros.cli.evaluate:main"),
     "import_reference": ("hypermorl-import", "hypermorl_ros.cli.import_reference:main"),
+    "pgmorl": ("hypermorl-pgmorl", "hypermorl_ros.pgmorl:main"),
+    "report": ("hypermorl-report", "hypermorl_ros.cli.report:main"),
     "rollout": ("hypermorl-rollout", "hypermorl_ros.cli.rollout:main"),
     "train": ("hypermorl-train", "hypermorl_ros.cli.train:main"),
     "sim_bridge": ("hypermorl-sim-bridge", "hypermorl_ros.ros.sim_bridge:main"),
@@ -62,6 +65,8 @@ setup(
         # rclpy and the message packages from PyPI, for machines without a ROS 2 install.
         "ros-pypi": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "mo-gymnasium": ["mo-gymnasium>=1.1"],
+        # PG-MORL from MORL-Baselines, for hypermorl-pgmorl and bench/compare_pgmorl.py.
+        "pgmorl": ["morl-baselines~=1.3.0"],
         # pytest and colcon for the tests; rosbags reads recordings independently of our reader.
         "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10"],
     },

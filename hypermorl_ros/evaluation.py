@@ -1,9 +1,12 @@
 """Evaluating a learned Pareto set: the preference grid, deterministic rollouts, HV, sparsity.
 
-The protocol is PGMORL's, as the paper uses it (spec §5): for each preference of a fixed grid
-(200 for two objectives, 406 for three) generate θ(ω) and run one episode with the Gaussian
-mean as the action; the objective vector is the undiscounted sum of the raw rewards.  The
-hypervolume is that of the non-dominated, non-negative points with reference point 0.
+The default protocol is PGMORL's, as the paper uses it (spec §5): for each preference of a
+fixed grid (200 for two objectives, 406 for three) generate θ(ω) and run one episode with the
+Gaussian mean as the action; the objective vector is the undiscounted sum of the raw rewards.
+The hypervolume is that of the non-dominated, non-negative points with reference point 0.
+The ``morl-baselines`` protocol instead discounts the returns with γ and measures HV from a
+reference point below zero, as MORL-Baselines reports its MuJoCo results.  Every report names
+the protocol that produced it.
 
 Rollouts for many preferences run in lockstep, so each control step is one batched policy
 forward for all of them, and the grid is split over worker processes, one per core.
@@ -71,26 +74,33 @@ class RolloutResult:
 
 
 def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
-                          obs_mean: np.ndarray, obs_var: np.ndarray,
-                          seed: int = 0) -> RolloutResult:
-    """One deterministic episode per θ, all in lockstep in this process."""
+                          obs_mean: np.ndarray, obs_var: np.ndarray, seed: int = 0,
+                          gamma: float = 1.0) -> RolloutResult:
+    """One deterministic episode per θ, all in lockstep in this process.
+
+    ``obs_mean``/``obs_var`` are one set of statistics ``(S,)`` or one per θ ``(P, S)`` (an
+    archive of separately trained policies); ``gamma`` < 1 discounts the returns.
+    """
     torch.set_num_threads(1)
-    envs = [make_env(env_id) for _ in range(len(thetas))]
+    count = len(thetas)
+    envs = [make_env(env_id) for _ in range(count)]
     obs = np.stack([env.reset(seed=seed)[0] for env in envs]).astype(np.float64)
+    mean = np.broadcast_to(np.asarray(obs_mean, dtype=np.float64), obs.shape)
+    var = np.broadcast_to(np.asarray(obs_var, dtype=np.float64), obs.shape)
     params = layout.split(torch.as_tensor(thetas, dtype=torch.float64))
-    totals = np.zeros((len(envs), layout.obj_dim))
-    lengths = np.zeros(len(envs), dtype=np.int64)
-    alive = np.ones(len(envs), dtype=bool)
+    totals = np.zeros((count, layout.obj_dim))
+    lengths = np.zeros(count, dtype=np.int64)
+    alive = np.ones(count, dtype=bool)
     while alive.any():
         idx = np.flatnonzero(alive)
-        x = torch.as_tensor(normalize_observation(obs[idx], obs_mean, obs_var))[:, None, :]
+        x = torch.as_tensor(normalize_observation(obs[idx], mean[idx], var[idx]))[:, None, :]
         sub = {name: value[idx] for name, value in params.items()}
         with torch.no_grad():
             actions = action_mean(layout, sub, x)[:, 0, :].numpy()
         for j, i in enumerate(idx):
             o, reward, terminated, truncated, _ = envs[i].step(actions[j])
             obs[i] = o
-            totals[i] += reward
+            totals[i] += gamma ** lengths[i] * np.asarray(reward)
             lengths[i] += 1
             if terminated or truncated:
                 alive[i] = False
@@ -111,8 +121,8 @@ def evaluation_pool(workers: int | None = None) -> ProcessPoolExecutor:
 
 def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_mean: np.ndarray,
                     obs_var: np.ndarray, seed: int = 0, workers: int | None = None,
-                    progress: bool = False,
-                    pool: ProcessPoolExecutor | None = None) -> RolloutResult:
+                    progress: bool = False, pool: ProcessPoolExecutor | None = None,
+                    gamma: float = 1.0) -> RolloutResult:
     """Roll out every θ, split over ``workers`` processes (default: one per core).
 
     Pass a ``pool`` from :func:`evaluation_pool` to reuse its processes across calls.
@@ -120,7 +130,9 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
     workers = workers or os.cpu_count() or 1
     n = len(thetas)
     if workers <= 1 or n < 8:
-        return rollout_deterministic(env_id, layout, thetas, obs_mean, obs_var, seed)
+        return rollout_deterministic(env_id, layout, thetas, obs_mean, obs_var, seed, gamma)
+    shape = (n, layout.obs_dim)
+    obs_mean, obs_var = np.broadcast_to(obs_mean, shape), np.broadcast_to(obs_var, shape)
     chunks = _chunks(n, max(4, math.ceil(n / (workers * 4))))
     objectives = np.zeros((n, layout.obj_dim))
     lengths = np.zeros(n, dtype=np.int64)
@@ -129,7 +141,8 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
     pool = pool or evaluation_pool(workers)
     try:
         futures = [(chunk, pool.submit(rollout_deterministic, env_id, layout, thetas[chunk],
-                                       obs_mean, obs_var, seed)) for chunk in chunks]
+                                       obs_mean[chunk], obs_var[chunk], seed, gamma))
+                   for chunk in chunks]
         for chunk, future in futures:
             result = future.result()
             objectives[chunk], lengths[chunk] = result.objectives, result.lengths
@@ -141,29 +154,87 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
     return RolloutResult(objectives, lengths)
 
 
-PGMORL_PROTOCOL = ("pgmorl: one deterministic episode per preference, undiscounted raw "
-                   "objective sums, HV of the non-dominated non-negative points, ref point 0")
+@dataclass(frozen=True)
+class Protocol:
+    """How returns become points and points become a hypervolume."""
+
+    name: str
+    gamma: float | None       # None: undiscounted; else the discount (default: training γ)
+    ref_value: float          # the reference point's value in every objective
+    description: str
+
+
+PROTOCOLS = {
+    "pgmorl": Protocol("pgmorl", None, 0.0,
+                       "PGMORL / Hyper-MORL: one deterministic episode per preference, "
+                       "undiscounted raw objective sums, HV of the non-dominated non-negative "
+                       "points, reference point 0"),
+    "morl-baselines": Protocol("morl-baselines", 0.995, -100.0,
+                               "MORL-Baselines: one deterministic episode per preference, "
+                               "returns discounted with gamma, HV from the reference point "
+                               "(-100, ..., -100) of its MuJoCo examples, expected utility over "
+                               "the preferences"),
+}
+
+
+def front_report(objectives: np.ndarray, preferences: np.ndarray | None,
+                 protocol: Protocol, ref_point: Iterable[float] | None = None) -> dict:
+    """The metrics of one evaluated set: HV, sparsity, EU, non-dominated count.
+
+    EU is the expected utility over ``preferences`` (the evaluation grid): the mean over ω of
+    the best ω·f the set offers.  Without preferences (an archive of policies) it uses the grid
+    of the same size as the default evaluation.
+    """
+    objectives = np.asarray(objectives, dtype=np.float64)
+    m = objectives.shape[1]
+    ref = (np.full(m, protocol.ref_value) if ref_point is None
+           else np.asarray(list(ref_point), dtype=np.float64))
+    if ref.shape != (m,):
+        raise ValueError(f"the reference point needs {m} values, got {ref.tolist()}")
+    weights = preferences if preferences is not None else evaluation_preferences(m)
+    return {
+        "protocol": protocol.name,
+        "protocol_description": protocol.description,
+        "gamma": protocol.gamma,
+        "ref_point": ref.tolist(),
+        "hv": hypervolume(objectives, ref),
+        "sparsity": sparsity(objectives, ref),
+        "eu": expected_utility(objectives, weights),
+        "num_nondominated": int(len(pareto_front(objectives))),
+    }
 
 
 def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
                    num_prefs: int | None = None, seed: int = 0, workers: int | None = None,
-                   progress: bool = False, pool: ProcessPoolExecutor | None = None) -> dict:
-    """Evaluate a model on the preference grid; the report ``hypermorl-evaluate`` writes."""
+                   progress: bool = False, pool: ProcessPoolExecutor | None = None,
+                   protocol: str = "pgmorl", ref_point: Iterable[float] | None = None,
+                   gamma: float | None = None) -> dict:
+    """Evaluate a model on the preference grid; the report ``hypermorl-evaluate`` writes.
+
+    ``gamma`` overrides the protocol's discount (morl-baselines protocol only).
+    """
     env_id = env_id or model.env_id
+    chosen = PROTOCOLS[protocol]
+    if chosen.gamma is not None and gamma is not None:
+        chosen = Protocol(chosen.name, gamma, chosen.ref_value, chosen.description)
     prefs = evaluation_preferences(model.obj_dim, num_prefs)
     start = time.perf_counter()
     result = evaluate_thetas(env_id, model.layout, model.generate(prefs).numpy(),
                              model.obs_mean, model.obs_var, seed=seed, workers=workers,
-                             progress=progress, pool=pool)
+                             progress=progress, pool=pool, gamma=chosen.gamma or 1.0)
+    hypernet_size = sum(p.numel() for p in model.hypernet.parameters())
+    report = front_report(result.objectives, prefs, chosen, ref_point)
     return {
         "env_id": env_id,
-        "protocol": PGMORL_PROTOCOL,
-        "hv": hypervolume(result.objectives),
-        "ref_point": [0.0] * model.obj_dim,
-        "sparsity": sparsity(result.objectives),
+        **report,
         "num_prefs": len(prefs),
-        "num_nondominated": int(len(pareto_front(result.objectives))),
         "seed": seed,
+        "num_parameters": {
+            "hypernet": int(hypernet_size),
+            "policy": int(model.layout.n),
+            "separate_policies_for_the_front": int(model.layout.n
+                                                   * report["num_nondominated"]),
+        },
         "objective_names": list(model.objective_names),
         "preferences": prefs.tolist(),
         "objectives": result.objectives.tolist(),
@@ -192,27 +263,46 @@ def pareto_front(points: np.ndarray) -> np.ndarray:
 
 
 def hypervolume(points: np.ndarray, ref: Iterable[float] | None = None) -> float:
-    """Exact HV of maximised ``points`` w.r.t. ``ref`` (default 0), after PGMORL's filtering.
+    """Exact HV (moocore's) of maximised ``points`` w.r.t. ``ref`` (default 0).
 
-    Points with any objective below the reference are discarded (they add no volume).  An empty
-    set has HV 0, with a warning.
+    Points with any objective below the reference are discarded (they add no volume), as
+    PGMORL does for ref 0.  An empty set has HV 0, with a warning.
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, np.shape(points)[-1])
-    ref = np.zeros(points.shape[1]) if ref is None else np.asarray(list(ref), dtype=np.float64)
-    front = pareto_front(points)
-    front = front[(front >= ref).all(axis=1)]
+    front = _front_above(points, ref)
     if len(front) == 0:
         warnings.warn("hypervolume of an empty front (no point dominates the reference point) "
                       "is 0", stacklevel=2)
         return 0.0
-    return float(moocore.hypervolume(front, ref=ref, maximise=True))
+    return float(moocore.hypervolume(front, ref=_ref(points, ref), maximise=True))
 
 
-def sparsity(points: np.ndarray) -> float:
-    """PGMORL's sparsity of the non-dominated, non-negative set: mean squared gap per objective."""
-    front = pareto_front(points)
-    front = front[(front >= 0).all(axis=1)]
+def sparsity(points: np.ndarray, ref: Iterable[float] | None = None) -> float:
+    """PGMORL's sparsity of the non-dominated set above ``ref``: mean squared gap per objective.
+
+    ``1/(|P|-1) Σ_j Σ_i (P̃_j(i) − P̃_j(i+1))²`` with P̃_j objective j of the set, sorted.
+    """
+    front = _front_above(points, ref)
     if len(front) < 2:
         return 0.0
     gaps = np.diff(np.sort(front, axis=0), axis=0)
     return float(np.square(gaps).sum() / (len(front) - 1))
+
+
+def expected_utility(points: np.ndarray, weights: np.ndarray) -> float:
+    """Mean over the weights of the best linear utility ``max_f w·f`` (0 for an empty set)."""
+    points = np.asarray(points, dtype=np.float64)
+    points = points[np.isfinite(points).all(axis=1)]
+    if len(points) == 0:
+        return 0.0
+    return float((np.asarray(weights, dtype=np.float64) @ points.T).max(axis=1).mean())
+
+
+def _ref(points: np.ndarray, ref: Iterable[float] | None) -> np.ndarray:
+    m = np.shape(points)[-1]
+    return np.zeros(m) if ref is None else np.asarray(list(ref), dtype=np.float64)
+
+
+def _front_above(points: np.ndarray, ref: Iterable[float] | None) -> np.ndarray:
+    points = np.asarray(points, dtype=np.float64).reshape(-1, np.shape(points)[-1])
+    front = pareto_front(points)
+    return front[(front >= _ref(points, ref)).all(axis=1)]

@@ -99,9 +99,9 @@ def front_figure(results: dict, title: str | None = None) -> Figure:
     return figure
 
 
-def tsne_figure(thetas: np.ndarray, preferences: np.ndarray, title: str = "",
-                seed: int = 0) -> Figure:
-    """The generated policies θ(ω) embedded in 2-D by t-SNE, coloured by preference.
+def tsne_embedding(thetas: np.ndarray, seed: int = 0, runs: int = 10) -> np.ndarray:
+    """2-D t-SNE of the θ rows as the paper draws it (Appendix D.1): perplexity 50 (or less
+    for small sets), the best of ``runs`` runs by KL divergence.
 
     Parameters are standardised per coordinate first, so that large-magnitude weights (often
     the critic's) do not decide the picture alone.
@@ -111,9 +111,21 @@ def tsne_figure(thetas: np.ndarray, preferences: np.ndarray, title: str = "",
     thetas = np.asarray(thetas, dtype=np.float64)
     spread = thetas.std(axis=0)
     scaled = (thetas - thetas.mean(axis=0)) / np.where(spread > 0, spread, 1.0)
-    perplexity = float(min(30.0, max(2.0, (len(thetas) - 1) / 3)))
-    embedding = TSNE(n_components=2, perplexity=perplexity, init="pca",
-                     random_state=seed).fit_transform(scaled)
+    perplexity = float(min(50.0, max(2.0, (len(thetas) - 1) / 3)))
+    best = None
+    for run in range(runs):
+        tsne = TSNE(n_components=2, perplexity=perplexity, init="pca", random_state=seed + run)
+        embedding = tsne.fit_transform(scaled)
+        if best is None or tsne.kl_divergence_ < best[0]:
+            best = (tsne.kl_divergence_, embedding)
+    return best[1]
+
+
+def tsne_figure(thetas: np.ndarray, preferences: np.ndarray, title: str = "",
+                seed: int = 0, runs: int = 10) -> Figure:
+    """The generated policies θ(ω) embedded in 2-D by t-SNE, coloured by preference."""
+    thetas = np.asarray(thetas, dtype=np.float64)
+    embedding = tsne_embedding(thetas, seed, runs)
     colors = preference_colors(preferences)
     figure = Figure(figsize=(10, 4.6))
     grid = figure.add_gridspec(1, 2, width_ratios=(1.6, 1))
@@ -164,6 +176,19 @@ def learning_curve_figure(groups: dict[str, Sequence[str | Path]], title: str = 
     axes.set_ylabel("hypervolume")
     axes.set_title(title or "learning curves")
     axes.legend()
+    axes.grid(alpha=0.3)
+    return figure
+
+
+def ablation_figure(study: str, values: Sequence[float], means: np.ndarray, stds: np.ndarray,
+                    title: str) -> Figure:
+    """Final HV against the ablated setting, with the std over seeds as error bars."""
+    figure = Figure(figsize=(6, 4))
+    axes = figure.add_subplot()
+    axes.errorbar([f"{v:g}" for v in values], means, yerr=stds, fmt="o-", capsize=4)
+    axes.set_xlabel({"d": "reduced dimension d", "alpha": "warm-up fraction α"}[study])
+    axes.set_ylabel("hypervolume")
+    axes.set_title(title)
     axes.grid(alpha=0.3)
     return figure
 

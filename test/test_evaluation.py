@@ -7,8 +7,10 @@ import pytest
 import torch
 
 from hypermorl_ros.envs import make_env
-from hypermorl_ros.evaluation import (evaluate_thetas, evaluation_preferences, hypervolume,
-                                      pareto_front, rollout_deterministic, sparsity)
+from hypermorl_ros.evaluation import (PROTOCOLS, evaluate_model, evaluate_thetas,
+                                      evaluation_preferences, expected_utility, front_report,
+                                      hypervolume, pareto_front, rollout_deterministic,
+                                      sparsity)
 from hypermorl_ros.normalization import RunningMeanStd, normalize_observation
 from hypermorl_ros.policy import PolicyLayout, action_mean, initial_theta
 
@@ -90,3 +92,60 @@ def test_lockstep_rollout_equals_a_plain_loop() -> None:
     many = np.repeat(thetas, 4, axis=0)
     parallel = evaluate_thetas(env_id, layout, many, mean, var, workers=2)
     np.testing.assert_allclose(parallel.objectives, np.repeat(batched.objectives, 4, axis=0))
+
+
+def test_expected_utility_by_hand() -> None:
+    points = np.array([[4.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+    weights = np.array([[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]])
+    # best per weight: 4 (first point), 2 (first point: 2 vs 1 vs 1), 2 (second point)
+    assert expected_utility(points, weights) == pytest.approx((4 + 2 + 2) / 3)
+    assert expected_utility(np.zeros((0, 2)), weights) == 0.0
+
+
+def test_front_report_with_a_reference_point() -> None:
+    points = np.array([[-50.0, 10.0], [10.0, -50.0], [-200.0, 30.0]])
+    with pytest.warns(UserWarning, match="empty front"):
+        pgmorl = front_report(points, None, PROTOCOLS["pgmorl"])
+    assert pgmorl["hv"] == 0.0 and pgmorl["protocol"] == "pgmorl"
+    baselines = front_report(points, None, PROTOCOLS["morl-baselines"])
+    assert baselines["ref_point"] == [-100.0, -100.0] and baselines["gamma"] == 0.995
+    # (-200, 30) lies below the reference in objective 1: two boxes of 50x110 and 110x50,
+    # overlapping in 50x50.
+    assert baselines["hv"] == pytest.approx(2 * 50 * 110 - 50 * 50)
+    with pytest.raises(ValueError, match="needs 2 values"):
+        front_report(points, None, PROTOCOLS["pgmorl"], ref_point=[0.0])
+
+
+def test_per_policy_statistics_and_discounting() -> None:
+    """An archive of separate policies: each θ with its own normalization, as one call."""
+    env_id, layout = "MO-Swimmer-v2", PolicyLayout(8, 2, 2)
+    gen = torch.Generator().manual_seed(1)
+    thetas = torch.stack([initial_theta(layout, gen) for _ in range(2)]).numpy()
+    means = np.array([np.zeros(8), np.full(8, 0.3)])
+    variances = np.array([np.ones(8), np.full(8, 2.0)])
+    together = rollout_deterministic(env_id, layout, thetas, means, variances)
+    for k in range(2):
+        alone = rollout_deterministic(env_id, layout, thetas[k:k + 1], means[k], variances[k])
+        np.testing.assert_allclose(together.objectives[k], alone.objectives[0])
+    discounted = rollout_deterministic(env_id, layout, thetas, means, variances, gamma=0.9)
+    # Swimmer's energy objective is positive at every step, so discounting shrinks it.
+    assert (discounted.objectives[:, 1] < together.objectives[:, 1]).all()
+    parallel = evaluate_thetas(env_id, layout, np.repeat(thetas, 4, axis=0),
+                               np.repeat(means, 4, axis=0), np.repeat(variances, 4, axis=0),
+                               workers=2)
+    np.testing.assert_allclose(parallel.objectives, np.repeat(together.objectives, 4, axis=0))
+
+
+def test_evaluate_model_reports_protocol_and_sizes() -> None:
+    from test_model_file import make_model
+
+    model = make_model()
+    report = evaluate_model(model, num_prefs=4, workers=1, protocol="morl-baselines",
+                            gamma=0.99)
+    assert report["protocol"] == "morl-baselines" and report["gamma"] == 0.99
+    sizes = report["num_parameters"]
+    assert sizes["policy"] == model.layout.n
+    assert sizes["hypernet"] == sum(p.numel() for p in model.hypernet.parameters())
+    assert sizes["separate_policies_for_the_front"] == (model.layout.n
+                                                        * report["num_nondominated"])
+    assert {"hv", "sparsity", "eu", "seed", "preferences", "objectives"} <= set(report)

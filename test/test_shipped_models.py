@@ -18,6 +18,19 @@ def test_something_is_shipped() -> None:
 
 
 @pytest.mark.parametrize("problem", SHIPPED)
+def test_shipped_model_has_its_papers(problem: str) -> None:
+    """Config, log, evaluation, Pareto-front picture and a summary next to every model."""
+    folder = MODELS / problem
+    for name in ("config.yaml", "log.csv", "results.json", "front.png", "README.md"):
+        assert (folder / name).is_file(), name
+    results = json.loads((folder / "results.json").read_text())
+    assert results["method"] == "Hyper-MORL" and results["protocol"] == "pgmorl"
+    config = HyperMORLModel.load(folder / "model.pt").training_config
+    # The paper's full budget, as the paper counts it (whole iterations of it).
+    assert results["training"]["env_steps"] >= 0.99 * config["total_steps"]
+
+
+@pytest.mark.parametrize("problem", SHIPPED)
 def test_shipped_model_reproduces_its_results(problem: str) -> None:
     path = shipped_model_path(problem)
     model = HyperMORLModel.load(path, env_id=problem)

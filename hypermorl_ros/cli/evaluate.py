@@ -1,9 +1,15 @@
-"""``hypermorl-evaluate``: the HV of a learned Pareto set on the evaluation preference grid.
+"""``hypermorl-evaluate``: judge a learned Pareto set on the evaluation preference grid.
 
     hypermorl-evaluate --model PATH --out results.json [--num-prefs N] [--env ID]
+                       [--protocol pgmorl|morl-baselines] [--ref-point R ...] [--gamma G]
+                       [--plots DIR]
 
 PATH is a model file (or a run folder holding ``model.pt``) or a reference checkpoint folder
-(``policy.pt`` + ``normalization.pkl``), which is imported on the fly.
+(``policy.pt`` + ``normalization.pkl``), which is imported on the fly.  The JSON holds HV,
+sparsity, expected utility, the non-dominated count, the parameter counts (hypernet vs. one
+policy per front point), every preference with its objectives, the seed and the protocol.
+``--plots DIR`` also draws the front (PNG + SVG) and the t-SNE of the generated θ (PNG); use
+``--num-prefs 2000`` (or 20100 for three objectives) for the paper's dense pictures.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ import sys
 from pathlib import Path
 
 from hypermorl_ros.cli.common import fail, strip_ros_args
-from hypermorl_ros.evaluation import evaluate_model, evaluation_preferences
+from hypermorl_ros.evaluation import PROTOCOLS, evaluate_model, evaluation_preferences
 from hypermorl_ros.importer import is_reference_checkpoint, load_model
 from hypermorl_ros.model_file import ModelFileError, file_sha256
 
@@ -30,8 +36,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", default=None, help="env id (default: the model's own)")
     parser.add_argument("--seed", type=int, default=0, help="env seed of every episode")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
+    parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="pgmorl",
+                        help="pgmorl (the paper's, default) or morl-baselines")
+    parser.add_argument("--ref-point", type=float, nargs="+", default=None,
+                        help="HV reference point (default: the protocol's)")
+    parser.add_argument("--gamma", type=float, default=None,
+                        help="discount of the morl-baselines protocol (default 0.995)")
+    parser.add_argument("--plots", metavar="DIR", help="also write front.png/.svg, tsne.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
+
+
+def training_summary(model_path: Path) -> dict | None:
+    """Env steps and wall time of the run that wrote the model, from its log.csv."""
+    import csv
+
+    folder = model_path if model_path.is_dir() else model_path.parent
+    log = folder / "log.csv"
+    if not log.is_file():
+        return None
+    with open(log, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows:
+        return None
+    return {"env_steps": int(rows[-1]["env_steps"]),
+            "wall_time_s": float(rows[-1]["wall_time_s"])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,19 +75,36 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         fail(str(exc))
 
-    report = evaluate_model(model, env_id, prefs.shape[0], seed=args.seed,
-                            workers=args.workers, progress=not args.quiet)
+    if args.gamma is not None and not 0.0 < args.gamma <= 1.0:
+        fail("--gamma must be in (0, 1]")
+    try:
+        report = evaluate_model(model, env_id, prefs.shape[0], seed=args.seed,
+                                workers=args.workers, progress=not args.quiet,
+                                protocol=args.protocol, ref_point=args.ref_point,
+                                gamma=args.gamma)
+    except ValueError as exc:
+        fail(str(exc))
     model_path = Path(args.model)
     identity = ("reference checkpoint" if is_reference_checkpoint(model_path)
                 else file_sha256(model_path if model_path.is_file() else model_path / "model.pt"))
-    report = {"model": str(model_path), "model_sha256": identity,
-              "model_source": model.source, **report}
+    report = {"method": "Hyper-MORL", "model": str(model_path), "model_sha256": identity,
+              "model_source": model.source, "training": training_summary(model_path),
+              **report}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1))
-    print(f"{env_id}: HV {report['hv']:.6g} over {report['num_prefs']} preferences "
-          f"({report['num_nondominated']} non-dominated, sparsity {report['sparsity']:.4g}) in "
+    print(f"{env_id}: HV {report['hv']:.6g} ({report['protocol']} protocol) over "
+          f"{report['num_prefs']} preferences ({report['num_nondominated']} non-dominated, "
+          f"sparsity {report['sparsity']:.4g}, EU {report['eu']:.4g}) in "
           f"{report['wall_time_s']:.1f} s -> {out}")
+    if args.plots:
+        from hypermorl_ros.plots import front_figure, save, tsne_figure
+
+        folder = Path(args.plots)
+        written = save(front_figure(report), folder / "front.png", svg=True)
+        written += save(tsne_figure(model.generate(prefs).numpy(), prefs, env_id,
+                                    seed=args.seed), folder / "tsne.png")
+        print("plots: " + ", ".join(str(path) for path in written))
     return 0
 
 

@@ -34,13 +34,30 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
 
 from hypermorl_ros.cli.common import fail, strip_ros_args
-from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.evaluation import preference_grid, rollout_deterministic
+from hypermorl_ros.importer import load_model
 from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
-from hypermorl_ros.models import DEFAULT_PROBLEM, shipped_model_path, shipped_problems
+from hypermorl_ros.models import (DEFAULT_PROBLEM, default_problem, shipped_model_path,
+                                  shipped_problems)
+from hypermorl_ros.plots import demo_figure, save
+from hypermorl_ros.rendering import render_gifs
+from hypermorl_ros.ros.bag import read_recording
+from hypermorl_ros.ros.controller import LATCHED_QOS
+from hypermorl_ros.ros.joints import JointMap
+from hypermorl_ros.ros.sim_bridge import STATE_QOS
 
 STARTUP_TIMEOUT_S = 90.0
 
@@ -65,10 +82,10 @@ def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
         fail(f"unknown problem {problem!r}; the problems are {', '.join(PROBLEMS)}")
     shipped = shipped_problems()
     if problem is None:
-        if not shipped:
+        problem = default_problem()
+        if problem is None:
             fail("this installation ships no model; train one with hypermorl-train and pass "
                  "--model RUN_DIR")
-        problem = DEFAULT_PROBLEM if DEFAULT_PROBLEM in shipped else shipped[0]
         origin = ("the default model" if problem == DEFAULT_PROBLEM else
                   f"the shipped {problem} model ({DEFAULT_PROBLEM}, the default, is not "
                   "shipped in this installation)")
@@ -95,14 +112,15 @@ class NodeProcesses:
     """The sim bridge and controller processes, with their logs; stopped with Ctrl-C's signal."""
 
     def __init__(self, out: Path):
-        self.out, self.processes = out, {}
+        self.out, self.processes, self.logs = out, {}, []
 
     def start(self, name: str, module: str, parameters: dict[str, object]) -> None:
         args = [sys.executable, "-m", module, "--ros-args"]
         for key, value in parameters.items():
             args += ["-p", f"{key}:={value}"]
-        log = open(self.out / f"{name}.log", "w")
-        self.processes[name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+        self.logs.append(open(self.out / f"{name}.log", "w"))
+        self.processes[name] = subprocess.Popen(args, stdout=self.logs[-1],
+                                                stderr=subprocess.STDOUT,
                                                 start_new_session=True)
 
     def check_alive(self) -> None:
@@ -122,29 +140,20 @@ class NodeProcesses:
             except subprocess.TimeoutExpired:
                 os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
+        for log in self.logs:
+            log.close()
 
 
 class Conductor:
     """The demo's own node: publishes preferences, un-pauses the bridge, collects returns."""
 
     def __init__(self, processes: NodeProcesses):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import Float64MultiArray
-        from std_srvs.srv import SetBool
-
-        from hypermorl_ros.ros.controller import LATCHED_QOS
-        from hypermorl_ros.ros.sim_bridge import STATE_QOS
-
         self.processes = processes
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("demo", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.Float64MultiArray, self.SetBool = Float64MultiArray, SetBool
         self.returns: list[np.ndarray] = []
         self.active: np.ndarray | None = None
         self.clock_ns = 0
@@ -184,12 +193,12 @@ class Conductor:
                         STARTUP_TIMEOUT_S, "sim_bridge and controller to come up")
 
     def set_paused(self, paused: bool) -> None:
-        future = self.pause_client.call_async(self.SetBool.Request(data=paused))
+        future = self.pause_client.call_async(SetBool.Request(data=paused))
         self.spin_until(future.done, 10.0, "the /sim_bridge/pause service")
 
     def run_episode(self, preference: np.ndarray, timeout: float) -> Episode:
         """Publish ω, wait until the controller has it, run one episode, return its result."""
-        message = self.Float64MultiArray(data=[float(w) for w in preference])
+        message = Float64MultiArray(data=[float(w) for w in preference])
         self.preference_pub.publish(message)
         first = published = time.monotonic()
         while self.active is None or not np.allclose(self.active, preference, atol=1e-12):
@@ -208,8 +217,6 @@ class Conductor:
         return Episode(preference, self.returns[count], start_ns, self.clock_ns)
 
     def close(self) -> None:
-        import rclpy
-
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -221,14 +228,6 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
 
     Returns the rows and how many joint-state messages the recording holds.
     """
-    from nav_msgs.msg import Odometry
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
-
-    from hypermorl_ros.envs import make_env
-    from hypermorl_ros.ros.bag import read_recording
-    from hypermorl_ros.ros.joints import JointMap
-
     recording = read_recording(recording_path, {"/joint_states", "/odom"})
     env = make_env(model.env_id)
     sim = env.unwrapped
@@ -293,8 +292,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    from hypermorl_ros.importer import load_model
-
     path, origin = resolve_model(args.problem, args.model)
     try:
         model = load_model(path)
@@ -360,8 +357,6 @@ def main(argv: list[str] | None = None) -> int:
           f"model's evaluation (first {args.ramp_time:g} s of each episode ramp from the "
           f"previous preference)\n\n{table}\n")
 
-    from hypermorl_ros.plots import demo_figure, save
-
     results_path = path.parent / "results.json" if path.is_file() else path / "results.json"
     front = json.loads(results_path.read_text()) if results_path.is_file() else None
     achieved = np.stack([e.achieved for e in episodes])
@@ -369,8 +364,6 @@ def main(argv: list[str] | None = None) -> int:
                                f"{problem.env_id}: ROS loop vs learned front"), out / "demo.png")
     gifs, gif_note = [], "videos skipped (--no-gif)"
     if not args.no_gif:
-        from hypermorl_ros.rendering import render_gifs
-
         gifs, gif_note = render_gifs(model.env_id, {f"episode_{i}": rows
                                                     for i, rows in enumerate(qpos)}, out)
     summary = {

@@ -1,0 +1,87 @@
+"""``hypermorl-report``: tables and pictures from evaluations and training runs.
+
+    hypermorl-report table RESULTS... [--out table.md] [--no-paper]
+    hypermorl-report front RESULTS --out front.png [--svg]
+    hypermorl-report tsne --model PATH --out tsne.png [--num-prefs 2000] [--runs 10]
+    hypermorl-report curves [LABEL=]RUN... --out curves.png
+
+RESULTS are ``hypermorl-evaluate`` (or ``bench/compare_pgmorl.py``) JSON files, or run folders
+holding a ``results.json``.  ``table`` groups them by problem, method and protocol and prints
+HV mean ± std over the runs with the paper's published rows (PGMORL protocol) beside them.
+``curves`` draws HV over env steps from each run's ``log.csv``; runs given the same LABEL are
+drawn as their mean ± std.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hypermorl_ros.cli.common import fail, strip_ros_args
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hypermorl-report", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    table = commands.add_parser("table", help="HV mean ± std per problem and method")
+    table.add_argument("results", nargs="+")
+    table.add_argument("--out", help="also write the Markdown table here")
+    table.add_argument("--no-paper", action="store_true", help="leave out the paper's rows")
+    front = commands.add_parser("front", help="the Pareto front of one results JSON")
+    front.add_argument("results")
+    front.add_argument("--out", required=True)
+    front.add_argument("--svg", action="store_true", help="an SVG beside the PNG")
+    tsne = commands.add_parser("tsne", help="t-SNE of θ(ω) over the preference grid")
+    tsne.add_argument("--model", required=True)
+    tsne.add_argument("--out", required=True)
+    tsne.add_argument("--num-prefs", type=int, default=None,
+                      help="grid size (default 200 / 406; the paper draws 2000 / 20100)")
+    tsne.add_argument("--runs", type=int, default=10, help="t-SNE runs; the lowest KL is kept")
+    tsne.add_argument("--seed", type=int, default=0)
+    curves = commands.add_parser("curves", help="HV over env steps from training logs")
+    curves.add_argument("runs", nargs="+", help="run folders, optionally LABEL=RUN")
+    curves.add_argument("--out", required=True)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    from hypermorl_ros import plots
+    from hypermorl_ros.report import load_results, results_table
+
+    try:
+        if args.command == "table":
+            table = results_table([load_results(path) for path in args.results],
+                                  paper_rows=not args.no_paper)
+            print(table)
+            if args.out:
+                Path(args.out).write_text(table + "\n")
+        elif args.command == "front":
+            written = plots.save(plots.front_figure(load_results(args.results)), args.out,
+                                 svg=args.svg)
+            print("wrote " + ", ".join(map(str, written)))
+        elif args.command == "tsne":
+            from hypermorl_ros.evaluation import evaluation_preferences
+            from hypermorl_ros.importer import load_model
+
+            model = load_model(args.model)
+            prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
+            figure = plots.tsne_figure(model.generate(prefs).numpy(), prefs, model.env_id,
+                                       seed=args.seed, runs=args.runs)
+            print("wrote " + ", ".join(map(str, plots.save(figure, args.out))))
+        else:
+            groups: dict[str, list[str]] = {}
+            for item in args.runs:
+                label, _, run = item.rpartition("=")
+                groups.setdefault(label or Path(run).name, []).append(run)
+            figure = plots.learning_curve_figure(groups)
+            print("wrote " + ", ".join(map(str, plots.save(figure, args.out))))
+    except (OSError, ValueError) as exc:
+        fail(str(exc))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

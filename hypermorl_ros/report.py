@@ -1,0 +1,112 @@
+"""Results tables: HV mean ± std per problem and method, next to the published numbers.
+
+The published rows are the Hyper-MORL paper's (IJCAI 2024, Table 3; spec §7): Hyper-MORL's
+own nine runs, and PG-MORL and PD-MORL as the paper reports them, all at the paper's env-step
+budget (``config/train/<problem>.yaml``).  They use the PGMORL protocol (undiscounted returns,
+reference point 0); the protocol column says which protocol each row's numbers come from, and
+only rows of the same protocol are comparable.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+# problem -> method -> (HV mean, HV std) over 9 runs, reference point 0.
+PAPER_HV: dict[str, dict[str, tuple[float, float]]] = {
+    "MO-Swimmer-v2": {"Hyper-MORL": (2.883e4, 4.360e3), "PG-MORL": (2.60e4, 0.71e4),
+                      "PD-MORL": (3.13e4, 0.14e4)},
+    "MO-HalfCheetah-v2": {"Hyper-MORL": (5.533e6, 1.016e5), "PG-MORL": (5.75e6, 0.02e6),
+                          "PD-MORL": (5.89e6, 0.01e6)},
+    "MO-Walker2d-v2": {"Hyper-MORL": (5.368e6, 3.466e5), "PG-MORL": (4.41e6, 0.74e6),
+                       "PD-MORL": (5.08e6, 0.23e6)},
+    "MO-Ant-v2": {"Hyper-MORL": (7.490e6, 1.604e5), "PG-MORL": (5.79e6, 0.25e6),
+                  "PD-MORL": (7.05e6, 1.13e6)},
+    "MO-Hopper-v2": {"Hyper-MORL": (2.054e7, 5.643e5), "PG-MORL": (1.96e7, 0.17e7),
+                     "PD-MORL": (5.84e6, 8.12e6)},
+    "MO-Humanoid-v2": {"Hyper-MORL": (4.322e7, 4.166e6), "PG-MORL": (4.69e7, 0.29e7),
+                       "PD-MORL": (1.66e7, 0.60e7)},
+    "MO-Hopper-v3": {"Hyper-MORL": (3.580e10, 2.457e9), "PG-MORL": (3.31e10, 0.23e10),
+                     "PD-MORL": (1.14e10, 1.24e10)},
+}
+# Mean wall time of the authors' Hyper-MORL runs (4x AMD EPYC 7702), seconds.
+PAPER_WALL_TIME_S = {"MO-Swimmer-v2": 5551, "MO-HalfCheetah-v2": 16439,
+                     "MO-Walker2d-v2": 18023, "MO-Hopper-v2": 26206, "MO-Ant-v2": 30447,
+                     "MO-Hopper-v3": 52576, "MO-Humanoid-v2": 89075}
+
+
+def paper_budget(problem: str) -> int:
+    """The paper's env-step budget for a problem: the total of its training config."""
+    from hypermorl_ros.training.config import default_config_path, load_config
+
+    return load_config(default_config_path(problem)).total_steps
+
+
+def load_results(path: str | Path) -> dict:
+    """A results JSON, or the ``results.json`` inside a run folder."""
+    path = Path(path)
+    file = path / "results.json" if path.is_dir() else path
+    if not file.is_file():
+        hint = (f"; write one with hypermorl-evaluate --model {path} --out {file}"
+                if path.is_dir() else "")
+        raise FileNotFoundError(f"{file}: no results{hint}")
+    try:
+        results = json.loads(file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{file}: not a results JSON ({exc})") from None
+    missing = [key for key in ("env_id", "hv") if key not in results]
+    if missing:
+        raise ValueError(f"{file}: not a hypermorl-evaluate report (no {', '.join(missing)})")
+    return results
+
+
+def protocol_of(results: dict) -> str:
+    """The protocol name; reports from before protocols had names are PGMORL's."""
+    protocol = results.get("protocol", "pgmorl")
+    return "pgmorl" if protocol.startswith("pgmorl") else protocol
+
+
+def _scientific(value: float) -> str:
+    return f"{value:.4g}" if abs(value) < 1e4 else f"{value:.3e}"
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return ""
+    return f"{seconds / 3600:.2f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
+
+
+def results_table(results: list[dict], paper_rows: bool = True) -> str:
+    """Markdown: one row per (problem, method, protocol), mean ± std (ddof 0) over runs."""
+    groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for entry in results:
+        key = (entry["env_id"], entry.get("method", "Hyper-MORL"), protocol_of(entry))
+        groups[key].append(entry)
+    header = ("| problem | method | protocol | HV mean ± std | runs | env steps | wall time |\n"
+              "|---|---|---|---|---|---|---|")
+    lines = [header]
+    problems = sorted({key[0] for key in groups}, key=lambda p: list(PAPER_HV).index(p)
+                      if p in PAPER_HV else len(PAPER_HV))
+    for problem in problems:
+        for (env_id, method, protocol), entries in sorted(groups.items()):
+            if env_id != problem:
+                continue
+            hv = np.array([entry["hv"] for entry in entries])
+            steps = {(entry.get("training") or {}).get("env_steps") for entry in entries}
+            walls = [(entry.get("training") or {}).get("wall_time_s") for entry in entries]
+            walls = [w for w in walls if w is not None]
+            lines.append(
+                f"| {env_id} | {method} | {protocol} | {_scientific(hv.mean())} ± "
+                f"{_scientific(hv.std())} | {len(hv)} | "
+                f"{', '.join(f'{s:,}' for s in sorted(x for x in steps if x)) or ''} | "
+                f"{_duration(float(np.mean(walls))) if walls else ''} |")
+        if paper_rows and problem in PAPER_HV:
+            budget = f"{paper_budget(problem):,}"
+            for method, (mean, std) in PAPER_HV[problem].items():
+                wall = _duration(PAPER_WALL_TIME_S[problem]) if method == "Hyper-MORL" else ""
+                lines.append(f"| {problem} | {method} (paper) | pgmorl | {_scientific(mean)} ± "
+                             f"{_scientific(std)} | 9 | {budget} | {wall} |")
+    return "\n".join(lines)

@@ -1,0 +1,140 @@
+"""Pictures, results tables and the ablation driver, through their command-line tools."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hypermorl_ros.evaluation import evaluation_preferences
+from hypermorl_ros.models import shipped_model_path
+from hypermorl_ros.plots import front_figure, learning_curve_figure, save, tsne_embedding
+from hypermorl_ros.report import PAPER_HV, load_results, results_table
+from test_model_file import make_model
+
+BIN = Path(sys.executable).parent
+
+
+def run(tool: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / tool), *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def fake_results(env_id: str, hv: float, method: str = "Hyper-MORL", m: int = 2) -> dict:
+    prefs = evaluation_preferences(m, 6 if m == 3 else 5)
+    return {"env_id": env_id, "method": method, "protocol": "pgmorl", "hv": hv,
+            "num_nondominated": len(prefs), "preferences": prefs.tolist(),
+            "objectives": (prefs * 100 + 1).tolist(), "objective_names": ["a", "b", "c"][:m],
+            "training": {"env_steps": 1000, "wall_time_s": 120.0}}
+
+
+def test_front_pictures_for_two_and_three_objectives(tmp_path: Path) -> None:
+    for m, env_id in ((2, "MO-Swimmer-v2"), (3, "MO-Hopper-v3")):
+        written = save(front_figure(fake_results(env_id, 1.0, m=m)), tmp_path / f"f{m}.png",
+                       svg=True)
+        assert [p.suffix for p in written] == [".png", ".svg"]
+        assert all(p.stat().st_size > 5_000 for p in written)
+
+
+def test_tsne_keeps_neighbouring_preferences_together() -> None:
+    """θ on a smooth curve of ω: the embedding keeps grid neighbours closer than far pairs."""
+    prefs = evaluation_preferences(2, 40)
+    rng = np.random.default_rng(0)
+    basis = rng.normal(size=(3, 300))
+    thetas = np.stack([prefs[:, 0], prefs[:, 0] ** 2, np.sin(3 * prefs[:, 0])], 1) @ basis
+    embedding = tsne_embedding(thetas, runs=2)
+    steps = np.linalg.norm(np.diff(embedding, axis=0), axis=1)
+    ends = np.linalg.norm(embedding[0] - embedding[-1])
+    assert embedding.shape == (40, 2) and np.median(steps) < 0.2 * ends
+
+
+def test_learning_curves_from_training_logs(tmp_path: Path) -> None:
+    for seed, offset in ((1, 0.0), (2, 10.0)):
+        run_dir = tmp_path / f"seed{seed}"
+        run_dir.mkdir()
+        with open(run_dir / "log.csv", "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=["stage", "env_steps", "hv"])
+            writer.writeheader()
+            for step in (0, 100, 200):
+                writer.writerow({"stage": "psl", "env_steps": step, "hv": step + offset})
+                writer.writerow({"stage": "psl", "env_steps": step + 50, "hv": ""})
+    figure = learning_curve_figure({"both": [tmp_path / "seed1", tmp_path / "seed2"]})
+    line = figure.axes[0].lines[0]
+    np.testing.assert_allclose(line.get_ydata(), [5.0, 105.0, 205.0])  # the mean of two runs
+    result = run("hypermorl-report", "curves", f"a={tmp_path / 'seed1'}",
+                 f"a={tmp_path / 'seed2'}", "--out", str(tmp_path / "curves.png"))
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "curves.png").stat().st_size > 5_000
+    missing = run("hypermorl-report", "curves", str(tmp_path / "nope"), "--out",
+                  str(tmp_path / "x.png"))
+    assert missing.returncode == 2 and "no log.csv" in missing.stderr
+
+
+def test_results_table_groups_seeds_and_adds_the_paper(tmp_path: Path) -> None:
+    entries = [fake_results("MO-Swimmer-v2", hv) for hv in (100.0, 300.0)]
+    entries.append(fake_results("MO-Swimmer-v2", 50.0, method="PG-MORL (morl-baselines)"))
+    table = results_table(entries)
+    rows = {line.split(" | ")[1]: line for line in table.splitlines()[2:]}
+    assert "200 ± 100 | 2 |" in rows["Hyper-MORL"]          # mean ± population std of 2 runs
+    assert "50 ± 0 | 1 |" in rows["PG-MORL (morl-baselines)"]
+    mean, std = PAPER_HV["MO-Swimmer-v2"]["PD-MORL"]
+    assert f"{mean:.3e} ± {std:.4g}" in rows["PD-MORL (paper)"]
+    assert "12,000,000" in rows["Hyper-MORL (paper)"] and "1.54 h" in rows["Hyper-MORL (paper)"]
+    paths = []
+    for i, entry in enumerate(entries):
+        paths.append(tmp_path / f"r{i}.json")
+        paths[-1].write_text(json.dumps(entry))
+    result = run("hypermorl-report", "table", *map(str, paths), "--out",
+                 str(tmp_path / "table.md"))
+    assert result.returncode == 0 and result.stdout.strip() == table
+    (tmp_path / "bad.json").write_text("{not json")
+    for bad, message in ((tmp_path / "bad.json", "not a results JSON"),
+                         (tmp_path, "hypermorl-evaluate --model")):
+        result = run("hypermorl-report", "table", str(bad))
+        assert result.returncode == 2 and message in result.stderr
+    with pytest.raises(ValueError, match="no env_id"):
+        (tmp_path / "partial.json").write_text(json.dumps({"hv": 1.0}))
+        load_results(tmp_path / "partial.json")
+
+
+@pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
+def test_evaluate_plots_and_tsne_of_a_shipped_model(tmp_path: Path) -> None:
+    result = run("hypermorl-evaluate", "--model", str(shipped_model_path("MO-Swimmer-v2")),
+                 "--out", str(tmp_path / "r.json"), "--num-prefs", "30", "--quiet",
+                 "--plots", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    for name in ("front.png", "front.svg", "tsne.png"):
+        assert (tmp_path / name).stat().st_size > 5_000, name
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["method"] == "Hyper-MORL" and report["training"]["env_steps"] > 11_000_000
+
+
+def test_evaluate_rejects_a_model_for_another_env(tmp_path: Path) -> None:
+    path = make_model().save(tmp_path / "m.pt")
+    result = run("hypermorl-evaluate", "--model", str(path), "--env", "MO-Swimmer-v2",
+                 "--out", str(tmp_path / "r.json"))
+    assert result.returncode == 2 and "MO-Hopper-v2" in result.stderr
+
+
+def test_ablation_driver_trains_resumes_and_tabulates(tmp_path: Path) -> None:
+    """Two tiny d-ablation runs; the second call finds them finished and only tabulates."""
+    args = ["--study", "d", "--env", "MO-Swimmer-v2", "--total-steps", "60000",
+            "--values", "1", "10", "--eval-num-prefs", "6", "--out", str(tmp_path), "--quiet"]
+    first = run("hypermorl-ablation", *args)
+    assert first.returncode == 0, first.stdout[-2000:] + first.stderr
+    table = first.stdout[first.stdout.index("| d |"):].strip().splitlines()
+    assert len(table) == 4 and table[3].startswith("| 10 | 1 |") and "+0.0 %" in table[3]
+    for value in ("1", "10"):
+        assert (tmp_path / f"d={value}" / "seed=470241" / "model.pt").is_file()
+    again = run("hypermorl-ablation", *args)
+    assert again.returncode == 0 and "psl" not in again.stdout  # nothing retrained
+    assert again.stdout[again.stdout.index("| d |"):].strip().splitlines() == table
+    assert (tmp_path / "ablation.png").is_file() and (tmp_path / "ablation.md").is_file()
+    bad = run("hypermorl-ablation", "--study", "d", "--env", "MO-Swimmer-v2",
+              "--total-steps", "60000", "--values", "1.5", "--out", str(tmp_path / "b"))
+    assert bad.returncode == 2 and "positive integer" in bad.stderr
