@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -164,7 +165,7 @@ class Trainer:
                                  torch.as_tensor(self.obj_rms.var))
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        torch.set_num_threads(2)  # the env workers idle during the update
+        torch.set_num_threads(_update_threads())  # the env workers idle during the update
         stats = ppo_update(self.generator, self.optimizer, preferences, self.layout, batch,
                            epochs=config.ppo_epochs, num_minibatches=config.num_minibatches,
                            clip=config.clip, value_coef=config.value_coef,
@@ -394,6 +395,13 @@ class Trainer:
     def planned_env_steps(self) -> int:
         per_iteration = self.config.steps_per_iteration
         return per_iteration * (self.warmup_iterations + self.psl_iterations * self.num_prefs)
+
+
+def _update_threads() -> int:
+    """Threads for the PPO update: up to 2, but never more than the cores this process may
+    run on (read each time, so ``taskset`` takes effect on a running trainer).  More threads
+    than cores makes torch's spinning OpenMP threads wait on each other, many times slower."""
+    return max(1, min(2, len(os.sched_getaffinity(0))))
 
 
 def _vector(values: np.ndarray) -> str:
