@@ -23,12 +23,14 @@ INSTALL_HINT = ("install an offscreen OpenGL backend, e.g. Debian's libegl1 and 
                 "(EGL) or libosmesa6 (OSMesa)")
 MAX_FRAMES = 60   # per episode: enough to see the gait, small enough to render in seconds
 MAX_FPS = 12.5
+MIN_FPS = 10.0    # long episodes play faster than real time rather than as a slide show
 
 
 def frame_plan(num_states: int, dt: float) -> tuple[int, float]:
-    """(stride, fps): every ``stride``-th state, played back at real time where possible."""
+    """(stride, fps): every ``stride``-th state, played back at real time where that gives
+    at least MIN_FPS (a 4 s Hopper episode), faster otherwise (a 20 s Swimmer one)."""
     stride = max(1, math.ceil(1.0 / (MAX_FPS * dt)), math.ceil(num_states / MAX_FRAMES))
-    return stride, 1.0 / (stride * dt)
+    return stride, max(MIN_FPS, 1.0 / (stride * dt))
 
 
 def render_gifs(env_id: str, episodes: dict[str, np.ndarray], out_dir: str | Path,

@@ -69,8 +69,9 @@ def protocol_of(results: dict) -> str:
     return "pgmorl" if protocol.startswith("pgmorl") else protocol
 
 
-def _scientific(value: float) -> str:
-    return f"{value:.4g}" if abs(value) < 1e4 else f"{value:.3e}"
+def _hv(mean: float, std: float, runs: int) -> str:
+    """``mean ± std`` in one exponent format; a single run has no spread to show."""
+    return f"{mean:.3e}" if runs == 1 else f"{mean:.3e} ± {std:.3e}"
 
 
 def _duration(seconds: float | None) -> str:
@@ -99,14 +100,14 @@ def results_table(results: list[dict], paper_rows: bool = True) -> str:
             walls = [(entry.get("training") or {}).get("wall_time_s") for entry in entries]
             walls = [w for w in walls if w is not None]
             lines.append(
-                f"| {env_id} | {method} | {protocol} | {_scientific(hv.mean())} ± "
-                f"{_scientific(hv.std())} | {len(hv)} | "
+                f"| {env_id} | {method} | {protocol} | {_hv(hv.mean(), hv.std(), len(hv))} | "
+                f"{len(hv)} | "
                 f"{', '.join(f'{s:,}' for s in sorted(x for x in steps if x)) or ''} | "
                 f"{_duration(float(np.mean(walls))) if walls else ''} |")
         if paper_rows and problem in PAPER_HV:
             budget = f"{paper_budget(problem):,}"
             for method, (mean, std) in PAPER_HV[problem].items():
                 wall = _duration(PAPER_WALL_TIME_S[problem]) if method == "Hyper-MORL" else ""
-                lines.append(f"| {problem} | {method} (paper) | pgmorl | {_scientific(mean)} ± "
-                             f"{_scientific(std)} | 9 | {budget} | {wall} |")
+                lines.append(f"| {problem} | {method} (paper) | pgmorl | {_hv(mean, std, 9)} | "
+                             f"9 | {budget} | {wall} |")
     return "\n".join(lines)

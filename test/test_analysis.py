@@ -80,10 +80,10 @@ def test_results_table_groups_seeds_and_adds_the_paper(tmp_path: Path) -> None:
     entries.append(fake_results("MO-Swimmer-v2", 50.0, method="PG-MORL (morl-baselines)"))
     table = results_table(entries)
     rows = {line.split(" | ")[1]: line for line in table.splitlines()[2:]}
-    assert "200 ± 100 | 2 |" in rows["Hyper-MORL"]          # mean ± population std of 2 runs
-    assert "50 ± 0 | 1 |" in rows["PG-MORL (morl-baselines)"]
+    assert "2.000e+02 ± 1.000e+02 | 2 |" in rows["Hyper-MORL"]  # population std of 2 runs
+    assert "| 5.000e+01 | 1 |" in rows["PG-MORL (morl-baselines)"]
     mean, std = PAPER_HV["MO-Swimmer-v2"]["PD-MORL"]
-    assert f"{mean:.3e} ± {std:.4g}" in rows["PD-MORL (paper)"]
+    assert f"{mean:.3e} ± {std:.3e}" in rows["PD-MORL (paper)"]
     assert "12,000,000" in rows["Hyper-MORL (paper)"] and "1.54 h" in rows["Hyper-MORL (paper)"]
     paths = []
     for i, entry in enumerate(entries):

@@ -223,10 +223,11 @@ class Conductor:
 
 
 def episode_qpos(recording_path: Path, model: HyperMORLModel,
-                 episodes: list[Episode]) -> tuple[list[np.ndarray], int]:
+                 episodes: list[Episode]) -> tuple[list[np.ndarray], list[int], int]:
     """Each episode's qpos rows, rebuilt from the recorded joint states (and odometry).
 
-    Returns the rows and how many joint-state messages the recording holds.
+    Returns the rows, each episode's length in control steps (from its sim-time span) and how
+    many joint-state messages the recording holds.
     """
     recording = read_recording(recording_path, {"/joint_states", "/odom"})
     env = make_env(model.env_id)
@@ -245,6 +246,7 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
             state = deserialize_message(message.data, JointState)
             states[state.header.stamp.sec * 10**9 + state.header.stamp.nanosec] = state
     rows: list[np.ndarray] = []
+    lengths = [round((e.end_ns - e.start_ns) / (sim.dt * 1e9)) for e in episodes]
     for episode in episodes:
         qpos = []
         for stamp in sorted(s for s in states if episode.start_ns <= s < episode.end_ns):
@@ -254,7 +256,7 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
             qpos.append(sim.data.qpos.copy())
         rows.append(np.array(qpos).reshape(-1, sim.model.nq))
     env.close()
-    return rows, sum(1 for m in recording.messages if m.topic == "/joint_states")
+    return rows, lengths, sum(1 for m in recording.messages if m.topic == "/joint_states")
 
 
 def format_table(names: list[str], episodes: list[Episode], predicted: np.ndarray,
@@ -350,8 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     predicted = np.stack([rollout_deterministic(
         model.env_id, model.layout, thetas[i:i + 1], model.obs_mean, model.obs_var,
         seed=args.seed + i).objectives[0] for i in range(len(preferences))])
-    qpos, recorded_states = episode_qpos(recording, model, episodes)
-    lengths = [len(rows) for rows in qpos]
+    qpos, lengths, recorded_states = episode_qpos(recording, model, episodes)
     table = format_table(list(model.objective_names), episodes, predicted, lengths)
     print(f"\n{problem.env_id}: objectives achieved in the ROS loop vs predicted by the "
           f"model's evaluation (first {args.ramp_time:g} s of each episode ramp from the "
