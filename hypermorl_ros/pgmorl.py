@@ -91,9 +91,15 @@ def _normalized_eval_env(env_id: str, source):
     import mo_gymnasium
 
     class FrozenNormalization(gymnasium.ObservationWrapper):
+        """Statistics read at each reset: training does not run during an evaluation episode."""
+
+        def reset(self, **kwargs):
+            self.stats = _normalizer_stats(source.env)
+            return super().reset(**kwargs)
+
         def observation(self, observation):
-            stats = _normalizer_stats(source.env)
-            return np.float32(normalize_observation(observation, stats.mean, stats.var))
+            return np.float32(normalize_observation(observation, self.stats.mean,
+                                                    self.stats.var))
 
     return FrozenNormalization(mo_gymnasium.make(env_id))
 
