@@ -342,6 +342,9 @@ def main(argv: list[str] | None = None) -> int:
                                                               episode.achieved)), flush=True)
     except (RuntimeError, TimeoutError) as exc:
         fail(f"{exc} (node logs in {out})")
+    except KeyboardInterrupt:  # Ctrl-C: the nodes are stopped below, the recording closed
+        print(f"interrupted; node logs and the recording so far are in {out}", file=sys.stderr)
+        return 130
     finally:
         if conductor is not None:
             conductor.close()
