@@ -29,11 +29,15 @@ class RunningMeanStd:
         batch_mean = batch.sum(0) / batch_count
         centred = batch - batch_mean
         batch_var = np.einsum("ij,ij->j", centred, centred) / batch_count
-        delta = batch_mean - self.mean
-        total = self.count + batch_count
-        m2 = self.var * self.count + batch_var * batch_count
-        m2 += np.square(delta) * self.count * batch_count / total
-        self.mean = self.mean + delta * batch_count / total
+        self.combine(batch_mean, batch_var, batch_count)
+
+    def combine(self, mean: np.ndarray, var: np.ndarray, count: float) -> None:
+        """Fold in the statistics of another stream (the parallel-variance formula)."""
+        delta = mean - self.mean
+        total = self.count + count
+        m2 = self.var * self.count + var * count
+        m2 += np.square(delta) * self.count * count / total
+        self.mean = self.mean + delta * count / total
         self.var = m2 / total
         self.count = total
 

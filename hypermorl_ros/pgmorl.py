@@ -69,15 +69,10 @@ def _normalizer_stats(vector_env) -> RunningMeanStd:
                 rms = env.obs_rms
                 if merged is None:
                     merged = RunningMeanStd(rms.mean.shape, count=rms.count)
-                    merged.mean, merged.var = rms.mean.astype(np.float64), rms.var.astype(
-                        np.float64)
+                    merged.mean = rms.mean.astype(np.float64)
+                    merged.var = rms.var.astype(np.float64)
                 else:
-                    total = merged.count + rms.count
-                    delta = rms.mean - merged.mean
-                    m2 = (merged.var * merged.count + rms.var * rms.count
-                          + np.square(delta) * merged.count * rms.count / total)
-                    merged.mean = merged.mean + delta * rms.count / total
-                    merged.var, merged.count = m2 / total, total
+                    merged.combine(rms.mean, rms.var, rms.count)
                 break
             env = env.env
     if merged is None:
