@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
+import matplotlib
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
@@ -37,8 +38,10 @@ def save(figure: Figure, path: str | Path, svg: bool = False) -> list[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=120, bbox_inches="tight")
     written = [path]
-    if svg:
-        figure.savefig(path.with_suffix(".svg"), bbox_inches="tight")
+    if svg:  # no date and fixed element ids: the same figure gives the same file
+        with matplotlib.rc_context({"svg.hashsalt": "hypermorl_ros"}):
+            figure.savefig(path.with_suffix(".svg"), bbox_inches="tight",
+                           metadata={"Date": None})
         written.append(path.with_suffix(".svg"))
     return written
 

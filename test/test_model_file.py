@@ -114,3 +114,15 @@ def test_pickled_code_never_runs(tmp_path: Path) -> None:
         pickle.dump(_Exploit(), handle)
     _error(tmp_path / "plain.pkl")
     assert not marker.exists()
+
+
+def test_theta_is_the_same_alone_or_in_a_batch() -> None:
+    """The controller generates θ(ω) for one preference, evaluation for a whole grid: they must
+    be the same policy bit for bit, since chaotic gaits amplify even round-off."""
+    model = make_model()
+    grid = np.stack([np.linspace(0, 1, 201), 1 - np.linspace(0, 1, 201)], axis=1)
+    batch = model.generate(grid)
+    for i in range(201):
+        assert torch.equal(batch[i], model.generate(grid[i][None])[0])
+        assert torch.equal(batch[i], model.generate(grid[i]))
+    assert model.generate(np.zeros((0, 2))).shape == (0, model.layout.n)

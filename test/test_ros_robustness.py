@@ -186,7 +186,8 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
 
 
 def test_preference_ramp_moves_linearly(tmp_path: Path) -> None:
-    """With preference_ramp_time, ω travels from the old preference to the new one."""
+    """With preference_ramp_time, ω travels from the old preference to the new one, in the
+    time of the joint states' stamps, from the first state after the preference came."""
     import rclpy
     from rclpy.context import Context
 
@@ -202,17 +203,25 @@ def test_preference_ramp_moves_linearly(tmp_path: Path) -> None:
             Parameter("preference_ramp_time", value=1.0)])
         np.testing.assert_allclose(node.server.preference, [1.0, 0.0])
         node.on_preference(Float64MultiArray(data=[0.0, 1.0]))
-        start = time.monotonic()
         seen = []
-        while time.monotonic() - start < 1.3:
-            node.advance_ramp()
+        for stamp in 10.0 + 0.05 * np.arange(26):   # states stamped 10.0 .. 11.25 s
+            node.advance_ramp(stamp)
             seen.append(node.server.preference.copy())
-            time.sleep(0.05)
         seen = np.array(seen)
-        np.testing.assert_allclose(seen[-1], [0.0, 1.0])
-        middle = seen[len(seen) // 3: 2 * len(seen) // 3, 1]
-        assert ((middle > 0.05) & (middle < 0.95)).all()   # it passes through the simplex
+        np.testing.assert_allclose(seen[0], [1.0, 0.0])      # the ramp starts at the first state
+        np.testing.assert_allclose(seen[10], [0.5, 0.5])     # halfway at 10.5 s
+        np.testing.assert_allclose(seen[20:], [[0.0, 1.0]] * 6)
         assert (np.diff(seen[:, 1]) >= -1e-12).all()         # monotonically towards the target
+        assert node.ramp is None
+        # Time running backwards mid-ramp (a restarted sim) restarts the ramp from where it is.
+        node.on_preference(Float64MultiArray(data=[1.0, 0.0]))
+        node.advance_ramp(20.0)
+        node.advance_ramp(20.5)
+        np.testing.assert_allclose(node.server.preference, [0.5, 0.5])
+        node.advance_ramp(2.0)
+        np.testing.assert_allclose(node.server.preference, [0.5, 0.5])
+        node.advance_ramp(2.5)
+        np.testing.assert_allclose(node.server.preference, [0.75, 0.25])
         node.close()
         node.destroy_node()
     finally:

@@ -7,7 +7,9 @@ statistics, and the generated policy's mean action is published on
 ``/effort_controller/commands`` (JointGroupEffortController convention).
 
 θ(ω) is generated once per preference change, not per step; with ``preference_ramp_time`` > 0
-the preference moves linearly to the new one over that time and θ follows it.  The active
+the preference moves linearly to the new one over that time and θ follows it.  The ramp runs on
+the joint states' stamps (the bridge's sim time), from the first state after the preference
+came, so a lockstep run ramps the same way every time.  The active
 preference is published latched on ``~/active_preference`` and is also the ``preference``
 parameter; ``~/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz) reports the model, the
 preference, control latency and rejected messages.  Bad input never stops the controller:
@@ -59,7 +61,8 @@ class Controller(Node):
             description="model file, run folder or reference checkpoint folder "
                         "(empty: the shipped default model)", read_only=True))
         self.declare_parameter("preference_ramp_time", 0.0, describe(
-            description="seconds over which ω moves linearly to a new preference (0: jump)"))
+            description="seconds (of joint-state stamps) over which ω moves linearly to a new "
+                        "preference (0: jump)"))
         self.declare_parameter("state_timeout", 0.5, describe(
             description="joint states older than this (s, node clock) give zero efforts"))
         self.declare_parameter("record", "", describe(
@@ -85,7 +88,8 @@ class Controller(Node):
         self.commands_sent = 0
         self.latencies: deque[float] = deque(maxlen=2000)
         self.odometry = None
-        self.ramp: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        # (start, target, start stamp or None until the first state, duration)
+        self.ramp: tuple[np.ndarray, np.ndarray, float | None, float] | None = None
         self._setting_parameter = False
         self.state_timeout = float(self.get_parameter("state_timeout").value)
 
@@ -123,9 +127,8 @@ class Controller(Node):
                          mirror_parameter: bool = True) -> None:
         """Make ``target`` (validated) the active preference, ramping if configured."""
         ramp_time = float(self.get_parameter("preference_ramp_time").value)
-        now = self.get_clock().now().nanoseconds * 1e-9
         if ramp and ramp_time > 0:
-            self.ramp = (self.server.preference.copy(), target, now, ramp_time)
+            self.ramp = (self.server.preference.copy(), target, None, ramp_time)
         else:
             self.ramp = None
             self.server.set_preference(target)
@@ -139,12 +142,22 @@ class Controller(Node):
         finally:
             self._setting_parameter = False
 
-    def advance_ramp(self) -> None:
+    def advance_ramp(self, stamp: float) -> None:
+        """Move a ramp on to its preference at ``stamp`` (s), that of the state about to be
+        acted on.
+
+        Stamps, not the node clock: under sim time the /clock and /joint_states messages
+        arrive in either order, which would make a lockstep run ramp differently each time.
+        The ramp starts at the first state after the preference came, and again from where
+        it is if time runs backwards (a restarted simulation).
+        """
         if self.ramp is None:
             return
         start, target, t0, duration = self.ramp
-        fraction = min(1.0, max(0.0, (self.get_clock().now().nanoseconds * 1e-9 - t0)
-                                / duration))
+        if t0 is None or stamp < t0:
+            start, t0 = self.server.preference.copy(), stamp
+            self.ramp = (start, target, t0, duration)
+        fraction = min(1.0, (stamp - t0) / duration)
         self.server.set_preference((1.0 - fraction) * start + fraction * target)
         if fraction >= 1.0:
             self.ramp = None
@@ -182,11 +195,11 @@ class Controller(Node):
 
     def on_joint_state(self, msg: JointState) -> None:
         received = time.perf_counter()
-        self.advance_ramp()
+        stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        self.advance_ramp(stamp_ns * 1e-9)
         efforts = np.zeros(len(self.server.low))
         try:
-            age = (self.get_clock().now().nanoseconds
-                   - (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)) * 1e-9
+            age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
             if age > self.state_timeout:
                 raise StateError(f"joint state is {age:.3f} s old")
             efforts = self.server.act(msg.name, msg.position, msg.velocity, msg.effort,
