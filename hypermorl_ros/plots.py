@@ -13,8 +13,8 @@ import csv
 from pathlib import Path
 from typing import Iterable, Sequence
 
-import numpy as np
 import matplotlib
+import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
