@@ -8,13 +8,15 @@ import pytest
 
 from hypermorl_ros.evaluation import evaluate_model
 from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.models import MODELS, shipped_model_path
+from hypermorl_ros.models import DEFAULT_PROBLEM, MODELS, default_model_path, shipped_model_path
 
 SHIPPED = sorted(p.name for p in MODELS.iterdir() if (p / "model.pt").is_file())
 
 
-def test_something_is_shipped() -> None:
-    assert "MO-Swimmer-v2" in SHIPPED
+def test_hopper_swimmer_and_halfcheetah_are_shipped_and_hopper_is_the_default() -> None:
+    assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2"} <= set(SHIPPED)
+    assert DEFAULT_PROBLEM == "MO-Hopper-v2"
+    assert default_model_path() == MODELS / "MO-Hopper-v2" / "model.pt"
 
 
 @pytest.mark.parametrize("problem", SHIPPED)

@@ -18,16 +18,6 @@ def shipped_problems() -> list[str]:
     return sorted(path.parent.name for path in MODELS.glob("*/model.pt"))
 
 
-def default_problem() -> str | None:
-    """MO-Hopper-v2 where it is shipped; otherwise the first shipped model's problem (so a
-    checkout whose Hopper run is still training serves what it has); None if none is."""
-    shipped = shipped_problems()
-    if DEFAULT_PROBLEM in shipped:
-        return DEFAULT_PROBLEM
-    return shipped[0] if shipped else None
-
-
 def default_model_path() -> Path | None:
-    """The model the controller and the demo load when given none."""
-    problem = default_problem()
-    return shipped_model_path(problem) if problem else None
+    """The model the controller and the demo load when given none (None if not installed)."""
+    return shipped_model_path(DEFAULT_PROBLEM)

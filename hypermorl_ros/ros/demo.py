@@ -50,8 +50,7 @@ from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.evaluation import preference_grid, rollout_deterministic
 from hypermorl_ros.importer import load_model
 from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
-from hypermorl_ros.models import (DEFAULT_PROBLEM, default_problem, shipped_model_path,
-                                  shipped_problems)
+from hypermorl_ros.models import DEFAULT_PROBLEM, shipped_model_path, shipped_problems
 from hypermorl_ros.plots import demo_figure, save
 from hypermorl_ros.rendering import render_gifs
 from hypermorl_ros.ros.bag import read_recording
@@ -82,13 +81,7 @@ def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
         fail(f"unknown problem {problem!r}; the problems are {', '.join(PROBLEMS)}")
     shipped = shipped_problems()
     if problem is None:
-        problem = default_problem()
-        if problem is None:
-            fail("this installation ships no model; train one with hypermorl-train and pass "
-                 "--model RUN_DIR")
-        origin = ("the default model" if problem == DEFAULT_PROBLEM else
-                  f"the shipped {problem} model ({DEFAULT_PROBLEM}, the default, is not "
-                  "shipped in this installation)")
+        problem, origin = DEFAULT_PROBLEM, "the default model"
     else:
         problem = problem_for(problem).env_id
         origin = f"the shipped {problem} model"
@@ -314,6 +307,8 @@ def main(argv: list[str] | None = None) -> int:
     recording = out / "demo.mcap"
     recording.unlink(missing_ok=True)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # A pip install's ament index (message definitions for the recording) is in sys.prefix.
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     mode = "real time" if args.real_time else "lockstep"
     print(f"hypermorl-demo: {problem.env_id} with {origin}, {len(preferences)} preferences, "
           f"{mode}, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}", flush=True)
