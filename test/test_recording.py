@@ -9,11 +9,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.ros.bag import read_recording
+from hypermorl_ros.ros.message_definitions import message_definition
 from ros_helpers import BIN, probe_node, start_node, stop_node
 from test_ros_robustness import JOINTS, random_swimmer_model
 
@@ -131,3 +133,11 @@ def test_sigkill_leaves_a_readable_recording(tmp_path) -> None:
     info = subprocess.run([str(BIN / "hypermorl-replay"), str(bag), "--info"],
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0 and "TRUNCATED" in info.stdout
+
+
+def test_recording_without_an_ament_index_is_a_clear_error(monkeypatch) -> None:
+    """The message definitions come from the ament index; without one, say how to set it."""
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    message_definition.cache_clear()
+    with pytest.raises(ValueError, match="set AMENT_PREFIX_PATH"):
+        message_definition("std_msgs/msg/Float64MultiArray")

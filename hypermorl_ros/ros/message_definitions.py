@@ -20,7 +20,13 @@ _SEPARATOR = "=" * 80
 
 
 def _msg_path(package: str, name: str, suffix: str) -> Path:
-    return Path(get_package_share_directory(package)) / "msg" / f"{name}{suffix}"
+    try:
+        share = get_package_share_directory(package)
+    except (EnvironmentError, LookupError) as exc:  # no AMENT_PREFIX_PATH, or not installed there
+        raise ValueError(f"cannot find {package}'s message definitions ({exc}); set "
+                         "AMENT_PREFIX_PATH to the install prefix (the venv root for pip "
+                         "installs) or source its setup script") from exc
+    return Path(share) / "msg" / f"{name}{suffix}"
 
 
 def _split(type_name: str) -> tuple[str, str]:
