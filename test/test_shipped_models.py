@@ -8,9 +8,10 @@ import pytest
 
 from hypermorl_ros.evaluation import evaluate_model
 from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.models import DEFAULT_PROBLEM, MODELS, default_model_path, shipped_model_path
+from hypermorl_ros.models import (DEFAULT_PROBLEM, MODELS, default_model_path,
+                                  shipped_model_path, shipped_problems)
 
-SHIPPED = sorted(p.name for p in MODELS.iterdir() if (p / "model.pt").is_file())
+SHIPPED = shipped_problems()
 
 
 def test_hopper_swimmer_and_halfcheetah_are_shipped_and_hopper_is_the_default() -> None:

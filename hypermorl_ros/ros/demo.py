@@ -79,7 +79,6 @@ def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
         return Path(model), f"model {model}"
     if problem is not None and problem_for(problem) is None:
         fail(f"unknown problem {problem!r}; the problems are {', '.join(PROBLEMS)}")
-    shipped = shipped_problems()
     if problem is None:
         problem, origin = DEFAULT_PROBLEM, "the default model"
     else:
@@ -87,7 +86,8 @@ def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
         origin = f"the shipped {problem} model"
     path = shipped_model_path(problem)
     if path is None:
-        fail(f"no shipped model for {problem} (shipped: {', '.join(shipped) or 'none'}); "
+        fail(f"no shipped model for {problem} "
+             f"(shipped: {', '.join(shipped_problems()) or 'none'}); "
              f"train one with hypermorl-train --env {problem} --out runs/{problem} and pass "
              "--model runs/" + problem)
     return path, origin
