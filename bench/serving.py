@@ -3,7 +3,9 @@
     python bench/serving.py [--problem MO-Hopper-v2] [--messages 2000]
 
 Each figure comes with a baseline measured in the same run:
-(a) preference change -> new θ ready, against one control step of the generated policy;
+(a) preference change -> new θ ready, against one control step of the generated policy; and
+    one control step (the reproducible numpy actor serving uses) against the same step with
+    torch's fast kernels (what serving used before evaluation was made CPU-independent);
 (b) /joint_states published -> command received, across processes over loopback DDS at the
     problem's control rate (p50 / p99), against an echo node that answers with no work;
 (c) recorder throughput of serialized JointState messages, against mcap's bare Writer.
@@ -27,7 +29,7 @@ import torch
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.hypernet import Hypernet
 from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.policy import PolicyLayout, initial_theta
+from hypermorl_ros.policy import PolicyLayout, action_mean, initial_theta
 from hypermorl_ros.serving import PolicyServer
 
 ECHO = """
@@ -63,7 +65,7 @@ def untrained_model(problem_id: str, path: Path) -> Path:
     return model.save(path)
 
 
-def bench_theta(model_path: Path, repeats: int = 2000) -> tuple[float, float]:
+def bench_theta(model_path: Path, repeats: int = 2000) -> tuple[float, float, float]:
     torch.set_num_threads(1)
     server = PolicyServer(HyperMORLModel.load(model_path))
     sim = make_env(server.model.env_id).unwrapped
@@ -80,7 +82,17 @@ def bench_theta(model_path: Path, repeats: int = 2000) -> tuple[float, float]:
     for _ in range(repeats):
         server.act(names, positions, velocities, efforts, odometry)
     step = (time.perf_counter() - start) / repeats
-    return theta, step
+    layout, params = server.model.layout, server.model.layout.split(
+        torch.as_tensor(server.model.generate(server.preference[None])))
+    start = time.perf_counter()
+    for _ in range(repeats):
+        obs = server.observation(names, positions, velocities, efforts, odometry)
+        x = torch.as_tensor(server.model.normalize(obs)).reshape(1, 1, -1)
+        with torch.no_grad():
+            action = action_mean(layout, params, x).numpy().reshape(-1)
+        np.minimum(np.maximum(action, server.low), server.high)
+    torch_step = (time.perf_counter() - start) / repeats
+    return theta, step, torch_step
 
 
 def round_trips(problem_id: str, count: int) -> np.ndarray:
@@ -183,9 +195,10 @@ def main() -> None:
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     with tempfile.TemporaryDirectory() as folder:
         model = untrained_model(args.problem, Path(folder) / "model.pt")
-        theta, step = bench_theta(model)
+        theta, step, torch_step = bench_theta(model)
         print(f"(a) preference -> θ ready: {theta * 1e3:.3f} ms   one control step: "
-              f"{step * 1e3:.3f} ms   ratio {theta / step:.2f}")
+              f"{step * 1e3:.3f} ms   ratio {theta / step:.2f}   (the step with torch's "
+              f"kernels: {torch_step * 1e3:.3f} ms, reproducible/torch {step / torch_step:.2f})")
         bin_dir = Path(sys.executable).parent
         controller = measure_process(
             [str(bin_dir / "hypermorl-controller"), "--ros-args", "-p", f"model:={model}",

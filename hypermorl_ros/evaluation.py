@@ -9,7 +9,9 @@ reference point below zero, as MORL-Baselines reports its MuJoCo results.  Every
 the protocol that produced it.
 
 Rollouts for many preferences run in lockstep, so each control step is one batched policy
-forward for all of them, and the grid is split over worker processes, one per core.
+forward for all of them, and the grid is split over worker processes, one per core.  θ(ω) and
+the actions come from CPU-independent arithmetic (``hypermorl_ros.reproducible``), so a model's
+objective vectors are the same bits on every x86-64 machine, whatever the chunking.
 """
 
 from __future__ import annotations
@@ -25,11 +27,11 @@ from typing import TYPE_CHECKING, Iterable
 
 import moocore
 import numpy as np
-import torch
 
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.normalization import normalize_observation
-from hypermorl_ros.policy import PolicyLayout, action_mean
+from hypermorl_ros.policy import DeterministicActor, PolicyLayout
+from hypermorl_ros.reproducible import platform_record
 
 if TYPE_CHECKING:
     from hypermorl_ros.model_file import HyperMORLModel
@@ -81,24 +83,21 @@ def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
     ``obs_mean``/``obs_var`` are one set of statistics ``(S,)`` or one per θ ``(P, S)`` (an
     archive of separately trained policies); ``gamma`` < 1 discounts the returns.
     """
-    torch.set_num_threads(1)
     count = len(thetas)
     envs = [make_env(env_id) for _ in range(count)]
     obs = np.stack([env.reset(seed=seed)[0] for env in envs]).astype(np.float64)
     mean = np.broadcast_to(np.asarray(obs_mean, dtype=np.float64), obs.shape)
     var = np.broadcast_to(np.asarray(obs_var, dtype=np.float64), obs.shape)
-    params = layout.split(torch.as_tensor(thetas, dtype=torch.float64))
+    actor = DeterministicActor(layout, thetas)
     totals = np.zeros((count, layout.obj_dim))
     lengths = np.zeros(count, dtype=np.int64)
     alive = np.ones(count, dtype=bool)
     while alive.any():
-        idx = np.flatnonzero(alive)
-        x = torch.as_tensor(normalize_observation(obs[idx], mean[idx], var[idx]))[:, None, :]
-        sub = {name: value[idx] for name, value in params.items()}
-        with torch.no_grad():
-            actions = action_mean(layout, sub, x)[:, 0, :].numpy()
-        for j, i in enumerate(idx):
-            o, reward, terminated, truncated, _ = envs[i].step(actions[j])
+        # Every row is computed, finished episodes too: rows never mix, and one full-size
+        # forward is cheaper than gathering the live rows' weights every step.
+        actions = actor(normalize_observation(obs, mean, var))
+        for i in np.flatnonzero(alive):
+            o, reward, terminated, truncated, _ = envs[i].step(actions[i])
             obs[i] = o
             totals[i] += gamma ** lengths[i] * np.asarray(reward)
             lengths[i] += 1
@@ -219,7 +218,7 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
         chosen = Protocol(chosen.name, gamma, chosen.ref_value, chosen.description)
     prefs = evaluation_preferences(model.obj_dim, num_prefs)
     start = time.perf_counter()
-    result = evaluate_thetas(env_id, model.layout, model.generate(prefs).numpy(),
+    result = evaluate_thetas(env_id, model.layout, model.generate(prefs),
                              model.obs_mean, model.obs_var, seed=seed, workers=workers,
                              progress=progress, pool=pool, gamma=chosen.gamma or 1.0)
     hypernet_size = sum(p.numel() for p in model.hypernet.parameters())
@@ -240,6 +239,7 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
         "objectives": result.objectives.tolist(),
         "episode_lengths": result.lengths.tolist(),
         "wall_time_s": time.perf_counter() - start,
+        "platform": platform_record(),
     }
 
 

@@ -1,14 +1,26 @@
-"""The Hyper-MORL hypernet: θ(ω) = f_μ(ω)·W + b (spec §3).
+"""The Hyper-MORL hypernet: θ(ω) = f_μ(ω)·W + b (paper §4.1, Eq. 5).
 
 f_μ is a small MLP from the preference simplex to a d-dimensional code (d = 10); the linear map
 W (d x n) with bias b then produces every parameter of the policy, critic and log-std included.
-With W = 0 and b = a trained policy (Bias-HyperInit) every preference starts from that policy.
+With W = 0 and b = a trained policy (Bias-HyperInit, paper §4.2) every preference starts from
+that policy.
+
+Two ways through it: ``forward`` (torch, differentiable) for training, and :meth:`generate`,
+the one θ(ω) generation everything that scores or serves a policy uses (evaluation, the ROS
+controller, the demo, the pictures): CPU-independent arithmetic (:mod:`reproducible`), so the
+same preference gives the same θ bit for bit on any machine, alone or in a batch.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
+
+from hypermorl_ros import reproducible
+
+# Preferences per chunk in generate(): bounds the (d, chunk, n) product array to ~64 MB.
+_GENERATE_ELEMENTS = 8_000_000
 
 
 class Hypernet(nn.Module):
@@ -36,3 +48,23 @@ class Hypernet(nn.Module):
             x = (torch.nn.functional.linear(x, layer.weight, layer.bias)
                  if isinstance(layer, nn.Linear) else torch.relu(x))
         return torch.addmm(self.b, x, self.W) if x.dim() == 2 else x @ self.W + self.b
+
+    @torch.no_grad()
+    def generate(self, preferences: np.ndarray) -> np.ndarray:
+        """θ(ω) for each preference, reproducibly: ``(P, m) -> (P, n)`` (or ``(m,) -> (n,)``)."""
+        prefs = np.asarray(preferences, dtype=np.float64)
+        if prefs.ndim == 1:
+            return self.generate(prefs[None])[0]
+        layers = [(layer.weight.detach().numpy().T, layer.bias.detach().numpy())
+                  for layer in self.pref_mlp if isinstance(layer, nn.Linear)]
+        W, b = self.W.detach().numpy(), self.b.detach().numpy()
+        chunk = max(1, _GENERATE_ELEMENTS // (self.d * self.n))
+        thetas = np.empty((len(prefs), self.n))
+        for start in range(0, len(prefs), chunk):
+            x = prefs[start:start + chunk]
+            for i, (weight_t, bias) in enumerate(layers):
+                x = reproducible.linear(x, weight_t, bias)
+                if i < len(layers) - 1:
+                    x = reproducible.relu(x)
+            thetas[start:start + chunk] = reproducible.linear(x, W, b)
+        return thetas

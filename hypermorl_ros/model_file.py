@@ -75,22 +75,10 @@ class HyperMORLModel:
     def obj_dim(self) -> int:
         return self.layout.obj_dim
 
-    @torch.no_grad()
-    def generate(self, preferences: np.ndarray | torch.Tensor) -> torch.Tensor:
-        """θ for each preference: ``(P, m) -> (P, n)`` (or ``(m,) -> (n,)``).
-
-        Each preference goes through the hypernet on its own, so θ(ω) is bit-for-bit the same
-        whether it is generated alone (the controller) or in a batch (evaluation): a matrix
-        product's rounding depends on its number of rows, and the fastest gaits are chaotic
-        enough to show it (a 1e-15 change of θ moves a HalfCheetah episode's energy
-        efficiency by 5 %).
-        """
-        prefs = torch.as_tensor(np.ascontiguousarray(preferences, dtype=np.float64))
-        if prefs.dim() == 1:
-            return self.hypernet(prefs[None])[0]
-        if len(prefs) == 0:
-            return self.hypernet(prefs)
-        return torch.cat([self.hypernet(row[None]) for row in prefs])
+    def generate(self, preferences: np.ndarray) -> np.ndarray:
+        """θ for each preference: ``(P, m) -> (P, n)`` (or ``(m,) -> (n,)``); see
+        :meth:`Hypernet.generate` (the same bits alone or in a batch, on any CPU)."""
+        return self.hypernet.generate(preferences)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return normalize_observation(obs, self.obs_mean, self.obs_var)

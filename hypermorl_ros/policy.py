@@ -6,6 +6,10 @@ the θ of K preferences run against their own observations in one call::
 
     theta: (K, n)   obs: (K, E, S)   ->   action_mean: (K, E, A)
 
+Those torch functions serve training.  Wherever a policy is scored or served (evaluation, the
+ROS controller, the demo) :class:`DeterministicActor` computes the same action with
+:mod:`hypermorl_ros.reproducible`'s arithmetic, whose bits do not depend on the CPU.
+
 Architecture (spec §2): a 2x64 tanh actor with a linear mean head, a separate 2x64 tanh critic
 with one value per objective, and a state-independent log-std.  The order of θ is the reference
 implementation's ``named_parameters()`` order, so its checkpoints import without reshuffling.
@@ -17,7 +21,10 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+import numpy as np
 import torch
+
+from hypermorl_ros import reproducible
 
 Params = dict[str, torch.Tensor]
 
@@ -58,13 +65,16 @@ class PolicyLayout:
     def sizes(self) -> tuple[int, ...]:
         return tuple(math.prod(shape) for _, shape in self.entries)
 
-    def split(self, theta: torch.Tensor) -> Params:
-        """Views of θ (shape ``(..., n)``) as named tensors of shape ``(..., *entry_shape)``."""
+    def split(self, theta: torch.Tensor | np.ndarray) -> Params:
+        """Views of θ (shape ``(..., n)``, torch or numpy) as named arrays ``(..., *entry_shape)``."""
         if theta.shape[-1] != self.n:
             raise ValueError(f"theta has {theta.shape[-1]} entries, the layout needs {self.n}")
-        batch = theta.shape[:-1]
-        return {name: part.reshape(*batch, *shape)
-                for (name, shape), part in zip(self.entries, torch.split(theta, self.sizes, -1))}
+        batch = tuple(theta.shape[:-1])
+        parts, start = {}, 0
+        for (name, shape), size in zip(self.entries, self.sizes):
+            parts[name] = theta[..., start:start + size].reshape(*batch, *shape)
+            start += size
+        return parts
 
     def to_dict(self) -> dict:
         return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "obj_dim": self.obj_dim,
@@ -103,6 +113,32 @@ def log_prob(layout: PolicyLayout, params: Params, obs: torch.Tensor,
     log_std = params["log_std"].unsqueeze(-2)
     z = (actions - mean) * torch.exp(-log_std)
     return (-0.5 * z.square() - log_std - 0.5 * math.log(2.0 * math.pi)).sum(-1)
+
+
+class DeterministicActor:
+    """The deterministic action (the Gaussian mean) of P policies, reproducible bit for bit.
+
+    Built once per set of θ (evaluation: per grid chunk; the controller: per preference), it
+    holds the actor's weights transposed for :func:`reproducible.linear`.  Rows never mix, so
+    row i's action is the same whichever other policies are computed with it.
+    """
+
+    def __init__(self, layout: PolicyLayout, thetas: np.ndarray):
+        thetas = np.asarray(thetas, dtype=np.float64)
+        if thetas.ndim != 2:
+            raise ValueError(f"thetas must be (P, n), got shape {thetas.shape}")
+        params = layout.split(thetas)
+        names = [f"actor.{i}" for i in range(len(layout.hidden))] + ["actor.mean"]
+        self.layers = [(np.ascontiguousarray(params[f"{name}.weight"].transpose(2, 0, 1)),
+                        np.ascontiguousarray(params[f"{name}.bias"])) for name in names]
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Normalized observations ``(P, S)`` -> actions ``(P, A)``."""
+        x = np.asarray(obs, dtype=np.float64)
+        for weight_t, bias in self.layers[:-1]:
+            x = reproducible.tanh(reproducible.linear(x, weight_t, bias))
+        weight_t, bias = self.layers[-1]
+        return reproducible.linear(x, weight_t, bias)
 
 
 def initial_theta(layout: PolicyLayout, generator: torch.Generator | None = None,

@@ -3,19 +3,19 @@
 :class:`PolicyServer` is the controller without ROS: it validates preferences, generates
 θ(ω) once per preference (not per step), rebuilds the policy observation from joint states with
 the problem's one observation function, and returns efforts that are always finite and inside
-the actuator ranges.  The ROS ``controller`` node is a thin layer over it.
+the actuator ranges wherever the training env clamps (Humanoid leaves that to the actuator,
+as its env does).  The ROS ``controller`` node is a thin layer over it.
 """
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
-import torch
 
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.envs.models import build_model
 from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.policy import action_mean
+from hypermorl_ros.policy import DeterministicActor
 from hypermorl_ros.ros.joints import JointMap
 
 
@@ -53,17 +53,13 @@ class PolicyServer:
         self.mj_data = mujoco.MjData(self.mj_model)
         self.joints = JointMap.from_model(self.mj_model)
         self.low, self.high = self.joints.ctrl_low, self.joints.ctrl_high
-        self.preference = np.full(model.obj_dim, 1.0 / model.obj_dim)
-        # θ lives in one buffer whose named views are made once; a preference change only
-        # overwrites the buffer, which keeps it well under the 0.2 ms budget.
-        self._theta = torch.zeros(1, model.layout.n, dtype=torch.float64)
-        self._params = model.layout.split(self._theta)
-        self.set_preference(self.preference)
+        self.set_preference(np.full(model.obj_dim, 1.0 / model.obj_dim))
 
     def set_preference(self, preference: np.ndarray) -> None:
-        """Generate θ(ω) for an already-validated preference."""
+        """Generate θ(ω) for an already-validated preference (the same bits evaluation uses)."""
         self.preference = np.asarray(preference, dtype=np.float64)
-        self._theta.copy_(self.model.generate(self.preference[None]))
+        self._actor = DeterministicActor(self.model.layout,
+                                         self.model.generate(self.preference[None]))
 
     def observation(self, names, positions, velocities, efforts, odometry=None) -> np.ndarray:
         self.joints.load(self.mj_model, self.mj_data, names, positions, velocities, efforts,
@@ -71,15 +67,17 @@ class PolicyServer:
         return self.problem.observe(self.mj_model, self.mj_data)
 
     def act(self, names, positions, velocities, efforts, odometry=None) -> np.ndarray:
-        """Efforts for one joint state (the deterministic action), clamped to the ranges.
+        """Efforts for one joint state (the deterministic action), clamped as the env clamps.
 
         Raises :class:`StateError` for a state that cannot be used; never returns non-finite
         values (a non-finite policy output becomes zeros).
         """
         obs = self.observation(names, positions, velocities, efforts, odometry)
-        x = torch.as_tensor(self.model.normalize(obs)).reshape(1, 1, -1)
-        with torch.no_grad():
-            action = action_mean(self.model.layout, self._params, x).numpy().reshape(-1)
+        action = self._actor(self.model.normalize(obs)[None])[0]
         if not np.isfinite(action).all():
             return np.zeros_like(action)
+        if not self.problem.clip_action:
+            # Humanoid: the benchmark leaves the clamp to the actuator (MuJoCo's ctrlrange) and
+            # scores energy on the control as sent, so the command goes out as the env takes it.
+            return action
         return np.minimum(np.maximum(action, self.low), self.high)

@@ -12,7 +12,7 @@ from hypermorl_ros.evaluation import (PROTOCOLS, evaluate_model, evaluate_thetas
                                       hypervolume, pareto_front, rollout_deterministic,
                                       sparsity)
 from hypermorl_ros.normalization import RunningMeanStd, normalize_observation
-from hypermorl_ros.policy import PolicyLayout, action_mean, initial_theta
+from hypermorl_ros.policy import DeterministicActor, PolicyLayout, initial_theta
 
 
 def test_grids() -> None:
@@ -78,20 +78,19 @@ def test_lockstep_rollout_equals_a_plain_loop() -> None:
     env = make_env(env_id)
     for k in range(3):
         obs, _ = env.reset(seed=0)
-        params = layout.split(torch.as_tensor(thetas[k]))
+        actor = DeterministicActor(layout, thetas[k:k + 1])
         total, steps = np.zeros(2), 0
         while True:
-            x = torch.as_tensor(normalize_observation(obs, mean, var))[None]
-            action = action_mean(layout, params, x)[0].detach().numpy()
+            action = actor(normalize_observation(obs, mean, var)[None])[0]
             obs, reward, terminated, truncated, _ = env.step(action)
             total, steps = total + reward, steps + 1
             if terminated or truncated:
                 break
-        np.testing.assert_allclose(batched.objectives[k], total)
+        np.testing.assert_array_equal(batched.objectives[k], total)
         assert batched.lengths[k] == steps
     many = np.repeat(thetas, 4, axis=0)
     parallel = evaluate_thetas(env_id, layout, many, mean, var, workers=2)
-    np.testing.assert_allclose(parallel.objectives, np.repeat(batched.objectives, 4, axis=0))
+    np.testing.assert_array_equal(parallel.objectives, np.repeat(batched.objectives, 4, axis=0))
 
 
 def test_expected_utility_by_hand() -> None:

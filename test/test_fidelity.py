@@ -31,7 +31,7 @@ def test_reference_checkpoint_fidelity(env_id: str) -> None:
     model = import_reference(folder)
     prefs = evaluation_preferences(2)
     assert len(stored) == len(prefs)
-    result = evaluate_thetas(env_id, model.layout, model.generate(prefs).numpy(),
+    result = evaluate_thetas(env_id, model.layout, model.generate(prefs),
                              model.obs_mean, model.obs_var)
     hv = hypervolume(result.objectives)
     print(f"{env_id}: HV {hv:.6g} vs stored {stored_hv:.6g} ({hv / stored_hv - 1:+.2%})")

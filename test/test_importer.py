@@ -48,8 +48,9 @@ def test_import_reference_checkpoint(tmp_path: Path, env_id: str, n: int) -> Non
     h = torch.relu(w @ state["hypernet.pref_mlp.0.weight"].T + state["hypernet.pref_mlp.0.bias"])
     h = torch.relu(h @ state["hypernet.pref_mlp.2.weight"].T + state["hypernet.pref_mlp.2.bias"])
     code = h @ state["hypernet.pref_mlp.4.weight"].T + state["hypernet.pref_mlp.4.bias"]
-    torch.testing.assert_close(model.generate(w.numpy()), code @ state["hypernet.W"] +
-                               state["hypernet.b"])
+    np.testing.assert_allclose(model.generate(w.numpy()),
+                               (code @ state["hypernet.W"] + state["hypernet.b"]).numpy(),
+                               rtol=1e-12, atol=1e-12)
     # The whole file count is what the reference recorded (its env-step budget).
     assert model.obj_count == pytest.approx(11968512, rel=1e-3) or env_id != "MO-Swimmer-v2"
     saved = HyperMORLModel.load(model.save(tmp_path / "model.pt"), env_id=env_id)

@@ -41,7 +41,7 @@ def test_round_trip(tmp_path: Path) -> None:
     path = model.save(tmp_path / "model.pt")
     loaded = HyperMORLModel.load(path, env_id="hypermorl_ros/MO-Hopper-v2")
     prefs = np.array([[0.3, 0.7], [1.0, 0.0]])
-    torch.testing.assert_close(loaded.generate(prefs), model.generate(prefs))
+    np.testing.assert_array_equal(loaded.generate(prefs), model.generate(prefs))
     np.testing.assert_array_equal(loaded.obs_mean, model.obs_mean)
     assert loaded.obj_count == 77.0 and loaded.training_config["ppo"]["clip"] == 0.2
     assert loaded.versions["torch"] == str(torch.__version__)
@@ -123,6 +123,6 @@ def test_theta_is_the_same_alone_or_in_a_batch() -> None:
     grid = np.stack([np.linspace(0, 1, 201), 1 - np.linspace(0, 1, 201)], axis=1)
     batch = model.generate(grid)
     for i in range(201):
-        assert torch.equal(batch[i], model.generate(grid[i][None])[0])
-        assert torch.equal(batch[i], model.generate(grid[i]))
+        assert np.array_equal(batch[i], model.generate(grid[i][None])[0])
+        assert np.array_equal(batch[i], model.generate(grid[i]))
     assert model.generate(np.zeros((0, 2))).shape == (0, model.layout.n)

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
+from hypermorl_ros import reproducible
 from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.policy import PolicyLayout, action_mean, initial_theta, log_prob, values
+from hypermorl_ros.policy import (DeterministicActor, PolicyLayout, action_mean, initial_theta,
+                                  log_prob, values)
 
 # Spec §2.2: n per problem, and the hypernet's trainable parameters for d = 10.
 N = {(8, 2, 2): 9734, (17, 6, 2): 11150, (27, 8, 2): 12562, (11, 3, 2): 10184,
@@ -94,3 +97,38 @@ def test_hypernet_is_linear_in_its_code() -> None:
     code = hypernet.pref_mlp(prefs)
     torch.testing.assert_close(hypernet(prefs), code @ hypernet.W + hypernet.b)
     assert math.prod(hypernet(prefs).shape) == 100
+
+
+def test_deterministic_actor_is_the_torch_action_mean_to_round_off() -> None:
+    """The reproducible forward (evaluation, controller) is the training network's mean."""
+    layout = PolicyLayout(17, 6, 2)
+    g = torch.Generator().manual_seed(2)
+    thetas = torch.stack([initial_theta(layout, g) for _ in range(4)])
+    thetas += 0.05 * torch.randn(thetas.shape, generator=g, dtype=torch.float64)
+    obs = torch.randn(4, 17, generator=g, dtype=torch.float64)
+    expected = action_mean(layout, layout.split(thetas), obs[:, None, :])[:, 0, :].numpy()
+    actor = DeterministicActor(layout, thetas.numpy())
+    np.testing.assert_allclose(actor(obs.numpy()), expected, rtol=0, atol=1e-12)
+    # Row i's action does not depend on which other rows are computed with it.
+    for i in range(4):
+        alone = DeterministicActor(layout, thetas[i:i + 1].numpy())(obs[i:i + 1].numpy())
+        assert np.array_equal(alone[0], actor(obs.numpy())[i])
+
+
+def test_generate_is_the_hypernet_forward_to_round_off() -> None:
+    hypernet = Hypernet(3, 70, d=4, hidden=(16, 16))
+    with torch.no_grad():
+        hypernet.W.normal_()
+        hypernet.b.normal_()
+    prefs = torch.tensor([[0.2, 0.5, 0.3], [1.0, 0.0, 0.0]], dtype=torch.float64)
+    np.testing.assert_allclose(hypernet.generate(prefs.numpy()),
+                               hypernet(prefs).detach().numpy(), rtol=0, atol=1e-12)
+
+
+def test_fixed_order_sum_is_exact_addition_in_a_fixed_tree() -> None:
+    t = np.random.default_rng(0).normal(size=8) * 10.0 ** np.arange(8)
+    tree = ((t[0] + t[4]) + (t[2] + t[6])) + ((t[1] + t[5]) + (t[3] + t[7]))
+    assert reproducible.fixed_order_sum(t.copy()) == tree  # bit for bit, in this order
+    for n in range(1, 40):
+        values = np.random.default_rng(n).normal(size=(n, 3))
+        np.testing.assert_allclose(reproducible.fixed_order_sum(values.copy()), values.sum(0))

@@ -13,6 +13,7 @@ from hypermorl_ros.evaluation import rollout_deterministic
 from hypermorl_ros.importer import import_reference
 from reference_data import reference_path
 from ros_helpers import probe_node, start_node, stop_node
+from test_ros_robustness import random_model
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
     model = HyperMORLModel.load(swimmer_model)
     prefs = np.array([[1.0, 0.0], [0.0, 1.0]])
     expected = rollout_deterministic("MO-Swimmer-v2", model.layout,
-                                     model.generate(prefs).numpy(), model.obs_mean,
+                                     model.generate(prefs), model.obs_mean,
                                      model.obs_var).objectives
     fast, frugal = episodes[0], episodes[2]
     print("closed loop", fast, frugal, "evaluate", expected)
@@ -57,3 +58,32 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
     # Lockstep makes the loop the evaluator's rollout: same numbers up to float round-off.
     np.testing.assert_allclose(fast, expected[0], rtol=1e-6)
     np.testing.assert_allclose(frugal, expected[1], rtol=1e-6)
+
+
+def test_humanoid_loop_equals_evaluation(tmp_path: Path) -> None:
+    """Free root, odometry, forward-derived observation, unclamped commands: the lockstep loop
+    of MO-Humanoid-v2 is still the evaluator's rollout."""
+    model_path = random_model(tmp_path / "humanoid.pt", "MO-Humanoid-v2")
+    bridge = start_node("sim-bridge", "problem:=MO-Humanoid-v2", "lockstep:=true",
+                        "pause_at_episode_end:=true", log=tmp_path / "bridge.log")
+    controller = start_node("controller", f"model:={model_path}", "use_sim_time:=true",
+                            log=tmp_path / "controller.log")
+    episodes: list[np.ndarray] = []
+    try:
+        with probe_node() as probe:
+            probe.node.create_subscription(
+                Float64MultiArray, "/sim_bridge/episode_return",
+                lambda msg: episodes.append(np.array(msg.data)), QoSProfile(depth=10))
+            assert probe.spin_until(lambda: len(episodes) >= 1, timeout=120), \
+                (tmp_path / "controller.log").read_text()
+    finally:
+        assert stop_node(controller) == 0
+        assert stop_node(bridge) == 0
+    from hypermorl_ros.model_file import HyperMORLModel
+    model = HyperMORLModel.load(model_path)
+    expected = rollout_deterministic("MO-Humanoid-v2", model.layout,
+                                     model.generate(np.array([[0.5, 0.5]])), model.obs_mean,
+                                     model.obs_var)
+    print("loop", episodes[0], "evaluate", expected.objectives[0], expected.lengths[0])
+    # The root's linear velocity crosses in the body frame (REP-105) and back: ~1e-15 a step.
+    np.testing.assert_allclose(episodes[0], expected.objectives[0], rtol=1e-6)

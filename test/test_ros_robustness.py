@@ -16,7 +16,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.envs import make_env
+from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.hypernet import Hypernet
 from hypermorl_ros.model_file import HyperMORLModel
 from hypermorl_ros.policy import PolicyLayout, initial_theta
@@ -25,17 +25,24 @@ from ros_helpers import probe_node, start_node, stop_node
 JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints
 
 
-def random_swimmer_model(path: Path) -> Path:
-    """An untrained but well-formed MO-Swimmer-v2 model with preference-dependent θ."""
+def random_model(path: Path, problem_id: str = "MO-Swimmer-v2") -> Path:
+    """An untrained but well-formed model of a problem, with preference-dependent θ."""
     torch.manual_seed(0)
-    layout = PolicyLayout(8, 2, 2)
-    hypernet = Hypernet(2, layout.n)
+    problem = problem_for(problem_id)
+    env = make_env(problem_id)
+    layout = PolicyLayout(env.observation_space.shape[0], env.action_space.shape[0],
+                          problem.obj_dim)
+    hypernet = Hypernet(problem.obj_dim, layout.n)
     with torch.no_grad():
         hypernet.b.copy_(initial_theta(layout, torch.Generator().manual_seed(0)))
         hypernet.W.normal_(0.0, 0.3)
-    model = HyperMORLModel("MO-Swimmer-v2", ["speed", "energy efficiency"], layout, hypernet,
-                           obs_mean=np.zeros(8), obs_var=np.ones(8))
+    model = HyperMORLModel(problem.env_id, list(problem.objective_names), layout, hypernet,
+                           obs_mean=np.zeros(layout.obs_dim), obs_var=np.ones(layout.obs_dim))
     return model.save(path)
+
+
+def random_swimmer_model(path: Path) -> Path:
+    return random_model(path, "MO-Swimmer-v2")
 
 
 def valid_state(rng: np.random.Generator) -> JointState:

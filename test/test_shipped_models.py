@@ -39,6 +39,11 @@ def test_shipped_model_reproduces_its_results(problem: str) -> None:
     model = HyperMORLModel.load(path, env_id=problem)
     published = json.loads((path.parent / "results.json").read_text())
     report = evaluate_model(model, num_prefs=published["num_prefs"], seed=published["seed"])
-    # Deterministic episodes on the same physics: the same HV, up to float round-off.
-    assert report["hv"] == pytest.approx(published["hv"], rel=1e-6)
+    # θ(ω) and the actions come from CPU-independent arithmetic (hypermorl_ros.reproducible),
+    # so the episodes are the published ones bit for bit, whichever x86-64 machine scored them.
+    assert report["objectives"] == published["objectives"], (
+        f"published on {published['platform']}, evaluated on {report['platform']}")
+    assert report["hv"] == published["hv"]
+    assert {"cpu", "numpy_simd", "torch_cpu_capability", "mkl", "torch", "numpy",
+            "mujoco"} <= set(published["platform"])
     assert model.training_config["total_steps"] >= 12_000_000

@@ -49,7 +49,7 @@ def test_warmup_improves_and_psl_learns_the_trade_off(tmp_path: Path) -> None:
     assert np.mean(equal_pref[-5:]) > np.mean(equal_pref[:5])
 
     prefs = np.array([[1.0, 0.0], [0.0, 1.0]])
-    thetas = model.generate(prefs).numpy()
+    thetas = model.generate(prefs)
     assert np.abs(thetas[0] - thetas[1]).max() > 1e-3  # different policies
     result = rollout_deterministic("MO-Swimmer-v2", model.layout, thetas, model.obs_mean,
                                    model.obs_var)
@@ -66,7 +66,7 @@ def test_warmup_improves_and_psl_learns_the_trade_off(tmp_path: Path) -> None:
     assert len(list((tmp_path / "evaluations").glob("psl_*.json"))) == 3
     assert (tmp_path / "tensorboard").is_dir()
     saved = HyperMORLModel.load(tmp_path / "model.pt", env_id="MO-Swimmer-v2")
-    np.testing.assert_allclose(saved.generate(prefs).numpy(), thetas)
+    np.testing.assert_allclose(saved.generate(prefs), thetas)
 
 
 SMALL = {"env_id": "MO-Swimmer-v2", "total_steps": 4 * 512 + 3 * 6 * 512 + 100,

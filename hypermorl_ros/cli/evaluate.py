@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
 
         folder = Path(args.plots)
         written = save(front_figure(report), folder / "front.png", svg=True)
-        written += save(tsne_figure(model.generate(prefs).numpy(), prefs, env_id,
+        written += save(tsne_figure(model.generate(prefs), prefs, env_id,
                                     seed=args.seed), folder / "tsne.png")
         print("plots: " + ", ".join(str(path) for path in written))
     return 0

@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
 
             model = load_model(args.model)
             prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
-            figure = plots.tsne_figure(model.generate(prefs).numpy(), prefs, model.env_id,
+            figure = plots.tsne_figure(model.generate(prefs), prefs, model.env_id,
                                        seed=args.seed, runs=args.runs)
             print("wrote " + ", ".join(map(str, plots.save(figure, args.out))))
         else:

@@ -66,6 +66,8 @@ class MOMujocoEnv(gymnasium.Env):
         before = self.problem.progress(self.model, self.data)
         self.data.ctrl[:] = action
         mujoco.mj_step(self.model, self.data, nstep=self.problem.frame_skip)
+        if self.problem.observe_needs_forward:  # derived quantities of this state, not the last
+            mujoco.mj_forward(self.model, self.data)
         objectives = self.problem.objectives(self.model, self.data, before, action, self.dt)
         terminated = bool(self.problem.terminated(self.model, self.data))
         obs = self.problem.observe(self.model, self.data)

@@ -43,8 +43,10 @@ class Problem:
     clip_action: bool = True
     reset_noise: float = 0.0
     # Whether `observe` reads quantities that mj_forward derives (inertias, velocities of
-    # bodies, actuator forces), not just qpos/qvel: a controller rebuilding the state must then
-    # run mj_forward first.
+    # bodies, actuator forces), not just qpos/qvel.  mj_step leaves those from the state before
+    # its last substep, which no controller can rebuild from a joint state, so the env runs
+    # mj_forward after each step (it changes no trajectory) and a controller rebuilding the
+    # state runs it too: both then read the same function of the same state.
     observe_needs_forward: bool = False
 
     @property

@@ -14,7 +14,8 @@ preference is published latched on ``~/active_preference`` and is also the ``pre
 parameter; ``~/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz) reports the model, the
 preference, control latency and rejected messages.  Bad input never stops the controller:
 invalid preferences are rejected (the last valid one stays), unusable joint states give zero
-efforts, efforts are clamped to the actuator ranges and are never non-finite.
+efforts, efforts are clamped to the actuator ranges as the training env clamps them (Humanoid:
+by the actuator) and are never non-finite.
 
 With ``record`` set, the run is recorded to MCAP (rosbag2 layout): ``/preference``,
 ``/joint_states``, ``/odom``, ``/objectives`` and the commands.
@@ -34,23 +35,17 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.importer import load_model
 from hypermorl_ros.model_file import ModelFileError, file_sha256
 from hypermorl_ros.models import default_model_path
+from hypermorl_ros.ros.interfaces import LATCHED_QOS, RECORDED_QOS, STATE_QOS
 from hypermorl_ros.ros.joints import StateError
-from hypermorl_ros.ros.message_definitions import type_name_of
 from hypermorl_ros.ros.node_main import run_node
-from hypermorl_ros.ros.recorder import McapRecorder, recording_path
-from hypermorl_ros.ros.sim_bridge import STATE_QOS
+from hypermorl_ros.ros.recorder import TopicRecorder, recording_path
 from hypermorl_ros.serving import PolicyServer, PreferenceError, validate_preference
-
-LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Recording must not drop messages at 1 kHz: a deep reliable queue per recorded topic.
-RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
 
 
 class Controller(Node):
@@ -88,13 +83,15 @@ class Controller(Node):
         self.commands_sent = 0
         self.latencies: deque[float] = deque(maxlen=2000)
         self.odometry = None
+        self.odometry_stamp: int | None = None  # None: no free root (or no odometry yet)
+        self.pending_state: JointState | None = None
         # (start, target, start stamp or None until the first state, duration)
         self.ramp: tuple[np.ndarray, np.ndarray, float | None, float] | None = None
         self._setting_parameter = False
         self.state_timeout = float(self.get_parameter("state_timeout").value)
 
         command_topic = self.get_parameter("command_topic").value
-        self.command_pub = self.create_publisher(Float64MultiArray, command_topic, STATE_QOS)
+        self.command_pub = self.create_publisher(Float64MultiArray, command_topic, RECORDED_QOS)
         self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
                                                 LATCHED_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
@@ -114,8 +111,6 @@ class Controller(Node):
             raise ValueError(f"parameter preference: {exc}") from None
         self.apply_preference(initial, ramp=False)
         self.recorder = self.start_recording(command_topic)
-        if self.recorder is not None:
-            self.create_timer(0.1, self.recorder.flush, clock=steady)
         self.get_logger().info(
             f"serving {model.env_id} from {self.model_path}; commands on {command_topic} for "
             f"[{', '.join(self.server.joints.command_joints)}]"
@@ -192,10 +187,23 @@ class Controller(Node):
         v, w = msg.twist.twist.linear, msg.twist.twist.angular
         self.odometry = (np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]),
                          np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z]))
+        self.odometry_stamp = _stamp_ns(msg.header.stamp)
+        pending, self.pending_state = self.pending_state, None
+        if pending is not None and _stamp_ns(pending.header.stamp) == self.odometry_stamp:
+            self.on_joint_state(pending)
 
     def on_joint_state(self, msg: JointState) -> None:
         received = time.perf_counter()
-        stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        stamp_ns = _stamp_ns(msg.header.stamp)
+        if self.server.joints.free_qpos_adr is not None and (
+                self.odometry_stamp is None or stamp_ns > self.odometry_stamp):
+            # The bridge sends the root's odometry with the same stamp; topics arrive in
+            # either order, so a state waits for its odometry (an exact-time pairing).
+            if self.pending_state is not None:
+                self.get_logger().warning("joint states without odometry of the same stamp: "
+                                          "waiting for odometry", throttle_duration_sec=2.0)
+            self.pending_state = msg
+            return
         self.advance_ramp(stamp_ns * 1e-9)
         efforts = np.zeros(len(self.server.low))
         try:
@@ -227,6 +235,7 @@ class Controller(Node):
         }
         if self.recorder is not None:
             values["recording"] = f"{self.recorder.path} ({self.recorder.count} messages)"
+            values["recording_lost"] = str(self.recorder.lost)
         status = DiagnosticStatus(name="hypermorl_ros/controller", hardware_id="",
                                   level=DiagnosticStatus.OK, message="serving",
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
@@ -234,35 +243,31 @@ class Controller(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         self.status_pub.publish(msg)
 
-    def start_recording(self, command_topic: str) -> McapRecorder | None:
+    def start_recording(self, command_topic: str) -> TopicRecorder | None:
         target = self.get_parameter("record").value
         if not target:
             return None
-        path = recording_path(target)
         identity = file_sha256(self.model_path) if os.path.isfile(self.model_path) else ""
-        recorder = McapRecorder(path, {
-            "model": self.model_path, "model_sha256": identity,
-            "env_id": self.server.model.env_id, "model_source": self.server.model.source,
-            "objective_names": ",".join(self.server.model.objective_names)})
-        topics = [("/preference", Float64MultiArray), ("/joint_states", JointState),
-                  ("/objectives", Float64MultiArray), (command_topic, Float64MultiArray)]
+        topics = [("/preference", Float64MultiArray, STATE_QOS),
+                  ("/joint_states", JointState, RECORDED_QOS),
+                  ("/objectives", Float64MultiArray, RECORDED_QOS),
+                  (command_topic, Float64MultiArray, RECORDED_QOS)]
         if self.server.joints.free_qpos_adr is not None:
-            topics.append(("/odom", Odometry))
-        for topic, msg_type in topics:
-            recorder.add_topic(topic, type_name_of(msg_type), STATE_QOS)
-            self.create_subscription(msg_type, topic, self._recording_callback(recorder, topic),
-                                     RECORD_QOS, raw=True)
-        return recorder
-
-    @staticmethod
-    def _recording_callback(recorder: McapRecorder, topic: str):
-        def record(data: bytes, info: dict) -> None:
-            recorder.write(topic, data, publish_time_ns=info.get("source_timestamp"))
-        return record
+            topics.append(("/odom", Odometry, RECORDED_QOS))
+        return TopicRecorder(self.context, self.get_namespace(), f"{self.get_name()}_recorder",
+                             recording_path(target), topics, {
+                                 "model": self.model_path, "model_sha256": identity,
+                                 "env_id": self.server.model.env_id,
+                                 "model_source": self.server.model.source,
+                                 "objective_names": ",".join(self.server.model.objective_names)})
 
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec
 
 
 def main(args: list[str] | None = None) -> int:

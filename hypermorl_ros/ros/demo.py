@@ -54,9 +54,8 @@ from hypermorl_ros.models import DEFAULT_PROBLEM, shipped_model_path, shipped_pr
 from hypermorl_ros.plots import demo_figure, save
 from hypermorl_ros.rendering import render_gifs
 from hypermorl_ros.ros.bag import read_recording
-from hypermorl_ros.ros.controller import LATCHED_QOS
+from hypermorl_ros.ros.interfaces import LATCHED_QOS, STATE_QOS
 from hypermorl_ros.ros.joints import JointMap
-from hypermorl_ros.ros.sim_bridge import STATE_QOS
 
 STARTUP_TIMEOUT_S = 90.0
 
@@ -346,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         processes.stop()
     loop_s = time.perf_counter() - started
 
-    thetas = model.generate(preferences).numpy()
+    thetas = model.generate(preferences)
     predicted = np.stack([rollout_deterministic(
         model.env_id, model.layout, thetas[i:i + 1], model.obs_mean, model.obs_var,
         seed=args.seed + i).objectives[0] for i in range(len(preferences))])

@@ -75,9 +75,7 @@ class JointMap:
         q, v = self.free_qpos_adr, self.free_dof_adr
         position, quat_wxyz = data.qpos[q:q + 3].copy(), data.qpos[q + 3:q + 7]
         linear_world, angular_body = data.qvel[v:v + 3], data.qvel[v + 3:v + 6].copy()
-        rotation = np.zeros(9)
-        mujoco.mju_quat2Mat(rotation, quat_wxyz)
-        linear_body = rotation.reshape(3, 3).T @ linear_world
+        linear_body = _rotation(quat_wxyz).T @ linear_world
         quat_xyzw = np.array([quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0]])
         return position, quat_xyzw, linear_body, angular_body
 
@@ -119,10 +117,8 @@ class JointMap:
                 raise StateError("odometry holds non-finite values")
             q, v = self.free_qpos_adr, self.free_dof_adr
             quat_wxyz = np.array([quat_xyzw[3], quat_xyzw[0], quat_xyzw[1], quat_xyzw[2]])
-            rotation = np.zeros(9)
-            mujoco.mju_quat2Mat(rotation, quat_wxyz)
             data.qpos[q:q + 3], data.qpos[q + 3:q + 7] = position, quat_wxyz
-            data.qvel[v:v + 3] = rotation.reshape(3, 3) @ np.asarray(linear_body)
+            data.qvel[v:v + 3] = _rotation(quat_wxyz) @ np.asarray(linear_body)
             data.qvel[v + 3:v + 6] = angular_body
         data.ctrl[:] = 0.0
         if len(efforts) == len(names):
@@ -133,3 +129,13 @@ class JointMap:
                 data.ctrl[:] = ctrl
         if forward:
             mujoco.mj_forward(model, data)
+
+
+def _rotation(quat_wxyz: np.ndarray) -> np.ndarray:
+    """The body-to-world rotation of a root quaternion, normalized first: a reset adds noise
+    to the quaternion itself, and an unnormalized one would not rotate back what it rotated."""
+    unit = np.array(quat_wxyz, dtype=np.float64)
+    mujoco.mju_normalize4(unit)
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, unit)
+    return rotation.reshape(3, 3)

@@ -5,9 +5,19 @@ type holding the full definition; ``cdr`` channels whose metadata carries
 ``offered_qos_profiles`` and ``topic_type_hash``; plus a ``hypermorl`` metadata record naming
 the model that produced the run.  Messages are stored exactly as received (raw CDR bytes).
 
-Chunks are small and the file is flushed from a timer, so a recorder killed with SIGKILL leaves
+Chunks are small and the file is flushed every 0.1 s, so a recorder killed with SIGKILL leaves
 a file readable up to its last complete chunk (:func:`hypermorl_ros.ros.bag.read_messages`
 reads such a file); a normal close writes the summary and footer.
+
+:class:`TopicRecorder` is what the controller records with.  Recording must stay lossless at
+1 kHz while other work saturates the cores, and a Python executor cannot afford one callback per
+recorded message next to the control callbacks (measured: 9 % of the joint states and 42 % of
+the commands lost at 1 kHz with both cores busy).  So the recorder's subscriptions live on a
+node of their own that no executor spins; a thread takes whatever DDS has queued for them
+every few milliseconds (about 2 µs a message, no deserialization) and writes it.  The queues
+are reliable and one second deep on both ends, which covers a thread that was descheduled for
+that long.  Every message carries its publisher's sequence number, so a message that was
+nevertheless lost shows up as a gap and is counted (``lost``), never dropped silently.
 """
 
 from __future__ import annotations
@@ -19,7 +29,11 @@ from datetime import datetime
 from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
+from rclpy.context import Context
+from rclpy.node import Node
 from rclpy.qos import QoSProfile
+
+from hypermorl_ros.ros.interfaces import RECORD_QOS
 
 from hypermorl_ros.ros.message_definitions import message_definition, type_hash
 
@@ -123,3 +137,101 @@ class McapRecorder:
             self._closed = True
             self._writer.finish()
             self._file.close()
+
+
+class _SequenceGaps:
+    """Counts messages missing from one topic's stream(s) of publisher sequence numbers.
+
+    The message info names no publisher, so each message continues the stream it follows by
+    one; otherwise the stream just below it (a gap), or a new one (a new publisher).
+    """
+
+    def __init__(self):
+        self.streams: list[int] = []
+        self.lost = 0
+
+    def see(self, sequence: int | None) -> None:
+        if not sequence:
+            return
+        if sequence - 1 in self.streams:
+            self.streams[self.streams.index(sequence - 1)] = sequence
+            return
+        below = [last for last in self.streams if last < sequence]
+        if below:
+            last = max(below)
+            self.lost += sequence - last - 1
+            self.streams[self.streams.index(last)] = sequence
+        else:  # a new publisher (what it sent before the recorder matched it is not lost)
+            self.streams.append(sequence)
+
+
+class TopicRecorder:
+    """Records topics to one MCAP file from a thread, off the executor (see the module doc)."""
+
+    def __init__(self, context: Context, namespace: str, name: str, path: str | os.PathLike,
+                 topics: list[tuple[str, type, QoSProfile]], metadata: dict[str, str],
+                 period: float = 0.005, flush_period: float = 0.1):
+        from hypermorl_ros.ros.message_definitions import type_name_of
+
+        self.file = McapRecorder(path, metadata)
+        self.path = self.file.path
+        self.node = Node(name, namespace=namespace, context=context,
+                         start_parameter_services=False, enable_rosout=False)
+        self._subscriptions = []
+        self._gaps: dict[str, _SequenceGaps] = {}
+        for topic, msg_type, offered_qos in topics:
+            subscription = self.node.create_subscription(msg_type, topic, _never_called,
+                                                         RECORD_QOS, raw=True)
+            resolved = subscription.topic_name
+            self.file.add_topic(resolved, type_name_of(msg_type), offered_qos)
+            self._subscriptions.append((resolved, subscription))
+            self._gaps[resolved] = _SequenceGaps()
+        self.write_errors = 0
+        self._period, self._flush_period = period, flush_period
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
+        self._thread.start()
+
+    @property
+    def count(self) -> int:
+        return self.file.count
+
+    @property
+    def lost(self) -> int:
+        """Messages that were published but are not in the file."""
+        return sum(gaps.lost for gaps in self._gaps.values()) + self.write_errors
+
+    def _drain(self) -> None:
+        for topic, subscription in self._subscriptions:
+            with subscription.handle:
+                while True:
+                    taken = subscription.handle.take_message(subscription.msg_type, True)
+                    if taken is None:
+                        break
+                    data, info = taken
+                    self._gaps[topic].see(info.get("publication_sequence_number"))
+                    try:
+                        self.file.write(topic, data, log_time_ns=info.get("received_timestamp"),
+                                        publish_time_ns=info.get("source_timestamp"))
+                    except (OSError, ValueError):  # disk full, file closed: counted as lost
+                        self.write_errors += 1
+
+    def _run(self) -> None:
+        next_flush = time.monotonic() + self._flush_period
+        while not self._stop.wait(self._period):
+            self._drain()
+            if time.monotonic() >= next_flush:
+                self.file.flush()
+                next_flush = time.monotonic() + self._flush_period
+
+    def close(self) -> None:
+        """Record what is still queued, then finalize the file."""
+        self._stop.set()
+        self._thread.join()
+        self._drain()
+        self.file.close()
+        self.node.destroy_node()
+
+
+def _never_called(_message) -> None:  # the recorder's node is never spun
+    raise AssertionError("TopicRecorder subscriptions are drained by its thread")

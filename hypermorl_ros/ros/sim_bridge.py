@@ -24,17 +24,15 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
 from hypermorl_ros.envs import make_env, problem_for
+from hypermorl_ros.ros.interfaces import RECORDED_QOS, STATE_QOS
 from hypermorl_ros.ros.joints import JointMap
 from hypermorl_ros.ros.node_main import run_node
-
-STATE_QOS = QoSProfile(depth=10)  # reliable, volatile: SystemDefaultsQoS, as ros2_control uses
 
 
 def objectives_message(values: np.ndarray, names: list[str]) -> Float64MultiArray:
@@ -97,10 +95,11 @@ class SimBridge(Node):
         self.dropped_commands = 0
 
         self.clock_pub = self.create_publisher(Clock, "/clock", STATE_QOS)
-        self.joint_pub = self.create_publisher(JointState, "/joint_states", STATE_QOS)
-        self.odom_pub = (self.create_publisher(Odometry, "/odom", STATE_QOS)
+        self.joint_pub = self.create_publisher(JointState, "/joint_states", RECORDED_QOS)
+        self.odom_pub = (self.create_publisher(Odometry, "/odom", RECORDED_QOS)
                          if self.joints.free_qpos_adr is not None else None)
-        self.objectives_pub = self.create_publisher(Float64MultiArray, "/objectives", STATE_QOS)
+        self.objectives_pub = self.create_publisher(Float64MultiArray, "/objectives",
+                                                    RECORDED_QOS)
         self.episode_pub = self.create_publisher(Float64MultiArray, "~/episode_return",
                                                  STATE_QOS)
         self.create_subscription(Float64MultiArray, self.get_parameter("command_topic").value,
