@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from hypermorl_ros.envs.models import build_model
-from hypermorl_ros.envs.problems import PROBLEMS, Problem
+from hypermorl_ros.envs.problems import PROBLEMS, Problem, derive_observed
 
 
 class MOMujocoEnv(gymnasium.Env):
@@ -67,7 +67,7 @@ class MOMujocoEnv(gymnasium.Env):
         self.data.ctrl[:] = action
         mujoco.mj_step(self.model, self.data, nstep=self.problem.frame_skip)
         if self.problem.observe_needs_forward:  # derived quantities of this state, not the last
-            mujoco.mj_forward(self.model, self.data)
+            derive_observed(self.model, self.data)
         objectives = self.problem.objectives(self.model, self.data, before, action, self.dt)
         terminated = bool(self.problem.terminated(self.model, self.data))
         obs = self.problem.observe(self.model, self.data)
