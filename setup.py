@@ -16,10 +16,10 @@ PACKAGE = "hypermorl_ros"
 
 # ROS executable name -> (pip console-script name, module:function)
 ENTRY_POINTS = {
-    "ablation": ("hypermorl-ablation", "hypermorl_ros.ablation:main"),
+    "ablation": ("hypermorl-ablation", "hypermorl_ros.analysis.ablation:main"),
     "evaluate": ("hypermorl-evaluate", "hypermorl_ros.cli.evaluate:main"),
     "import_reference": ("hypermorl-import", "hypermorl_ros.cli.import_reference:main"),
-    "pgmorl": ("hypermorl-pgmorl", "hypermorl_ros.pgmorl:main"),
+    "pgmorl": ("hypermorl-pgmorl", "hypermorl_ros.analysis.pgmorl:main"),
     "report": ("hypermorl-report", "hypermorl_ros.cli.report:main"),
     "rollout": ("hypermorl-rollout", "hypermorl_ros.cli.rollout:main"),
     "train": ("hypermorl-train", "hypermorl_ros.cli.train:main"),
@@ -38,7 +38,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={PACKAGE: ["models/*/*"]},
+    package_data={PACKAGE: ["shipped/*/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -21,9 +21,9 @@ import shutil
 import time
 from pathlib import Path
 
-from hypermorl_ros.evaluation import evaluate_model
-from hypermorl_ros.pgmorl import run_pgmorl
-from hypermorl_ros.report import results_table
+from hypermorl_ros.evaluation.evaluate import evaluate_model
+from hypermorl_ros.analysis.pgmorl import run_pgmorl
+from hypermorl_ros.analysis.report import results_table
 from hypermorl_ros.training.config import default_config_path, load_config
 from hypermorl_ros.training.trainer import Trainer
 

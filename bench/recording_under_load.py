@@ -50,7 +50,7 @@ def record_under_load(model: Path, bag: Path, seconds: float, rate: float) -> di
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from hypermorl_ros.ros.bag import read_recording
+    from hypermorl_ros.ros.recording.bag import read_recording
     from hypermorl_ros.ros.interfaces import RECORDED_QOS, STATE_QOS
 
     controller = subprocess.Popen(

@@ -27,10 +27,10 @@ import numpy as np
 import torch
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.policy import PolicyLayout, action_mean, initial_theta
-from hypermorl_ros.serving import PolicyServer
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.core.policy import PolicyLayout, action_mean, initial_theta
+from hypermorl_ros.serving.policy_server import PolicyServer
 
 ECHO = """
 import rclpy
@@ -104,7 +104,7 @@ def round_trips(problem_id: str, count: int) -> np.ndarray:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from hypermorl_ros.ros.joints import JointMap
+    from hypermorl_ros.serving.joints import JointMap
 
     sim = make_env(problem_id).unwrapped
     sim.reset(seed=0)
@@ -159,7 +159,7 @@ def bench_recorder(messages: int = 50000) -> tuple[float, float]:
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from hypermorl_ros.ros.recorder import McapRecorder
+    from hypermorl_ros.ros.recording.recorder import McapRecorder
 
     msg = JointState(name=[f"joint_{i}" for i in range(7)], position=[0.1] * 7,
                      velocity=[0.2] * 7, effort=[0.3] * 7)

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hypermorl_ros.evaluation import evaluation_preferences
-from hypermorl_ros.models import shipped_model_path
-from hypermorl_ros.plots import front_figure, learning_curve_figure, save, tsne_embedding
-from hypermorl_ros.report import PAPER_HV, load_results, results_table
+from hypermorl_ros.evaluation.evaluate import evaluation_preferences
+from hypermorl_ros.shipped import shipped_model_path
+from hypermorl_ros.analysis.plots import front_figure, learning_curve_figure, save, tsne_embedding
+from hypermorl_ros.analysis.report import PAPER_HV, load_results, results_table
 from test_model_file import make_model
 
 BIN = Path(sys.executable).parent

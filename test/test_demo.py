@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hypermorl_ros.models import shipped_model_path
-from hypermorl_ros.rendering import frame_plan, render_gifs
-from hypermorl_ros.ros.bag import read_recording
+from hypermorl_ros.shipped import shipped_model_path
+from hypermorl_ros.analysis.rendering import frame_plan, render_gifs
+from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.demo import sweep_preferences
 
 BIN = Path(sys.executable).parent

@@ -7,12 +7,12 @@ import pytest
 import torch
 
 from hypermorl_ros.envs import make_env
-from hypermorl_ros.evaluation import (PROTOCOLS, evaluate_model, evaluate_thetas,
+from hypermorl_ros.evaluation.evaluate import (PROTOCOLS, evaluate_model, evaluate_thetas,
                                       evaluation_preferences, expected_utility, front_report,
                                       hypervolume, pareto_front, rollout_deterministic,
                                       sparsity)
-from hypermorl_ros.normalization import RunningMeanStd, normalize_observation
-from hypermorl_ros.policy import DeterministicActor, PolicyLayout, initial_theta
+from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
+from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout, initial_theta
 
 
 def test_grids() -> None:

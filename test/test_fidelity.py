@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hypermorl_ros.evaluation import evaluate_thetas, evaluation_preferences, hypervolume
-from hypermorl_ros.importer import import_reference
+from hypermorl_ros.evaluation.evaluate import evaluate_thetas, evaluation_preferences, hypervolume
+from hypermorl_ros.core.importer import import_reference
 from reference_data import reference_path
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros.importer import import_reference, load_model, read_normalization
-from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
+from hypermorl_ros.core.importer import import_reference, load_model, read_normalization
+from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
 from reference_data import reference_path
 
 

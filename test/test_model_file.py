@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
-from hypermorl_ros.policy import PolicyLayout
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
+from hypermorl_ros.core.policy import PolicyLayout
 
 
 def make_model(env_id: str = "MO-Hopper-v2") -> HyperMORLModel:

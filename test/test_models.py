@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hypermorl_ros.envs import make_env
-from hypermorl_ros.envs.models import build_model
+from hypermorl_ros.envs.robots import build_model
 from hypermorl_ros.envs.problems import PROBLEMS
 from reference_data import reference_path
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros.pgmorl import archive_thetas, schedule
-from hypermorl_ros.policy import PolicyLayout, action_mean, values
+from hypermorl_ros.analysis.pgmorl import archive_thetas, schedule
+from hypermorl_ros.core.policy import PolicyLayout, action_mean, values
 
 
 def test_schedule_keeps_the_paper_proportions() -> None:
@@ -24,7 +24,7 @@ def test_archived_policy_converts_with_its_own_normalization() -> None:
     from morl_baselines.single_policy.ser.mo_ppo import MOPPO, MOPPONet, make_env
 
     from hypermorl_ros.envs import register_problems
-    from hypermorl_ros.pgmorl import _normalizer_stats
+    from hypermorl_ros.analysis.pgmorl import _normalizer_stats
 
     register_problems()
     env_id = "hypermorl_ros/MO-Swimmer-v2"

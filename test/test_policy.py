@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros import reproducible
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.policy import (DeterministicActor, PolicyLayout, action_mean, initial_theta,
+from hypermorl_ros.core import reproducible
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.policy import (DeterministicActor, PolicyLayout, action_mean, initial_theta,
                                   log_prob, values)
 
 # Spec §2.2: n per problem, and the hypernet's trainable parameters for d = 10.

@@ -14,8 +14,8 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.ros.bag import read_recording
-from hypermorl_ros.ros.message_definitions import message_definition
+from hypermorl_ros.ros.recording.bag import read_recording
+from hypermorl_ros.ros.recording.message_definitions import message_definition
 from ros_helpers import BIN, probe_node, start_node, stop_node
 from test_ros_robustness import JOINTS, random_swimmer_model
 

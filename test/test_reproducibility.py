@@ -2,7 +2,7 @@
 
 The shipped models are scored on one machine and checked on others (AMD and Intel, AVX2 and
 AVX-512).  torch's float64 kernels (MKL's dgemm and vector maths) pick their code path by the
-CPU, so scoring goes through ``hypermorl_ros.reproducible`` instead.  Here each library's own
+CPU, so scoring goes through ``hypermorl_ros.core.reproducible`` instead.  Here each library's own
 switch forces the code path another CPU would take, in a fresh process, and a chaotic
 HalfCheetah evaluation must not change by one bit, while torch's own tanh does change under
 the same switch (so the switch is real).
@@ -17,13 +17,13 @@ import sys
 
 import pytest
 
-from hypermorl_ros.models import shipped_model_path
+from hypermorl_ros.shipped import shipped_model_path
 
 PROBE = r"""
 import hashlib, json
 import numpy as np, torch
-from hypermorl_ros.evaluation import evaluate_thetas, evaluation_preferences
-from hypermorl_ros.model_file import HyperMORLModel
+from hypermorl_ros.evaluation.evaluate import evaluate_thetas, evaluation_preferences
+from hypermorl_ros.core.model_file import HyperMORLModel
 model = HyperMORLModel.load({path!r})
 prefs = evaluation_preferences(2, 200)[::10]  # 20 preferences across the front
 result = evaluate_thetas(model.env_id, model.layout, model.generate(prefs), model.obs_mean,

@@ -9,8 +9,8 @@ import pytest
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.evaluation import rollout_deterministic
-from hypermorl_ros.importer import import_reference
+from hypermorl_ros.evaluation.evaluate import rollout_deterministic
+from hypermorl_ros.core.importer import import_reference
 from reference_data import reference_path
 from ros_helpers import probe_node, start_node, stop_node
 from test_ros_robustness import random_model
@@ -46,7 +46,7 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
         assert stop_node(controller) == 0
         assert stop_node(bridge) == 0
 
-    from hypermorl_ros.model_file import HyperMORLModel
+    from hypermorl_ros.core.model_file import HyperMORLModel
     model = HyperMORLModel.load(swimmer_model)
     prefs = np.array([[1.0, 0.0], [0.0, 1.0]])
     expected = rollout_deterministic("MO-Swimmer-v2", model.layout,
@@ -79,7 +79,7 @@ def test_humanoid_loop_equals_evaluation(tmp_path: Path) -> None:
     finally:
         assert stop_node(controller) == 0
         assert stop_node(bridge) == 0
-    from hypermorl_ros.model_file import HyperMORLModel
+    from hypermorl_ros.core.model_file import HyperMORLModel
     model = HyperMORLModel.load(model_path)
     expected = rollout_deterministic("MO-Humanoid-v2", model.layout,
                                      model.generate(np.array([[0.5, 0.5]])), model.obs_mean,

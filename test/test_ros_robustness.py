@@ -17,9 +17,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.policy import PolicyLayout, initial_theta
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from ros_helpers import probe_node, start_node, stop_node
 
 JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints

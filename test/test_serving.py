@@ -16,9 +16,9 @@ import pytest
 
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
-from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.policy import DeterministicActor
-from hypermorl_ros.serving import PolicyServer
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.core.policy import DeterministicActor
+from hypermorl_ros.serving.policy_server import PolicyServer
 from test_ros_robustness import random_model
 
 # The free root's linear velocity crosses ROS in the body frame (REP-105 odometry) and is

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from hypermorl_ros.evaluation import evaluate_model
-from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.models import (DEFAULT_PROBLEM, MODELS, default_model_path,
+from hypermorl_ros.evaluation.evaluate import evaluate_model
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path,
                                   shipped_model_path, shipped_problems)
 
 SHIPPED = shipped_problems()
@@ -39,7 +39,7 @@ def test_shipped_model_reproduces_its_results(problem: str) -> None:
     model = HyperMORLModel.load(path, env_id=problem)
     published = json.loads((path.parent / "results.json").read_text())
     report = evaluate_model(model, num_prefs=published["num_prefs"], seed=published["seed"])
-    # θ(ω) and the actions come from CPU-independent arithmetic (hypermorl_ros.reproducible),
+    # θ(ω) and the actions come from CPU-independent arithmetic (hypermorl_ros.core.reproducible),
     # so the episodes are the published ones bit for bit, whichever x86-64 machine scored them.
     assert report["objectives"] == published["objectives"], (
         f"published on {published['platform']}, evaluated on {report['platform']}")

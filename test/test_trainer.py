@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 import yaml
 
-from hypermorl_ros.evaluation import rollout_deterministic
-from hypermorl_ros.model_file import HyperMORLModel
+from hypermorl_ros.evaluation.evaluate import rollout_deterministic
+from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.training.config import TrainConfig
 from hypermorl_ros.training.trainer import Trainer
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.policy import PolicyLayout, initial_theta
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import ConfigError, TrainConfig, from_dict
 from hypermorl_ros.training.ppo import Batch, ppo_losses
 from hypermorl_ros.training.rollout import Rollout, RewardScaler, compute_returns
@@ -38,7 +38,7 @@ def test_sampler_three_objectives() -> None:
     np.testing.assert_allclose(samples.sum(-1), 1.0)
     assert (samples >= -1e-12).all()
     # Every slot stays near its own grid point (cell half-width 1/8 per coordinate, +projection).
-    from hypermorl_ros.evaluation import preference_grid
+    from hypermorl_ros.evaluation.evaluate import preference_grid
     grid = preference_grid(3, 4)
     assert np.abs(samples - grid).max() < 0.25
 

@@ -20,9 +20,9 @@ import sys
 from pathlib import Path
 
 from hypermorl_ros.cli.common import fail, strip_ros_args
-from hypermorl_ros.evaluation import PROTOCOLS, evaluate_model, evaluation_preferences
-from hypermorl_ros.importer import is_reference_checkpoint, load_model
-from hypermorl_ros.model_file import ModelFileError, file_sha256
+from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_model, evaluation_preferences
+from hypermorl_ros.core.importer import is_reference_checkpoint, load_model
+from hypermorl_ros.core.model_file import ModelFileError, file_sha256
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
           f"sparsity {report['sparsity']:.4g}, EU {report['eu']:.4g}) in "
           f"{report['wall_time_s']:.1f} s -> {out}")
     if args.plots:
-        from hypermorl_ros.plots import front_figure, save, tsne_figure
+        from hypermorl_ros.analysis.plots import front_figure, save, tsne_figure
 
         folder = Path(args.plots)
         written = save(front_figure(report), folder / "front.png", svg=True)

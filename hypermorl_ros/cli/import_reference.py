@@ -9,8 +9,8 @@ import argparse
 import sys
 
 from hypermorl_ros.cli.common import fail, strip_ros_args
-from hypermorl_ros.importer import import_reference
-from hypermorl_ros.model_file import ModelFileError
+from hypermorl_ros.core.importer import import_reference
+from hypermorl_ros.core.model_file import ModelFileError
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,8 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    from hypermorl_ros import plots
-    from hypermorl_ros.report import load_results, results_table
+    from hypermorl_ros.analysis import plots
+    from hypermorl_ros.analysis.report import load_results, results_table
 
     try:
         if args.command == "table":
@@ -63,8 +63,8 @@ def main(argv: list[str] | None = None) -> int:
                                  svg=args.svg)
             print("wrote " + ", ".join(map(str, written)))
         elif args.command == "tsne":
-            from hypermorl_ros.evaluation import evaluation_preferences
-            from hypermorl_ros.importer import load_model
+            from hypermorl_ros.evaluation.evaluate import evaluation_preferences
+            from hypermorl_ros.core.importer import load_model
 
             model = load_model(args.model)
             prefs = evaluation_preferences(model.obj_dim, args.num_prefs)

@@ -16,7 +16,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from hypermorl_ros.envs.models import build_model
+from hypermorl_ros.envs.robots import build_model
 from hypermorl_ros.envs.problems import PROBLEMS, Problem, derive_observed
 
 

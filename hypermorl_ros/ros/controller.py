@@ -38,14 +38,14 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.importer import load_model
-from hypermorl_ros.model_file import ModelFileError, file_sha256
-from hypermorl_ros.models import default_model_path
+from hypermorl_ros.core.importer import load_model
+from hypermorl_ros.core.model_file import ModelFileError, file_sha256
+from hypermorl_ros.shipped import default_model_path
 from hypermorl_ros.ros.interfaces import LATCHED_QOS, RECORDED_QOS, STATE_QOS
-from hypermorl_ros.ros.joints import StateError
+from hypermorl_ros.serving.joints import StateError
 from hypermorl_ros.ros.node_main import run_node
-from hypermorl_ros.ros.recorder import TopicRecorder, recording_path
-from hypermorl_ros.serving import PolicyServer, PreferenceError, validate_preference
+from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
+from hypermorl_ros.serving.policy_server import PolicyServer, PreferenceError, validate_preference
 
 
 class Controller(Node):

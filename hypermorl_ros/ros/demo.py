@@ -47,15 +47,15 @@ from std_srvs.srv import SetBool
 from hypermorl_ros.cli.common import fail, strip_ros_args
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
-from hypermorl_ros.evaluation import preference_grid, rollout_deterministic
-from hypermorl_ros.importer import load_model
-from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
-from hypermorl_ros.models import DEFAULT_PROBLEM, shipped_model_path, shipped_problems
-from hypermorl_ros.plots import demo_figure, save
-from hypermorl_ros.rendering import render_gifs
-from hypermorl_ros.ros.bag import read_recording
+from hypermorl_ros.evaluation.evaluate import preference_grid, rollout_deterministic
+from hypermorl_ros.core.importer import load_model
+from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
+from hypermorl_ros.shipped import DEFAULT_PROBLEM, shipped_model_path, shipped_problems
+from hypermorl_ros.analysis.plots import demo_figure, save
+from hypermorl_ros.analysis.rendering import render_gifs
+from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.interfaces import LATCHED_QOS, STATE_QOS
-from hypermorl_ros.ros.joints import JointMap
+from hypermorl_ros.serving.joints import JointMap
 
 STARTUP_TIMEOUT_S = 90.0
 

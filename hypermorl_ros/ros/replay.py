@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hypermorl_ros.ros.bag import Recording, read_recording
+from hypermorl_ros.ros.recording.bag import Recording, read_recording
 
 
 def preference_segments(recording: Recording) -> list[tuple[list[float] | None, np.ndarray, int]]:
@@ -74,7 +74,7 @@ def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float
     from rosgraph_msgs.msg import Clock
     from builtin_interfaces.msg import Time
 
-    from hypermorl_ros.ros.message_definitions import message_class
+    from hypermorl_ros.ros.recording.message_definitions import message_class
 
     rclpy.init()
     node = rclpy.create_node("replay")

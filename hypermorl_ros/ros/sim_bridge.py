@@ -31,7 +31,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.ros.interfaces import RECORDED_QOS, STATE_QOS
-from hypermorl_ros.ros.joints import JointMap
+from hypermorl_ros.serving.joints import JointMap
 from hypermorl_ros.ros.node_main import run_node
 
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from hypermorl_ros.normalization import EPSILON
-from hypermorl_ros.policy import PolicyLayout, log_prob, values
+from hypermorl_ros.core.normalization import EPSILON
+from hypermorl_ros.core.policy import PolicyLayout, log_prob, values
 from hypermorl_ros.training.rollout import Rollout
 
 

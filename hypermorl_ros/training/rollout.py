@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from hypermorl_ros.normalization import EPSILON, RunningMeanStd, normalize_observation
-from hypermorl_ros.policy import PolicyLayout, action_mean, values
+from hypermorl_ros.core.normalization import EPSILON, RunningMeanStd, normalize_observation
+from hypermorl_ros.core.policy import PolicyLayout, action_mean, values
 from hypermorl_ros.training.parallel_envs import ParallelEnvs
 
 

@@ -20,7 +20,7 @@ import itertools
 
 import numpy as np
 
-from hypermorl_ros.evaluation import preference_grid
+from hypermorl_ros.evaluation.evaluate import preference_grid
 
 NUM_CANDIDATES = 1000
 

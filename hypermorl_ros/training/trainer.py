@@ -30,12 +30,12 @@ import torch
 import yaml
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.evaluation import (default_num_prefs, evaluate_model, evaluation_pool,
+from hypermorl_ros.evaluation.evaluate import (default_num_prefs, evaluate_model, evaluation_pool,
                                       rollout_deterministic)
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.model_file import HyperMORLModel, atomic_write_bytes
-from hypermorl_ros.normalization import RunningMeanStd
-from hypermorl_ros.policy import PolicyLayout, initial_theta
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.model_file import HyperMORLModel, atomic_write_bytes
+from hypermorl_ros.core.normalization import RunningMeanStd
+from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import ConfigError, TrainConfig
 from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, scalarized_batch
 from hypermorl_ros.training.rollout import RolloutCollector, compute_returns

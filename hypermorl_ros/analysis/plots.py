@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
-from hypermorl_ros.evaluation import pareto_front
+from hypermorl_ros.evaluation.evaluate import pareto_front
 
 COLOR_MAP = "viridis"
 

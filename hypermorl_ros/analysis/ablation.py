@@ -36,7 +36,7 @@ def run_folder(out: Path, study: str, value: float, seed: int) -> Path:
 def train_one(config, folder: Path, quiet: bool) -> float:
     """Train (or resume, or just read) one run; returns its final HV."""
     from hypermorl_ros.cli.train import ProgressReporter
-    from hypermorl_ros.plots import read_hv_curve
+    from hypermorl_ros.analysis.plots import read_hv_curve
     from hypermorl_ros.training.trainer import Trainer
 
     if not (folder / "model.pt").is_file():
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{args.env}, {args.total_steps:,} env steps per run\n\n{table}")
     (out / "ablation.md").write_text(f"{args.env}, {args.total_steps:,} env steps per run\n\n"
                                      f"{table}\n")
-    from hypermorl_ros.plots import ablation_figure, save
+    from hypermorl_ros.analysis.plots import ablation_figure, save
 
     save(ablation_figure(args.study, xs, means, stds, args.env), out / "ablation.png")
     return 0

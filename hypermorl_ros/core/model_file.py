@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.normalization import normalize_observation
-from hypermorl_ros.policy import PolicyLayout
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.normalization import normalize_observation
+from hypermorl_ros.core.policy import PolicyLayout
 
 FORMAT = "hypermorl_ros/hypernet"
 FORMAT_VERSION = 1

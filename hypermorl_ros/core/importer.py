@@ -21,9 +21,9 @@ import numpy as np
 import torch
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.hypernet import Hypernet
-from hypermorl_ros.model_file import HyperMORLModel, ModelFileError
-from hypermorl_ros.policy import PolicyLayout
+from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
+from hypermorl_ros.core.policy import PolicyLayout
 
 # The reference policy's parameter names, in θ order, next to the project's layout names.
 _REFERENCE_NAMES = {

@@ -33,9 +33,9 @@ import torch
 
 from hypermorl_ros.cli.common import fail, strip_ros_args
 from hypermorl_ros.envs import canonical_env_id, problem_for, register_problems
-from hypermorl_ros.evaluation import PROTOCOLS, evaluate_thetas, front_report
-from hypermorl_ros.normalization import RunningMeanStd, normalize_observation
-from hypermorl_ros.policy import PolicyLayout
+from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_thetas, front_report
+from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
+from hypermorl_ros.core.policy import PolicyLayout
 
 METHOD = "PG-MORL (morl-baselines)"
 # PGMORL paper schedule per problem (spec §6): (PPO iterations per task, warm-up, update).

@@ -1,4 +1,4 @@
-"""Models shipped with the package: ``hypermorl_ros/models/<problem>/model.pt``."""
+"""Models shipped with the package: ``hypermorl_ros/shipped/<problem>/model.pt``."""
 
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from hypermorl_ros import reproducible
+from hypermorl_ros.core import reproducible
 
 # Preferences per chunk in generate(): bounds the (d, chunk, n) product array to ~64 MB.
 _GENERATE_ELEMENTS = 8_000_000

@@ -13,10 +13,10 @@ import mujoco
 import numpy as np
 
 from hypermorl_ros.envs import problem_for
-from hypermorl_ros.envs.models import build_model
-from hypermorl_ros.model_file import HyperMORLModel
-from hypermorl_ros.policy import DeterministicActor
-from hypermorl_ros.ros.joints import JointMap
+from hypermorl_ros.envs.robots import build_model
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.core.policy import DeterministicActor
+from hypermorl_ros.serving.joints import JointMap
 
 
 class PreferenceError(ValueError):

@@ -6,7 +6,7 @@ type holding the full definition; ``cdr`` channels whose metadata carries
 the model that produced the run.  Messages are stored exactly as received (raw CDR bytes).
 
 Chunks are small and the file is flushed every 0.1 s, so a recorder killed with SIGKILL leaves
-a file readable up to its last complete chunk (:func:`hypermorl_ros.ros.bag.read_messages`
+a file readable up to its last complete chunk (:func:`hypermorl_ros.ros.recording.bag.read_messages`
 reads such a file); a normal close writes the summary and footer.
 
 :class:`TopicRecorder` is what the controller records with.  Recording must stay lossless at
@@ -35,7 +35,7 @@ from rclpy.qos import QoSProfile
 
 from hypermorl_ros.ros.interfaces import RECORD_QOS
 
-from hypermorl_ros.ros.message_definitions import message_definition, type_hash
+from hypermorl_ros.ros.recording.message_definitions import message_definition, type_hash
 
 CHUNK_SIZE = 64 * 1024
 
@@ -171,7 +171,7 @@ class TopicRecorder:
     def __init__(self, context: Context, namespace: str, name: str, path: str | os.PathLike,
                  topics: list[tuple[str, type, QoSProfile]], metadata: dict[str, str],
                  period: float = 0.005, flush_period: float = 0.1):
-        from hypermorl_ros.ros.message_definitions import type_name_of
+        from hypermorl_ros.ros.recording.message_definitions import type_name_of
 
         self.file = McapRecorder(path, metadata)
         self.path = self.file.path

@@ -10,7 +10,7 @@ the protocol that produced it.
 
 Rollouts for many preferences run in lockstep, so each control step is one batched policy
 forward for all of them, and the grid is split over worker processes, one per core.  θ(ω) and
-the actions come from CPU-independent arithmetic (``hypermorl_ros.reproducible``), so a model's
+the actions come from CPU-independent arithmetic (``hypermorl_ros.core.reproducible``), so a model's
 objective vectors are the same bits on every x86-64 machine, whatever the chunking.
 """
 
@@ -29,12 +29,12 @@ import moocore
 import numpy as np
 
 from hypermorl_ros.envs import make_env
-from hypermorl_ros.normalization import normalize_observation
-from hypermorl_ros.policy import DeterministicActor, PolicyLayout
-from hypermorl_ros.reproducible import platform_record
+from hypermorl_ros.core.normalization import normalize_observation
+from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout
+from hypermorl_ros.core.reproducible import platform_record
 
 if TYPE_CHECKING:
-    from hypermorl_ros.model_file import HyperMORLModel
+    from hypermorl_ros.core.model_file import HyperMORLModel
 
 
 def preference_grid(obj_dim: int, k: int) -> np.ndarray:

@@ -8,7 +8,7 @@ the θ of K preferences run against their own observations in one call::
 
 Those torch functions serve training.  Wherever a policy is scored or served (evaluation, the
 ROS controller, the demo) :class:`DeterministicActor` computes the same action with
-:mod:`hypermorl_ros.reproducible`'s arithmetic, whose bits do not depend on the CPU.
+:mod:`hypermorl_ros.core.reproducible`'s arithmetic, whose bits do not depend on the CPU.
 
 Architecture (spec §2): a 2x64 tanh actor with a linear mean head, a separate 2x64 tanh critic
 with one value per objective, and a state-independent log-std.  The order of θ is the reference
@@ -24,7 +24,7 @@ from functools import cached_property
 import numpy as np
 import torch
 
-from hypermorl_ros import reproducible
+from hypermorl_ros.core import reproducible
 
 Params = dict[str, torch.Tensor]
 
