@@ -16,10 +16,10 @@ PACKAGE = "hypermorl_ros"
 
 # ROS executable name -> (pip console-script name, module:function)
 ENTRY_POINTS = {
-    "ablation": ("hypermorl-ablation", "hypermorl_ros.analysis.ablation:main"),
+    "ablation": ("hypermorl-ablation", "hypermorl_ros.cli.ablation:main"),
     "evaluate": ("hypermorl-evaluate", "hypermorl_ros.cli.evaluate:main"),
     "import_reference": ("hypermorl-import", "hypermorl_ros.cli.import_reference:main"),
-    "pgmorl": ("hypermorl-pgmorl", "hypermorl_ros.analysis.pgmorl:main"),
+    "pgmorl": ("hypermorl-pgmorl", "hypermorl_ros.cli.pgmorl:main"),
     "report": ("hypermorl-report", "hypermorl_ros.cli.report:main"),
     "rollout": ("hypermorl-rollout", "hypermorl_ros.cli.rollout:main"),
     "train": ("hypermorl-train", "hypermorl_ros.cli.train:main"),
@@ -44,6 +44,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/train", glob("config/train/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     python_requires=">=3.10",
     install_requires=[
@@ -67,8 +68,10 @@ setup(
         "mo-gymnasium": ["mo-gymnasium>=1.1"],
         # PG-MORL from MORL-Baselines, for hypermorl-pgmorl and bench/compare_pgmorl.py.
         "pgmorl": ["morl-baselines~=1.3.0"],
-        # pytest and colcon for the tests; rosbags reads recordings independently of our reader.
-        "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10"],
+        # pytest and colcon for the tests; rosbags reads recordings independently of our reader;
+        # ament_flake8 (ROS 2's lint) does not declare flake8 itself.
+        "test": ["pytest>=7", "colcon-common-extensions", "rosbags>=0.10",
+                 "ros-jazzy-ament-flake8", "flake8"],
     },
     zip_safe=True,
     maintainer="hypermorl_ros developers",

@@ -48,7 +48,7 @@ def hyper_morl(env_id: str, total_steps: int, seed: int, out: Path) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", default="MO-Swimmer-v2")
+    parser.add_argument("--env", "--problem", dest="env", default="MO-Swimmer-v2")
     parser.add_argument("--total-steps", type=int, default=1_000_000)
     parser.add_argument("--seed", type=int, default=470241)
     parser.add_argument("--out", default="runs/compare")

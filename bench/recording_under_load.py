@@ -5,11 +5,11 @@
 A recording ``hypermorl-controller`` (a Swimmer-sized untrained model) receives
 ``/joint_states`` and ``/objectives`` at ``--rate`` Hz for ``--seconds`` from this process, as
 the bridge sends them, while ``--load`` busy processes (default: one per core) keep every core
-at 100 %.  It prints, per recorded topic, the messages published against those in the MCAP
-file (commands: as many as the controller reports sending; under overload it acts on the
-newest state and skips stale ones), the controller's own lost-message count from ``~/status``, and then, under the same
-load, the joint_states -> command round trip (p50 / p99) of the controller next to an echo
-node that answers without any work (the baseline, measured in the same run).
+at 100 %.  It prints, per recorded topic, the messages published against those in the MCAP file
+(commands: as many as the controller reports sending; under overload it acts on the newest
+state and skips stale ones), the controller's own lost-message count from ``~/status``, and
+then, under the same load, the joint_states -> command round trip (p50 / p99) of the controller
+next to an echo node that answers without any work (the baseline, measured in the same run).
 """
 
 from __future__ import annotations
@@ -26,7 +26,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from serving import ECHO, measure_process, untrained_model  # noqa: E402
+from serving import ECHO, measure_process  # noqa: E402
+
+from hypermorl_ros.training.untrained import untrained_model  # noqa: E402
 
 BUSY = "while True:\n    pass\n"
 
@@ -115,7 +117,7 @@ def main() -> None:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     with tempfile.TemporaryDirectory() as folder:
-        model = untrained_model("MO-Swimmer-v2", Path(folder) / "model.pt")
+        model = untrained_model("MO-Swimmer-v2").save(Path(folder) / "model.pt")
         load = start_load(args.load)
         try:
             result = record_under_load(model, Path(folder) / "run.mcap", args.seconds,

@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.core.policy import PolicyLayout, action_mean, initial_theta
+from hypermorl_ros.core.policy import action_mean
+from hypermorl_ros.envs import make_env
 from hypermorl_ros.serving.policy_server import PolicyServer
+from hypermorl_ros.training.untrained import untrained_model
 
 ECHO = """
 import rclpy
@@ -51,20 +51,6 @@ rclpy.try_shutdown()
 """
 
 
-def untrained_model(problem_id: str, path: Path) -> Path:
-    env = make_env(problem_id)
-    problem = problem_for(problem_id)
-    layout = PolicyLayout(env.observation_space.shape[0], env.action_space.shape[0],
-                          problem.obj_dim)
-    hypernet = Hypernet(problem.obj_dim, layout.n)
-    with torch.no_grad():
-        hypernet.b.copy_(initial_theta(layout, torch.Generator().manual_seed(0)))
-        hypernet.W.normal_(0.0, 0.01)
-    model = HyperMORLModel(problem.env_id, list(problem.objective_names), layout, hypernet,
-                           obs_mean=np.zeros(layout.obs_dim), obs_var=np.ones(layout.obs_dim))
-    return model.save(path)
-
-
 def bench_theta(model_path: Path, repeats: int = 2000) -> tuple[float, float, float]:
     torch.set_num_threads(1)
     server = PolicyServer(HyperMORLModel.load(model_path))
@@ -72,7 +58,8 @@ def bench_theta(model_path: Path, repeats: int = 2000) -> tuple[float, float, fl
     sim.reset(seed=0)
     names = list(server.joints.names)
     positions, velocities, efforts = server.joints.joint_state(sim.data)
-    odometry = server.joints.odometry(sim.data) if server.joints.free_qpos_adr is not None else None
+    free_root = server.joints.free_qpos_adr is not None
+    odometry = server.joints.odometry(sim.data) if free_root else None
     prefs = np.random.default_rng(0).dirichlet(np.ones(server.model.obj_dim), repeats)
     start = time.perf_counter()
     for w in prefs:
@@ -188,13 +175,13 @@ def bench_recorder(messages: int = 50000) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--problem", default="MO-Hopper-v2")
+    parser.add_argument("--env", "--problem", dest="env", default="MO-Hopper-v2")
     parser.add_argument("--messages", type=int, default=2000)
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     with tempfile.TemporaryDirectory() as folder:
-        model = untrained_model(args.problem, Path(folder) / "model.pt")
+        model = untrained_model(args.env, w_scale=0.01).save(Path(folder) / "model.pt")
         theta, step, torch_step = bench_theta(model)
         print(f"(a) preference -> θ ready: {theta * 1e3:.3f} ms   one control step: "
               f"{step * 1e3:.3f} ms   ratio {theta / step:.2f}   (the step with torch's "
@@ -202,10 +189,10 @@ def main() -> None:
         bin_dir = Path(sys.executable).parent
         controller = measure_process(
             [str(bin_dir / "hypermorl-controller"), "--ros-args", "-p", f"model:={model}",
-             "-p", "use_sim_time:=false", "-p", "state_timeout:=5.0"], args.problem,
+             "-p", "use_sim_time:=false", "-p", "state_timeout:=5.0"], args.env,
             args.messages)
-        echo = measure_process([sys.executable, "-c", ECHO], args.problem, args.messages)
-    rate = 1.0 / make_env(args.problem).unwrapped.dt
+        echo = measure_process([sys.executable, "-c", ECHO], args.env, args.messages)
+    rate = 1.0 / make_env(args.env).unwrapped.dt
     c50, c99 = np.percentile(controller, [50, 99]) * 1e3
     e50, e99 = np.percentile(echo, [50, 99]) * 1e3
     print(f"(b) joint_states -> command at {rate:.0f} Hz, {len(controller)} round trips: "

@@ -43,7 +43,7 @@ def trainer_steps_per_second(env_id: str, iterations: int) -> tuple[float, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", action="append")
+    parser.add_argument("--env", "--problem", dest="env", action="append")
     parser.add_argument("--iterations", type=int, default=2)
     parser.add_argument("--raw-steps", type=int, default=20000)
     args = parser.parse_args()

@@ -1,10 +1,11 @@
 # controller parameters:  ros2 run hypermorl_ros controller --ros-args --params-file config/controller.yaml
-controller:
+/**/controller:
   ros__parameters:
-    model: ""                      # model file / run folder / reference checkpoint; "" = shipped default
-    preference: [0.5, 0.5]         # initial preference ω (normalized to sum 1)
+    model: ""                      # model file / run folder / reference checkpoint; "" = shipped model of `problem`
+    problem: ""                    # with model "": this problem's shipped model ("" = MO-Hopper-v2)
+    # preference: [0.8, 0.2]       # initial preference ω (normalized; default: equal weights)
     preference_ramp_time: 0.0      # s (of joint-state stamps) over which ω moves linearly to a newly published one
     state_timeout: 0.5             # joint states older than this (s) give zero efforts
     record: ""                     # MCAP: a .mcap path, a directory (stamped file), or "" (off)
-    command_topic: /effort_controller/commands
-    use_sim_time: true             # follow /clock from sim_bridge
+    command_topic: effort_controller/commands   # relative: follows the namespace
+    use_sim_time: true             # follow the sim_bridge clock of this namespace

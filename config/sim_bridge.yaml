@@ -1,11 +1,11 @@
 # sim_bridge parameters:  ros2 run hypermorl_ros sim_bridge --ros-args --params-file config/sim_bridge.yaml
-sim_bridge:
+/**/sim_bridge:
   ros__parameters:
     problem: MO-Hopper-v2          # any of the seven benchmark problems
     lockstep: false                # true: one control step per received command
     real_time_factor: 1.0          # real-time mode: simulate at this multiple of real time
     command_timeout: 0.5           # s without a command before efforts drop to zero
-    command_topic: /effort_controller/commands
+    command_topic: effort_controller/commands   # relative: follows the namespace
     seed: 0                        # reset seed (only Humanoid's reset noise uses it)
     start_paused: false            # true: wait for ~/pause false before stepping
     pause_at_episode_end: false    # true: hold after every episode (the next is reset)

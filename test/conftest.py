@@ -4,11 +4,40 @@ These must be set before anything initialises rclpy, and are inherited by the su
 (nodes, CLIs) that tests start.
 """
 
+import dataclasses
 import os
 import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 101 + 1))
 os.environ.pop("RMW_IMPLEMENTATION", None)
+
+
+@pytest.fixture
+def untrained_model_file(tmp_path: Path):
+    """A factory: ``untrained_model_file(problem_id)`` writes an untrained model of that
+    problem (real size, θ depending on ω) and returns the file."""
+    from hypermorl_ros.training.untrained import untrained_model
+
+    def make(problem_id: str = "MO-Swimmer-v2") -> Path:
+        return untrained_model(problem_id).save(tmp_path / f"{problem_id}-untrained.pt")
+
+    return make
+
+
+@pytest.fixture
+def hopper_model():
+    """An untrained MO-Hopper-v2 model whose statistics and config are all distinctive, so a
+    file round trip that dropped or swapped one would show."""
+    from hypermorl_ros.training.untrained import untrained_model
+
+    return dataclasses.replace(
+        untrained_model("MO-Hopper-v2", w_scale=0.01), obs_mean=np.arange(11) * 0.1,
+        obs_var=np.ones(11) * 2.0, obs_count=123.0, obj_var=np.array([3.0, 4.0]),
+        obj_count=77.0, training_config={"seed": 3, "ppo": {"clip": 0.2}})

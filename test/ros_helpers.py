@@ -17,11 +17,16 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 BIN = Path(sys.executable).parent
+SWIMMER_JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints
 
 
-def start_node(executable: str, *parameters: str, log: Path | None = None) -> subprocess.Popen:
-    """``hypermorl-<executable> --ros-args -p a:=b ...`` in its own process group."""
+def start_node(executable: str, *parameters: str, log: Path | None = None,
+               namespace: str | None = None) -> subprocess.Popen:
+    """``hypermorl-<executable> --ros-args [-r __ns:=NS] -p a:=b ...`` in its own process
+    group."""
     args = [str(BIN / f"hypermorl-{executable}"), "--ros-args"]
+    if namespace:
+        args += ["-r", f"__ns:={namespace}"]
     for parameter in parameters:
         args += ["-p", parameter]
     output = open(log, "w") if log else subprocess.DEVNULL
@@ -52,6 +57,15 @@ class Probe:
                 return True
             self.executor.spin_once(timeout_sec=0.02)
         return condition()
+
+    def collect(self, msg_type, topic: str, convert: Callable = lambda msg: msg) -> list:
+        """A list that fills with ``convert(message)`` for every message on ``topic``."""
+        from rclpy.qos import QoSProfile
+
+        received: list = []
+        self.node.create_subscription(msg_type, topic, lambda msg: received.append(convert(msg)),
+                                      QoSProfile(depth=10))
+        return received
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds

@@ -11,11 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hypermorl_ros.evaluation.evaluate import evaluation_preferences
+from hypermorl_ros.core.preferences import evaluation_preferences
 from hypermorl_ros.shipped import shipped_model_path
 from hypermorl_ros.analysis.plots import front_figure, learning_curve_figure, save, tsne_embedding
 from hypermorl_ros.analysis.report import PAPER_HV, load_results, results_table
-from test_model_file import make_model
 
 BIN = Path(sys.executable).parent
 
@@ -114,8 +113,8 @@ def test_evaluate_plots_and_tsne_of_a_shipped_model(tmp_path: Path) -> None:
     assert report["method"] == "Hyper-MORL" and report["training"]["env_steps"] > 11_000_000
 
 
-def test_evaluate_rejects_a_model_for_another_env(tmp_path: Path) -> None:
-    path = make_model().save(tmp_path / "m.pt")
+def test_evaluate_rejects_a_model_for_another_env(tmp_path: Path, hopper_model) -> None:
+    path = hopper_model.save(tmp_path / "m.pt")
     result = run("hypermorl-evaluate", "--model", str(path), "--env", "MO-Swimmer-v2",
                  "--out", str(tmp_path / "r.json"))
     assert result.returncode == 2 and "MO-Hopper-v2" in result.stderr

@@ -7,7 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-from test_model_file import make_model
 
 BIN = Path(sys.executable).parent
 
@@ -17,8 +16,8 @@ def run(tool: str, *args: str, timeout: float = 300) -> subprocess.CompletedProc
                           timeout=timeout)
 
 
-def test_evaluate_writes_results(tmp_path: Path) -> None:
-    model_path = make_model().save(tmp_path / "model.pt")
+def test_evaluate_writes_results(tmp_path: Path, hopper_model) -> None:
+    model_path = hopper_model.save(tmp_path / "model.pt")
     out = tmp_path / "results.json"
     result = run("hypermorl-evaluate", "--model", str(model_path), "--out", str(out),
                  "--num-prefs", "10", "--workers", "2", "--quiet")
@@ -30,10 +29,10 @@ def test_evaluate_writes_results(tmp_path: Path) -> None:
     assert report["hv"] >= 0.0 and report["ref_point"] == [0.0, 0.0]
 
 
-def test_evaluate_bad_input_is_one_line(tmp_path: Path) -> None:
+def test_evaluate_bad_input_is_one_line(tmp_path: Path, hopper_model) -> None:
     cases = [
         ["--model", str(tmp_path / "missing.pt")],
-        ["--model", str(make_model().save(tmp_path / "m.pt")), "--env", "MO-Ant-v2"],
+        ["--model", str(hopper_model.save(tmp_path / "m.pt")), "--env", "MO-Ant-v2"],
         ["--model", str(tmp_path / "m.pt"), "--num-prefs", "1"],
     ]
     for args in cases:

@@ -53,6 +53,7 @@ def test_ros2_run_resolves_and_starts_every_executable(colcon_install: Path,
         [str(site / "site-packages"), *filter(None, [os.environ.get("PYTHONPATH")])])
     monkeypatch.setenv("AMENT_PREFIX_PATH", ament_path)
     assert (package_prefix / "share" / "hypermorl_ros" / "package.xml").is_file()
+    assert (package_prefix / "share" / "hypermorl_ros" / "launch" / "demo.launch.py").is_file()
     names = ros_executables()
     assert names
     for name in names:

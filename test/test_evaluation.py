@@ -7,10 +7,11 @@ import pytest
 import torch
 
 from hypermorl_ros.envs import make_env
+from hypermorl_ros.core.preferences import (covering_grid, evaluation_preferences, grid_size,
+                                            preference_grid)
+from hypermorl_ros.evaluation.metrics import expected_utility, hypervolume, pareto_front, sparsity
 from hypermorl_ros.evaluation.evaluate import (PROTOCOLS, evaluate_model, evaluate_thetas,
-                                      evaluation_preferences, expected_utility, front_report,
-                                      hypervolume, pareto_front, rollout_deterministic,
-                                      sparsity)
+                                               front_report, rollout_deterministic)
 from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
 from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout, initial_theta
 
@@ -24,8 +25,10 @@ def test_grids() -> None:
     assert three.shape == (406, 3)
     np.testing.assert_allclose(three.sum(1), 1.0)
     assert evaluation_preferences(3, 20100).shape == (20100, 3)
-    with pytest.raises(ValueError, match="triangular|do not form"):
+    with pytest.raises(ValueError, match="400 preferences do not form a 3-objective grid"):
         evaluation_preferences(3, 400)
+    assert [grid_size(2, 199), grid_size(3, 27), grid_size(3, 199)] == [200, 406, 20100]
+    np.testing.assert_array_equal(covering_grid(3, 6), preference_grid(3, 2))
 
 
 def test_hypervolume_2d_by_hand() -> None:
@@ -135,10 +138,9 @@ def test_per_policy_statistics_and_discounting() -> None:
     np.testing.assert_allclose(parallel.objectives, np.repeat(together.objectives, 4, axis=0))
 
 
-def test_evaluate_model_reports_protocol_and_sizes() -> None:
-    from test_model_file import make_model
+def test_evaluate_model_reports_protocol_and_sizes(hopper_model) -> None:
 
-    model = make_model()
+    model = hopper_model
     report = evaluate_model(model, num_prefs=4, workers=1, protocol="morl-baselines",
                             gamma=0.99)
     assert report["protocol"] == "morl-baselines" and report["gamma"] == 0.99

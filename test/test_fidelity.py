@@ -12,8 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hypermorl_ros.evaluation.evaluate import evaluate_thetas, evaluation_preferences, hypervolume
-from hypermorl_ros.core.importer import import_reference
+from hypermorl_ros.core.preferences import evaluation_preferences
+from hypermorl_ros.evaluation.metrics import hypervolume
+from hypermorl_ros.evaluation.evaluate import evaluate_thetas
+from hypermorl_ros.evaluation.importer import import_reference
 from reference_data import reference_path
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros.core.importer import import_reference, load_model, read_normalization
+from hypermorl_ros.evaluation.importer import import_reference, load_model, read_normalization
 from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
 from reference_data import reference_path
 
@@ -37,8 +37,12 @@ def test_not_a_checkpoint(tmp_path: Path) -> None:
         import_reference(tmp_path)
 
 
-@pytest.mark.parametrize("env_id,n", [("MO-Swimmer-v2", 9734), ("MO-Walker2d-v2", 11150)])
-def test_import_reference_checkpoint(tmp_path: Path, env_id: str, n: int) -> None:
+# The reference's return statistics count every env step of the run: its budget in whole
+# iterations (12M and 30M, as the paper's Table 3 counts them) plus the initial 1e-4.
+@pytest.mark.parametrize("env_id,n,env_steps", [("MO-Swimmer-v2", 9734, 11_968_512),
+                                                ("MO-Walker2d-v2", 11150, 29_958_144)])
+def test_import_reference_checkpoint(tmp_path: Path, env_id: str, n: int,
+                                     env_steps: int) -> None:
     folder = reference_path("upstream-checkpoints", env_id)
     model = import_reference(folder)
     assert model.env_id == env_id and model.layout.n == n and model.hypernet.d == 10
@@ -52,7 +56,7 @@ def test_import_reference_checkpoint(tmp_path: Path, env_id: str, n: int) -> Non
                                (code @ state["hypernet.W"] + state["hypernet.b"]).numpy(),
                                rtol=1e-12, atol=1e-12)
     # The whole file count is what the reference recorded (its env-step budget).
-    assert model.obj_count == pytest.approx(11968512, rel=1e-3) or env_id != "MO-Swimmer-v2"
+    assert model.obj_count == pytest.approx(env_steps + 1e-4, rel=1e-12)
     saved = HyperMORLModel.load(model.save(tmp_path / "model.pt"), env_id=env_id)
     np.testing.assert_array_equal(saved.obs_var, model.obs_var)
     # Without args.txt the env must be named.

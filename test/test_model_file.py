@@ -10,22 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
-from hypermorl_ros.core.policy import PolicyLayout
-
-
-def make_model(env_id: str = "MO-Hopper-v2") -> HyperMORLModel:
-    layout = PolicyLayout(11, 3, 2)
-    torch.manual_seed(0)
-    hypernet = Hypernet(2, layout.n, d=10)
-    with torch.no_grad():
-        hypernet.W.normal_(0, 0.01)
-    return HyperMORLModel(env_id=env_id, objective_names=["speed", "jump height"],
-                          layout=layout, hypernet=hypernet, obs_mean=np.arange(11) * 0.1,
-                          obs_var=np.ones(11) * 2.0, obs_count=123.0,
-                          obj_var=np.array([3.0, 4.0]), obj_count=77.0,
-                          training_config={"seed": 3, "ppo": {"clip": 0.2}})
 
 
 def _error(path: Path, **kwargs) -> str:
@@ -36,8 +21,8 @@ def _error(path: Path, **kwargs) -> str:
     return message
 
 
-def test_round_trip(tmp_path: Path) -> None:
-    model = make_model()
+def test_round_trip(tmp_path: Path, hopper_model) -> None:
+    model = hopper_model
     path = model.save(tmp_path / "model.pt")
     loaded = HyperMORLModel.load(path, env_id="hypermorl_ros/MO-Hopper-v2")
     prefs = np.array([[0.3, 0.7], [1.0, 0.0]])
@@ -53,9 +38,9 @@ def test_round_trip(tmp_path: Path) -> None:
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
 
 
-def test_missing_truncated_and_foreign_files(tmp_path: Path) -> None:
+def test_missing_truncated_and_foreign_files(tmp_path: Path, hopper_model) -> None:
     assert "not found" in _error(tmp_path / "nope.pt")
-    path = make_model().save(tmp_path / "model.pt")
+    path = hopper_model.save(tmp_path / "model.pt")
     data = path.read_bytes()
     (tmp_path / "cut.pt").write_bytes(data[: len(data) // 2])
     assert "truncated or corrupt" in _error(tmp_path / "cut.pt")
@@ -65,33 +50,36 @@ def test_missing_truncated_and_foreign_files(tmp_path: Path) -> None:
     assert "not a hypermorl_ros/hypernet file" in _error(tmp_path / "other.pt")
 
 
-def test_wrong_env(tmp_path: Path) -> None:
-    path = make_model().save(tmp_path / "model.pt")
+def test_wrong_env(tmp_path: Path, hopper_model) -> None:
+    path = hopper_model.save(tmp_path / "model.pt")
     assert "is for MO-Hopper-v2, not MO-Walker2d-v2" in _error(path, env_id="MO-Walker2d-v2")
 
 
-def _save_payload(path: Path, edit) -> Path:
-    payload = make_model().to_payload()
+def _save_payload(model: HyperMORLModel, path: Path, edit) -> Path:
+    payload = model.to_payload()
     edit(payload)
     torch.save(payload, path)
     return path
 
 
-def test_unexpected_keys_shapes_and_values(tmp_path: Path) -> None:
-    extra = _save_payload(tmp_path / "a.pt", lambda p: p["tensors"].update(extra=torch.zeros(1)))
+def test_unexpected_keys_shapes_and_values(tmp_path: Path, hopper_model) -> None:
+    extra = _save_payload(hopper_model, tmp_path / "a.pt",
+                          lambda p: p["tensors"].update(extra=torch.zeros(1)))
     assert "unexpected ['extra']" in _error(extra)
-    missing = _save_payload(tmp_path / "b.pt", lambda p: p["tensors"].pop("obs_rms.var"))
+    missing = _save_payload(hopper_model, tmp_path / "b.pt",
+                            lambda p: p["tensors"].pop("obs_rms.var"))
     assert "missing ['obs_rms.var']" in _error(missing)
-    meta = _save_payload(tmp_path / "c.pt", lambda p: p["metadata"].update(surprise=1))
+    meta = _save_payload(hopper_model, tmp_path / "c.pt",
+                         lambda p: p["metadata"].update(surprise=1))
     assert "metadata keys" in _error(meta)
-    shape = _save_payload(tmp_path / "d.pt",
+    shape = _save_payload(hopper_model, tmp_path / "d.pt",
                           lambda p: p["tensors"].update({"hypernet.b": torch.zeros(5)}))
     assert "'hypernet.b' has shape (5,)" in _error(shape)
 
     def nan(p):
         p["tensors"]["hypernet.W"][0, 0] = float("nan")
-    assert "non-finite" in _error(_save_payload(tmp_path / "e.pt", nan))
-    version = _save_payload(tmp_path / "f.pt", lambda p: p.update(format_version=99))
+    assert "non-finite" in _error(_save_payload(hopper_model, tmp_path / "e.pt", nan))
+    version = _save_payload(hopper_model, tmp_path / "f.pt", lambda p: p.update(format_version=99))
     assert "format version 99" in _error(version)
 
 
@@ -101,9 +89,9 @@ class _Exploit:
 
 
 @pytest.mark.filterwarnings("ignore:Detected pickle protocol")
-def test_pickled_code_never_runs(tmp_path: Path) -> None:
+def test_pickled_code_never_runs(tmp_path: Path, hopper_model) -> None:
     path = tmp_path / "evil.pt"
-    payload = make_model().to_payload()
+    payload = hopper_model.to_payload()
     payload["metadata"]["training_config"] = {"x": _Exploit()}
     torch.save(payload, path)
     marker = Path("/tmp/hypermorl_pwned")
@@ -116,10 +104,10 @@ def test_pickled_code_never_runs(tmp_path: Path) -> None:
     assert not marker.exists()
 
 
-def test_theta_is_the_same_alone_or_in_a_batch() -> None:
+def test_theta_is_the_same_alone_or_in_a_batch(hopper_model) -> None:
     """The controller generates θ(ω) for one preference, evaluation for a whole grid: they must
     be the same policy bit for bit, since chaotic gaits amplify even round-off."""
-    model = make_model()
+    model = hopper_model
     grid = np.stack([np.linspace(0, 1, 201), 1 - np.linspace(0, 1, 201)], axis=1)
     batch = model.generate(grid)
     for i in range(201):

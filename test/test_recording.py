@@ -16,8 +16,7 @@ from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.recording.message_definitions import message_definition
-from ros_helpers import BIN, probe_node, start_node, stop_node
-from test_ros_robustness import JOINTS, random_swimmer_model
+from ros_helpers import BIN, SWIMMER_JOINTS, probe_node, start_node, stop_node
 
 RATE_HZ = 1000
 
@@ -26,7 +25,7 @@ def _publish_at_rate(probe, publisher, count: int, rng) -> None:
     period = 1.0 / RATE_HZ
     start = time.perf_counter()
     for i in range(count):
-        msg = JointState(name=list(JOINTS))
+        msg = JointState(name=list(SWIMMER_JOINTS))
         msg.header.stamp = probe.node.get_clock().now().to_msg()
         msg.position = rng.uniform(-1, 1, 5).tolist()
         msg.velocity = rng.uniform(-1, 1, 5).tolist()
@@ -35,9 +34,8 @@ def _publish_at_rate(probe, publisher, count: int, rng) -> None:
             pass
 
 
-def _record(tmp_path: Path, count: int, stop_signal: int) -> tuple[Path, int]:
+def _record(tmp_path: Path, model: Path, count: int, stop_signal: int) -> tuple[Path, int]:
     """Run a recording controller, feed it ``count`` joint states at 1 kHz, stop it."""
-    model = random_swimmer_model(tmp_path / "model.pt")
     bag = tmp_path / "run.mcap"
     controller = start_node("controller", f"model:={model}", f"record:={bag}",
                             "use_sim_time:=false", "state_timeout:=5.0",
@@ -61,9 +59,10 @@ def _record(tmp_path: Path, count: int, stop_signal: int) -> tuple[Path, int]:
     return bag, code
 
 
-def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(tmp_path) -> None:
+def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
+        tmp_path, untrained_model_file) -> None:
     count = 3000
-    bag, code = _record(tmp_path, count, signal.SIGINT)
+    bag, code = _record(tmp_path, untrained_model_file(), count, signal.SIGINT)
     assert code == 0
     recording = read_recording(bag)
     assert not recording.truncated and recording.profile == "ros2"
@@ -85,7 +84,7 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(tmp_
         reader = make_reader(handle, decoder_factories=[DecoderFactory()])
         decoded = [d for _, _, _, d in reader.iter_decoded_messages()]
     assert len(decoded) == len(recording.messages)
-    assert any(getattr(d, "name", None) == JOINTS for d in decoded)
+    assert any(getattr(d, "name", None) == SWIMMER_JOINTS for d in decoded)
 
     # Reader 2: rosbags, with its own CDR implementation and the Jazzy type store.
     from rosbags.highlevel import AnyReader
@@ -105,7 +104,8 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(tmp_
         for topic, msg_type in (("/joint_states", JointState), ("/preference", Float64MultiArray),
                                 ("/effort_controller/commands", Float64MultiArray)):
             probe.node.create_subscription(
-                msg_type, topic, lambda _, t=topic: received.__setitem__(t, received.get(t, 0) + 1),
+                msg_type, topic,
+                lambda _, t=topic: received.__setitem__(t, received.get(t, 0) + 1),
                 QoSProfile(depth=10000))
         # Half speed: one Python subscriber takes a few thousand messages a second.
         replay = subprocess.Popen([str(BIN / "hypermorl-replay"), str(bag), "--rate", "0.5",
@@ -119,9 +119,9 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(tmp_
     assert received == {t: c for t, c in counts.items() if c}, (out, err)
 
 
-def test_sigkill_leaves_a_readable_recording(tmp_path) -> None:
+def test_sigkill_leaves_a_readable_recording(tmp_path, untrained_model_file) -> None:
     count = 2000
-    bag, _ = _record(tmp_path, count, signal.SIGKILL)
+    bag, _ = _record(tmp_path, untrained_model_file(), count, signal.SIGKILL)
     recording = read_recording(bag)
     assert recording.truncated
     states = [m for m in recording.messages if m.topic == "/joint_states"]

@@ -22,7 +22,8 @@ from hypermorl_ros.shipped import shipped_model_path
 PROBE = r"""
 import hashlib, json
 import numpy as np, torch
-from hypermorl_ros.evaluation.evaluate import evaluate_thetas, evaluation_preferences
+from hypermorl_ros.core.preferences import evaluation_preferences
+from hypermorl_ros.evaluation.evaluate import evaluate_thetas
 from hypermorl_ros.core.model_file import HyperMORLModel
 model = HyperMORLModel.load({path!r})
 prefs = evaluation_preferences(2, 200)[::10]  # 20 preferences across the front
@@ -53,7 +54,8 @@ def _probe(path, extra: dict[str, str]) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items()
            if k not in {"MKL_ENABLE_INSTRUCTIONS", "MKL_CBWR", "ATEN_CPU_CAPABILITY",
                         "NPY_DISABLE_CPU_FEATURES"}}
-    out = subprocess.run([sys.executable, "-c", PROBE.format(path=str(path))], env={**env, **extra},
+    out = subprocess.run([sys.executable, "-c", PROBE.format(path=str(path))],
+                         env={**env, **extra},
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])

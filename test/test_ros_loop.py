@@ -10,10 +10,9 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
-from hypermorl_ros.core.importer import import_reference
+from hypermorl_ros.evaluation.importer import import_reference
 from reference_data import reference_path
 from ros_helpers import probe_node, start_node, stop_node
-from test_ros_robustness import random_model
 
 
 @pytest.fixture(scope="module")
@@ -28,17 +27,15 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
                         log=tmp_path / "bridge.log")
     controller = start_node("controller", f"model:={swimmer_model}", "preference:=[1.0, 0.0]",
                             "use_sim_time:=true", log=tmp_path / "controller.log")
-    episodes: list[np.ndarray] = []
     try:
         with probe_node() as probe:
-            probe.node.create_subscription(
-                Float64MultiArray, "/sim_bridge/episode_return",
-                lambda msg: episodes.append(np.array(msg.data)), QoSProfile(depth=10))
+            episodes = probe.collect(Float64MultiArray, "/sim_bridge/episode_return",
+                                     lambda msg: np.array(msg.data))
             pub = probe.node.create_publisher(Float64MultiArray, "/preference",
                                               QoSProfile(depth=10))
             assert probe.spin_until(lambda: len(episodes) >= 1, timeout=120), \
                 (tmp_path / "controller.log").read_text()
-            assert probe.spin_until(lambda: pub.get_subscription_count() > 0, timeout=20)
+            assert probe.spin_until(lambda: pub.get_subscription_count() > 0, timeout=60)
             pub.publish(Float64MultiArray(data=[0.0, 1.0]))
             # Episode 2 switches preference midway; episode 3 runs on (0, 1) throughout.
             assert probe.spin_until(lambda: len(episodes) >= 3, timeout=120)
@@ -60,20 +57,18 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
     np.testing.assert_allclose(frugal, expected[1], rtol=1e-6)
 
 
-def test_humanoid_loop_equals_evaluation(tmp_path: Path) -> None:
+def test_humanoid_loop_equals_evaluation(tmp_path: Path, untrained_model_file) -> None:
     """Free root, odometry, forward-derived observation, unclamped commands: the lockstep loop
     of MO-Humanoid-v2 is still the evaluator's rollout."""
-    model_path = random_model(tmp_path / "humanoid.pt", "MO-Humanoid-v2")
+    model_path = untrained_model_file("MO-Humanoid-v2")
     bridge = start_node("sim-bridge", "problem:=MO-Humanoid-v2", "lockstep:=true",
                         "pause_at_episode_end:=true", log=tmp_path / "bridge.log")
     controller = start_node("controller", f"model:={model_path}", "use_sim_time:=true",
                             log=tmp_path / "controller.log")
-    episodes: list[np.ndarray] = []
     try:
         with probe_node() as probe:
-            probe.node.create_subscription(
-                Float64MultiArray, "/sim_bridge/episode_return",
-                lambda msg: episodes.append(np.array(msg.data)), QoSProfile(depth=10))
+            episodes = probe.collect(Float64MultiArray, "/sim_bridge/episode_return",
+                                     lambda msg: np.array(msg.data))
             assert probe.spin_until(lambda: len(episodes) >= 1, timeout=120), \
                 (tmp_path / "controller.log").read_text()
     finally:

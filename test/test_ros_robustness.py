@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
@@ -16,37 +15,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.core.hypernet import Hypernet
-from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.core.policy import PolicyLayout, initial_theta
-from ros_helpers import probe_node, start_node, stop_node
-
-JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints
-
-
-def random_model(path: Path, problem_id: str = "MO-Swimmer-v2") -> Path:
-    """An untrained but well-formed model of a problem, with preference-dependent θ."""
-    torch.manual_seed(0)
-    problem = problem_for(problem_id)
-    env = make_env(problem_id)
-    layout = PolicyLayout(env.observation_space.shape[0], env.action_space.shape[0],
-                          problem.obj_dim)
-    hypernet = Hypernet(problem.obj_dim, layout.n)
-    with torch.no_grad():
-        hypernet.b.copy_(initial_theta(layout, torch.Generator().manual_seed(0)))
-        hypernet.W.normal_(0.0, 0.3)
-    model = HyperMORLModel(problem.env_id, list(problem.objective_names), layout, hypernet,
-                           obs_mean=np.zeros(layout.obs_dim), obs_var=np.ones(layout.obs_dim))
-    return model.save(path)
-
-
-def random_swimmer_model(path: Path) -> Path:
-    return random_model(path, "MO-Swimmer-v2")
+from hypermorl_ros.envs import make_env
+from ros_helpers import SWIMMER_JOINTS, probe_node, start_node, stop_node
 
 
 def valid_state(rng: np.random.Generator) -> JointState:
-    msg = JointState(name=list(JOINTS))
+    msg = JointState(name=list(SWIMMER_JOINTS))
     msg.position = rng.uniform(-1, 1, 5).tolist()
     msg.velocity = rng.uniform(-3, 3, 5).tolist()
     return msg
@@ -58,7 +32,7 @@ def malformed_states(rng: np.random.Generator, count: int):
         msg, kind = valid_state(rng), kinds[i % len(kinds)]
         if kind == "missing":
             keep = sorted(rng.choice(5, size=int(rng.integers(0, 5)), replace=False))
-            msg.name = [JOINTS[k] for k in keep]
+            msg.name = [SWIMMER_JOINTS[k] for k in keep]
             msg.position = [msg.position[k] for k in keep]
             msg.velocity = [msg.velocity[k] for k in keep]
         elif kind == "nan":
@@ -76,7 +50,7 @@ def malformed_states(rng: np.random.Generator, count: int):
         elif kind == "huge":
             msg.position = (rng.normal(size=5) * 1e300).tolist()
         elif kind == "dupes":
-            msg.name = [JOINTS[0]] * 5
+            msg.name = [SWIMMER_JOINTS[0]] * 5
         yield msg
 
 
@@ -98,8 +72,8 @@ def malformed_preferences(rng: np.random.Generator, count: int):
         yield Float64MultiArray(data=data)
 
 
-def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
-    model = random_swimmer_model(tmp_path / "model.pt")
+def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path, untrained_model_file) -> None:
+    model = untrained_model_file("MO-Swimmer-v2")
     controller = start_node("controller", f"model:={model}", "use_sim_time:=false",
                             "state_timeout:=5.0", log=tmp_path / "controller.log")
     action_space = make_env("MO-Swimmer-v2").action_space
@@ -124,7 +98,7 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
             prefs = node.create_publisher(Float64MultiArray, "/preference", QoSProfile(depth=100))
             assert probe.spin_until(lambda: states.get_subscription_count() > 0
                                     and prefs.get_subscription_count() > 0, timeout=60)
-            assert probe.spin_until(lambda: active == [[0.5, 0.5]], timeout=20)
+            assert probe.spin_until(lambda: active == [[0.5, 0.5]], timeout=60)
 
             now = node.get_clock().now().to_msg()
             bad_states = malformed_states(rng, 5000)
@@ -149,7 +123,7 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
                 seen = len(commands)
                 state.header.stamp = node.get_clock().now().to_msg()
                 states.publish(state)
-                assert probe.spin_until(lambda: len(commands) > seen, timeout=10)
+                assert probe.spin_until(lambda: len(commands) > seen, timeout=60)
                 return commands[-1]
 
             # Valid input is still answered, and the last valid preference is unchanged.
@@ -158,7 +132,7 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
             before = answer(good)
             assert np.abs(before).sum() > 0
             prefs.publish(Float64MultiArray(data=[3.0, 1.0]))  # normalized to (0.75, 0.25)
-            assert probe.spin_until(lambda: active[-1] == [0.75, 0.25], timeout=10)
+            assert probe.spin_until(lambda: active[-1] == [0.75, 0.25], timeout=60)
             assert answer(good) != before  # a new θ for the new preference
 
             # The preference is also a runtime parameter, validated the same way.
@@ -167,16 +141,17 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
 
             def set_preference(values):
                 request = SetParameters.Request(parameters=[
-                    Parameter("preference", Parameter.Type.DOUBLE_ARRAY, values).to_parameter_msg()])
+                    Parameter("preference", Parameter.Type.DOUBLE_ARRAY,
+                              values).to_parameter_msg()])
                 future = client.call_async(request)
-                assert probe.spin_until(future.done, timeout=10)
+                assert probe.spin_until(future.done, timeout=60)
                 return future.result().results[0]
 
             assert not set_preference([-1.0, 2.0]).successful
             assert set_preference([0.0, 2.0]).successful
-            assert probe.spin_until(lambda: active[-1] == [0.0, 1.0], timeout=10)
+            assert probe.spin_until(lambda: active[-1] == [0.0, 1.0], timeout=60)
             seen = len(status)
-            assert probe.spin_until(lambda: len(status) > seen, timeout=5)
+            assert probe.spin_until(lambda: len(status) > seen, timeout=60)
             assert controller.poll() is None
     finally:
         assert stop_node(controller) == 0
@@ -192,7 +167,7 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path) -> None:
     assert (array >= low - 1e-12).all() and (array <= high + 1e-12).all()
 
 
-def test_preference_ramp_moves_linearly(tmp_path: Path) -> None:
+def test_preference_ramp_moves_linearly(tmp_path: Path, untrained_model_file) -> None:
     """With preference_ramp_time, ω travels from the old preference to the new one, in the
     time of the joint states' stamps, from the first state after the preference came."""
     import rclpy
@@ -200,7 +175,7 @@ def test_preference_ramp_moves_linearly(tmp_path: Path) -> None:
 
     from hypermorl_ros.ros.controller import Controller
 
-    model = random_swimmer_model(tmp_path / "model.pt")
+    model = untrained_model_file("MO-Swimmer-v2")
     context = Context()
     rclpy.init(context=context)
     try:

@@ -8,8 +8,6 @@ the env's, and (2) the command is the action the env would take, clamped as the 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import pytest
@@ -19,7 +17,6 @@ from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.core.policy import DeterministicActor
 from hypermorl_ros.serving.policy_server import PolicyServer
-from test_ros_robustness import random_model
 
 # The free root's linear velocity crosses ROS in the body frame (REP-105 odometry) and is
 # rotated back: the only part of the state that does not cross bit for bit.
@@ -27,8 +24,9 @@ ROUND_TRIP = {"MO-Ant-v2": 1e-12, "MO-Humanoid-v2": 1e-12}
 
 
 @pytest.mark.parametrize("problem_id", sorted(PROBLEMS))
-def test_rebuilt_observation_and_command_are_the_envs(problem_id: str, tmp_path: Path) -> None:
-    model = HyperMORLModel.load(random_model(tmp_path / "model.pt", problem_id))
+def test_rebuilt_observation_and_command_are_the_envs(problem_id: str,
+                                                      untrained_model_file) -> None:
+    model = HyperMORLModel.load(untrained_model_file(problem_id))
     server = PolicyServer(model)
     preference = np.full(model.obj_dim, 1.0 / model.obj_dim)
     actor = DeterministicActor(model.layout, model.generate(preference[None]))

@@ -8,8 +8,8 @@ import pytest
 
 from hypermorl_ros.evaluation.evaluate import evaluate_model
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path,
-                                  shipped_model_path, shipped_problems)
+from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path, shipped_model_path,
+                                   shipped_problems)
 
 SHIPPED = shipped_problems()
 

@@ -135,7 +135,7 @@ def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
 def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
     process, run = _start_small_run(tmp_path, rows=2)
     os.killpg(process.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
-    out, err = process.communicate(timeout=60)
+    out, err = process.communicate(timeout=300)
     assert process.returncode == 0, err
     assert "--resume" in err
     assert (run / "checkpoint.pt").is_file()

@@ -38,7 +38,7 @@ def test_sampler_three_objectives() -> None:
     np.testing.assert_allclose(samples.sum(-1), 1.0)
     assert (samples >= -1e-12).all()
     # Every slot stays near its own grid point (cell half-width 1/8 per coordinate, +projection).
-    from hypermorl_ros.evaluation.evaluate import preference_grid
+    from hypermorl_ros.core.preferences import preference_grid
     grid = preference_grid(3, 4)
     assert np.abs(samples - grid).max() < 0.25
 

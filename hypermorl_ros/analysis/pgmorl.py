@@ -7,7 +7,8 @@ Needs the optional extra: ``pip install 'hypermorl_ros[pgmorl]'`` (morl-baseline
 
 **Training** is MORL-Baselines' ``PGMORL`` on the env id ``hypermorl_ros/MO-…`` (the same
 physics and reward vectors as Hyper-MORL trains on), with the PGMORL paper's settings for the
-problem (spec §6: 6 tasks, Δw 0.2, 4 envs x 2048 steps, γ 0.995, α = 1, lr 3e-4 decaying
+problem (the PGMORL paper's settings: 6 tasks, Δw 0.2, 4 envs x 2048 steps, γ 0.995, α = 1,
+lr 3e-4 decaying
 linearly) and its warm-up / evolutionary iteration counts scaled to the env-step budget.
 MORL-Baselines trains every policy behind one shared vector env whose NormalizeObservation
 wrappers hold the observation statistics, but evaluates them on a raw ``eval_env``; here the
@@ -22,23 +23,21 @@ included), exactly like θ(ω) of a Hyper-MORL model: same env, seed, protocol a
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from hypermorl_ros.cli.common import fail, strip_ros_args
 from hypermorl_ros.envs import canonical_env_id, problem_for, register_problems
+from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_thetas, front_report
 from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
 from hypermorl_ros.core.policy import PolicyLayout
 
 METHOD = "PG-MORL (morl-baselines)"
-# PGMORL paper schedule per problem (spec §6): (PPO iterations per task, warm-up, update).
+# PGMORL paper schedule per problem: (PPO iterations per task, warm-up, update).
 PAPER_SCHEDULE = {"MO-Swimmer-v2": (244, 40, 10), "MO-HalfCheetah-v2": (610, 80, 20),
                   "MO-Walker2d-v2": (610, 80, 20), "MO-Ant-v2": (976, 200, 40),
                   "MO-Hopper-v2": (976, 200, 40), "MO-Hopper-v3": (976, 200, 40),
@@ -152,7 +151,7 @@ def run_pgmorl(env_id: str, total_steps: int, out: Path, seed: int = 0,
                    pop_size=pop_size, warmup_iterations=warmup,
                    steps_per_iteration=STEPS_PER_ITERATION,
                    evolutionary_iterations=evolutionary,
-                   delta_weight=0.2 if problem.obj_dim == 2 else 0.25, gamma=0.995,
+                   delta_weight=0.2 if problem.obj_dim == 2 else 0.25, gamma=DISCOUNT,
                    learning_rate=3e-4, anneal_lr=True, seed=seed, log=False, device="cpu")
     eval_env = _normalized_eval_env(full_id, agent)
     agent.train(total_timesteps=total_steps, eval_env=eval_env,
@@ -183,27 +182,3 @@ def run_pgmorl(env_id: str, total_steps: int, out: Path, seed: int = 0,
     }
     (out / "results.json").write_text(json.dumps(report, indent=1))
     return report
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hypermorl-pgmorl", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", required=True, help="problem, e.g. MO-Swimmer-v2")
-    parser.add_argument("--total-steps", type=int, required=True, help="env-step budget")
-    parser.add_argument("--out", required=True, help="folder for results.json, archive.npz")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=None, help="evaluation processes")
-    args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    try:
-        report = run_pgmorl(args.env, args.total_steps, Path(args.out), args.seed,
-                            args.workers)
-    except (RuntimeError, ValueError) as exc:
-        fail(str(exc))
-    print(f"{report['env_id']}: PG-MORL archive of {report['num_policies']} policies, HV "
-          f"{report['hv']:.6g} after {report['training']['env_steps']:,} env steps in "
-          f"{report['training']['wall_time_s']:.0f} s -> {args.out}/results.json")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
-from hypermorl_ros.evaluation.evaluate import pareto_front
+from hypermorl_ros.evaluation.metrics import pareto_front
 
 COLOR_MAP = "viridis"
 
@@ -77,8 +77,8 @@ def front_figure(results: dict, title: str | None = None) -> Figure:
     """Objectives of every evaluated preference (non-dominated ones ringed), simplex beside."""
     objectives = np.asarray(results["objectives"], dtype=np.float64)
     preferences = np.asarray(results["preferences"], dtype=np.float64)
-    names = results.get("objective_names") or [f"objective {i + 1}"
-                                                for i in range(objectives.shape[1])]
+    names = (results.get("objective_names")
+             or [f"objective {i + 1}" for i in range(objectives.shape[1])])
     m = objectives.shape[1]
     colors = preference_colors(preferences)
     figure = Figure(figsize=(11, 4.8))

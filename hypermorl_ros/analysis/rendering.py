@@ -3,7 +3,8 @@
 There is no screen on a server, so rendering needs a headless OpenGL context: EGL (Debian
 ``libegl1`` + ``libgl1-mesa-dri``) or OSMesa (``libosmesa6``).  MuJoCo picks the backend from
 ``MUJOCO_GL`` when it is first imported and a failing backend can abort the process, so each one
-is tried in a fresh child process: ``python -m hypermorl_ros.analysis.rendering EPISODES.npz OUT_DIR``.
+is tried in a fresh child process:
+``python -m hypermorl_ros.analysis.rendering EPISODES.npz OUT_DIR``.
 The episodes are joint positions (``qpos`` rows) only; the renderer needs no physics.
 """
 

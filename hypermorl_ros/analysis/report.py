@@ -1,6 +1,6 @@
 """Results tables: HV mean ± std per problem and method, next to the published numbers.
 
-The published rows are the Hyper-MORL paper's (IJCAI 2024, Table 3; spec §7): Hyper-MORL's
+The published rows are the Hyper-MORL paper's (IJCAI 2024, Table 3): Hyper-MORL's
 own nine runs, and PG-MORL and PD-MORL as the paper reports them, all at the paper's env-step
 budget (``config/train/<problem>.yaml``).  They use the PGMORL protocol (undiscounted returns,
 reference point 0); the protocol column says which protocol each row's numbers come from, and

@@ -19,10 +19,13 @@ import json
 import sys
 from pathlib import Path
 
-from hypermorl_ros.cli.common import fail, strip_ros_args
-from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_model, evaluation_preferences
-from hypermorl_ros.core.importer import is_reference_checkpoint, load_model
-from hypermorl_ros.core.model_file import ModelFileError, file_sha256
+from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.evaluation.importer import load_model_or_fail
+from hypermorl_ros.envs.problems import DISCOUNT
+from hypermorl_ros.core.preferences import evaluation_preferences
+from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_model
+from hypermorl_ros.evaluation.importer import is_reference_checkpoint
+from hypermorl_ros.core.model_file import MODEL_FILENAME, file_sha256
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, help="results JSON to write")
     parser.add_argument("--num-prefs", type=int, default=None,
                         help="grid size (default 200 for 2 objectives, 406 for 3)")
-    parser.add_argument("--env", default=None, help="env id (default: the model's own)")
+    parser.add_argument("--env", "--problem", dest="env",
+                        default=None, help="env id (default: the model's own)")
     parser.add_argument("--seed", type=int, default=0, help="env seed of every episode")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: cores)")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="pgmorl",
@@ -41,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--ref-point", type=float, nargs="+", default=None,
                         help="HV reference point (default: the protocol's)")
     parser.add_argument("--gamma", type=float, default=None,
-                        help="discount of the morl-baselines protocol (default 0.995)")
+                        help=f"discount of the morl-baselines protocol (default {DISCOUNT})")
     parser.add_argument("--plots", metavar="DIR", help="also write front.png/.svg, tsne.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
@@ -65,10 +69,7 @@ def training_summary(model_path: Path) -> dict | None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    try:
-        model = load_model(args.model, args.env)
-    except ModelFileError as exc:
-        fail(str(exc))
+    model = load_model_or_fail(args.model, args.env)
     env_id = args.env or model.env_id
     try:
         prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
@@ -86,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         fail(str(exc))
     model_path = Path(args.model)
     identity = ("reference checkpoint" if is_reference_checkpoint(model_path)
-                else file_sha256(model_path if model_path.is_file() else model_path / "model.pt"))
+                else file_sha256(model_path if model_path.is_file()
+                                 else model_path / MODEL_FILENAME))
     report = {"method": "Hyper-MORL", "model": str(model_path), "model_sha256": identity,
               "model_source": model.source, "training": training_summary(model_path),
               **report}

@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hypermorl_ros.cli.common import fail, strip_ros_args
-from hypermorl_ros.core.importer import import_reference
+from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.evaluation.importer import import_reference
 from hypermorl_ros.core.model_file import ModelFileError
 
 
@@ -18,7 +18,8 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("checkpoint", help="folder with policy.pt and normalization.pkl")
     parser.add_argument("--out", required=True, help="model file to write")
-    parser.add_argument("--env", default=None, help="env id, if args.txt is missing")
+    parser.add_argument("--env", "--problem", dest="env",
+                        default=None, help="env id, if args.txt is missing")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     try:
         model = import_reference(args.checkpoint, args.env)

@@ -18,7 +18,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.evaluation.importer import load_model_or_fail
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,10 +64,8 @@ def main(argv: list[str] | None = None) -> int:
                                  svg=args.svg)
             print("wrote " + ", ".join(map(str, written)))
         elif args.command == "tsne":
-            from hypermorl_ros.evaluation.evaluate import evaluation_preferences
-            from hypermorl_ros.core.importer import load_model
-
-            model = load_model(args.model)
+            from hypermorl_ros.core.preferences import evaluation_preferences
+            model = load_model_or_fail(args.model)
             prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
             figure = plots.tsne_figure(model.generate(prefs), prefs, model.env_id,
                                        seed=args.seed, runs=args.runs)

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, strip_ros_args
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.problems import PROBLEMS
 
@@ -35,7 +35,8 @@ def rollout_random(env_id: str, seed: int) -> tuple[np.ndarray, int, float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hypermorl-rollout", description=__doc__)
-    parser.add_argument("--env", action="append", help="env id (repeatable; default: all seven)")
+    parser.add_argument("--env", "--problem", dest="env",
+                        action="append", help="env id (repeatable; default: all seven)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     env_ids = args.env or list(PROBLEMS)

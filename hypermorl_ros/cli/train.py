@@ -16,7 +16,9 @@ import signal
 import sys
 from pathlib import Path
 
-from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.model_file import MODEL_FILENAME
+from hypermorl_ros.training.progress import ProgressReporter
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
                                            load_config)
 
@@ -24,7 +26,8 @@ from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_con
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-train", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", help="env id (default: the config's env_id)")
+    parser.add_argument("--env", "--problem", dest="env",
+                        help="env id (default: the config's env_id)")
     parser.add_argument("--out", required=True, help="run folder")
     parser.add_argument("--config", help="training config YAML")
     parser.add_argument("--total-steps", type=int, help="env-step budget (overrides config)")
@@ -82,46 +85,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 0
     progress.close()
-    print(f"done: {trainer.env_steps} env steps, model -> {Path(args.out) / 'model.pt'}"
+    print(f"done: {trainer.env_steps} env steps, model -> {Path(args.out) / MODEL_FILENAME}"
           + (f", last HV {trainer.last_hv:.6g}" if trainer.last_hv is not None else ""))
     del model
     return 0
-
-
-class ProgressReporter:
-    """A tqdm bar over env steps (stage, steps/s, ETA, last HV), or log lines with --quiet."""
-
-    def __init__(self, quiet: bool):
-        self.quiet, self.bar = quiet, None
-
-    def start(self, trainer) -> None:
-        if not self.quiet:
-            from tqdm import tqdm
-            self.bar = tqdm(total=trainer.planned_env_steps, initial=trainer.env_steps,
-                            unit="step", unit_scale=True, dynamic_ncols=True,
-                            desc=trainer.config.env_id)
-
-    def __call__(self, row: dict) -> None:
-        hv = row.get("last_hv")
-        if self.bar is not None:
-            self.bar.update(row["env_steps"] - self.bar.n)
-            postfix = {"stage": row["stage"], "it": row["iteration"]}
-            if row.get("steps_per_s"):
-                postfix["steps/s"] = f"{row['steps_per_s']:.0f}"
-            if hv is not None:
-                postfix["HV"] = f"{hv:.4g}"
-            self.bar.set_postfix(postfix, refresh=False)
-        else:
-            fields = [f"{row['stage']} {row['iteration']}", f"{row['env_steps']} steps"]
-            if row.get("steps_per_s"):
-                fields.append(f"{row['steps_per_s']:.0f} steps/s")
-            if row.get("hv") not in (None, ""):
-                fields.append(f"HV {row['hv']:.6g}")
-            print(" | ".join(fields), flush=True)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 if __name__ == "__main__":

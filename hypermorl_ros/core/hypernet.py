@@ -1,8 +1,8 @@
-"""The Hyper-MORL hypernet: θ(ω) = f_μ(ω)·W + b (paper §4.1, Eq. 5).
+"""The Hyper-MORL hypernet: θ(ω) = f_μ(ω)·W + b (paper §3.2).
 
 f_μ is a small MLP from the preference simplex to a d-dimensional code (d = 10); the linear map
 W (d x n) with bias b then produces every parameter of the policy, critic and log-std included.
-With W = 0 and b = a trained policy (Bias-HyperInit, paper §4.2) every preference starts from
+With W = 0 and b = a trained policy (Bias-HyperInit, paper §3.3) every preference starts from
 that policy.
 
 Two ways through it: ``forward`` (torch, differentiable) for training, and :meth:`generate`,

@@ -86,7 +86,8 @@ class HyperMORLModel:
     # -- save -------------------------------------------------------------------------------
 
     def to_payload(self) -> dict[str, Any]:
-        tensors = {f"hypernet.{k}": v.detach().clone() for k, v in self.hypernet.state_dict().items()}
+        tensors = {f"hypernet.{k}": v.detach().clone()
+                   for k, v in self.hypernet.state_dict().items()}
         obj_var = self.obj_var if self.obj_var is not None else np.ones(self.obj_dim)
         tensors.update({
             "obs_rms.mean": torch.as_tensor(np.asarray(self.obs_mean, dtype=np.float64)),

@@ -2,7 +2,7 @@
 
 Statistics are a running mean/variance (the parallel-variance update of OpenAI baselines, with
 initial count 1e-4) of the *raw* observations; a policy sees
-``clip((o - mean) / sqrt(var + 1e-8), -10, 10)`` (spec §2.3).
+``clip((o - mean) / sqrt(var + 1e-8), -10, 10)`` (the reference implementation).
 """
 
 from __future__ import annotations

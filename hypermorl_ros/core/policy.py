@@ -10,10 +10,10 @@ Those torch functions serve training.  Wherever a policy is scored or served (ev
 ROS controller, the demo) :class:`DeterministicActor` computes the same action with
 :mod:`hypermorl_ros.core.reproducible`'s arithmetic, whose bits do not depend on the CPU.
 
-Architecture (spec §2): a 2x64 tanh actor with a linear mean head, a separate 2x64 tanh critic
-with one value per objective, and a state-independent log-std.  The order of θ is the reference
-implementation's ``named_parameters()`` order, so its checkpoints import without reshuffling.
-"""
+Architecture (the reference implementation's MOMLPBase): a 2x64 tanh actor with a linear mean
+head, a separate 2x64 tanh critic with one value per objective, and a state-independent log-
+std.  The order of θ is the reference implementation's ``named_parameters()`` order, so its
+checkpoints import without reshuffling. """
 
 from __future__ import annotations
 
@@ -44,7 +44,8 @@ class PolicyLayout:
         for trunk in ("actor", "critic"):
             fan_in = self.obs_dim
             for i, width in enumerate(self.hidden):
-                entries += [(f"{trunk}.{i}.weight", (width, fan_in)), (f"{trunk}.{i}.bias", (width,))]
+                entries += [(f"{trunk}.{i}.weight", (width, fan_in)),
+                            (f"{trunk}.{i}.bias", (width,))]
                 fan_in = width
         last = self.hidden[-1]
         entries += [
@@ -66,7 +67,7 @@ class PolicyLayout:
         return tuple(math.prod(shape) for _, shape in self.entries)
 
     def split(self, theta: torch.Tensor | np.ndarray) -> Params:
-        """Views of θ (shape ``(..., n)``, torch or numpy) as named arrays ``(..., *entry_shape)``."""
+        """Views of θ (``(..., n)``, torch or numpy) as named arrays ``(..., *entry_shape)``."""
         if theta.shape[-1] != self.n:
             raise ValueError(f"theta has {theta.shape[-1]} entries, the layout needs {self.n}")
         batch = tuple(theta.shape[:-1])
@@ -143,7 +144,7 @@ class DeterministicActor:
 
 def initial_theta(layout: PolicyLayout, generator: torch.Generator | None = None,
                   dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """A freshly initialised policy: orthogonal weights, zero biases, log-std 0 (spec §2.1).
+    """A freshly initialised policy: orthogonal weights, zero biases, log-std 0 (as the reference).
 
     Gains: √2 for hidden layers and the critic head (the reference's MOMLPBase), 1 for the mean.
     """

@@ -89,7 +89,7 @@ def observe_humanoid(model: Model, data: Data) -> np.ndarray:
     """Humanoid's 376 entries; ``cfrc_ext`` is written as zeros.
 
     Under MuJoCo 2 / mujoco-py ``cfrc_ext`` was never computed, so the original benchmark (and
-    the statistics of its pretrained models) always saw zeros there (spec §8.3).
+    the statistics of its pretrained models) always saw zeros there (gym issue #1541).
     """
     return np.concatenate(
         [
@@ -119,6 +119,11 @@ def derive_observed(model: Model, data: Data) -> None:
     mujoco.mj_fwdActuation(model, data)
 
 
+# The discount of the benchmark's returns (paper Table 2): PPO's γ, and the γ of the
+# MORL-Baselines evaluation protocol.
+DISCOUNT = 0.995
+
+
 # ---------------------------------------------------------------------------------------------
 # Objectives.  `before` is `progress` before the step, `a` the action the robot received.
 
@@ -128,7 +133,8 @@ def objectives_swimmer(model: Model, data: Data, before: np.ndarray, a: np.ndarr
     return np.array([speed, 0.3 - 0.15 * _energy(a)])
 
 
-def objectives_half_cheetah(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
+def objectives_half_cheetah(model: Model, data: Data, before: np.ndarray, a: np.ndarray,
+                            dt: float):
     speed = (data.qpos[0] - before[0]) / dt
     return np.array([min(4.0, speed) + 1.0, 4.0 - _energy(a) + 1.0])
 

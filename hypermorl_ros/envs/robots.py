@@ -3,7 +3,7 @@
 PGMORL shipped its own XML files (MuJoCo 2, partly ``coordinate="global"``) that current
 MuJoCo refuses to load.  Gymnasium ships local-coordinate versions of the same robots, so each
 builder here loads gymnasium's file with :class:`mujoco.MjSpec` and re-applies exactly the edits
-PGMORL made (spec §1.2 and §8.1).  ``test/test_models.py`` compiles these models next to the
+PGMORL made (paper §4.1).  ``test/test_models.py`` compiles these models next to the
 reference XMLs and checks the physics is the same.
 """
 

@@ -1,6 +1,6 @@
 """Evaluating a learned Pareto set: the preference grid, deterministic rollouts, HV, sparsity.
 
-The default protocol is PGMORL's, as the paper uses it (spec §5): for each preference of a
+The default protocol is PGMORL's, as the paper uses it (paper §4.3): for each preference of a
 fixed grid (200 for two objectives, 406 for three) generate θ(ω) and run one episode with the
 Gaussian mean as the action; the objective vector is the undiscounted sum of the raw rewards.
 The hypervolume is that of the non-dominated, non-negative points with reference point 0.
@@ -10,8 +10,8 @@ the protocol that produced it.
 
 Rollouts for many preferences run in lockstep, so each control step is one batched policy
 forward for all of them, and the grid is split over worker processes, one per core.  θ(ω) and
-the actions come from CPU-independent arithmetic (``hypermorl_ros.core.reproducible``), so a model's
-objective vectors are the same bits on every x86-64 machine, whatever the chunking.
+the actions come from CPU-independent arithmetic (``hypermorl_ros.core.reproducible``), so a
+model's objective vectors are the same bits on every x86-64 machine, whatever the chunking.
 """
 
 from __future__ import annotations
@@ -19,54 +19,23 @@ from __future__ import annotations
 import math
 import os
 import time
-import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import TYPE_CHECKING, Iterable
 
-import moocore
 import numpy as np
 
 from hypermorl_ros.envs import make_env
+from hypermorl_ros.envs.problems import DISCOUNT
+from hypermorl_ros.evaluation.metrics import expected_utility, hypervolume, pareto_front, sparsity
 from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout
+from hypermorl_ros.core.preferences import evaluation_preferences
 from hypermorl_ros.core.reproducible import platform_record
 
 if TYPE_CHECKING:
     from hypermorl_ros.core.model_file import HyperMORLModel
-
-
-def preference_grid(obj_dim: int, k: int) -> np.ndarray:
-    """The evenly spaced simplex grid with step 1/k: ``k+1`` points (m=2), ``(k+1)(k+2)/2`` (m=3).
-
-    For two objectives the order is ``(i/k, 1 - i/k)``, i = 0..k, as in the reference.
-    """
-    if obj_dim == 2:
-        i = np.arange(k + 1) / k
-        return np.stack([i, 1.0 - i], axis=1)
-    if obj_dim == 3:
-        return np.array([(i / k, j / k, (k - i - j) / k)
-                         for i in range(k + 1) for j in range(k + 1 - i)])
-    raise ValueError(f"preference grids are defined for 2 or 3 objectives, not {obj_dim}")
-
-
-def default_num_prefs(obj_dim: int) -> int:
-    return {2: 200, 3: 406}[obj_dim]
-
-
-def evaluation_preferences(obj_dim: int, num_prefs: int | None = None) -> np.ndarray:
-    """The grid with ``num_prefs`` points (default 200 / 406); m=3 needs a triangular number."""
-    num_prefs = num_prefs or default_num_prefs(obj_dim)
-    if obj_dim == 2:
-        if num_prefs < 2:
-            raise ValueError("--num-prefs must be at least 2")
-        return preference_grid(2, num_prefs - 1)
-    k = int(round((math.sqrt(8 * num_prefs + 1) - 3) / 2))
-    if (k + 1) * (k + 2) // 2 != num_prefs or k < 1:
-        raise ValueError(f"{num_prefs} preferences do not form a 3-objective grid; use a number "
-                         "(k+1)(k+2)/2 such as 406 (k=27) or 20100 (k=199)")
-    return preference_grid(3, k)
 
 
 @dataclass
@@ -168,7 +137,7 @@ PROTOCOLS = {
                        "PGMORL / Hyper-MORL: one deterministic episode per preference, "
                        "undiscounted raw objective sums, HV of the non-dominated non-negative "
                        "points, reference point 0"),
-    "morl-baselines": Protocol("morl-baselines", 0.995, -100.0,
+    "morl-baselines": Protocol("morl-baselines", DISCOUNT, -100.0,
                                "MORL-Baselines: one deterministic episode per preference, "
                                "returns discounted with gamma, HV from the reference point "
                                "(-100, ..., -100) of its MuJoCo examples, expected utility over "
@@ -246,63 +215,3 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
 def _progress_bar(total: int, enabled: bool, desc: str):
     from tqdm import tqdm
     return tqdm(total=total, disable=not enabled, desc=desc, unit="pref", leave=False)
-
-
-# ---------------------------------------------------------------------------------------------
-# Metrics.
-
-
-def pareto_front(points: np.ndarray) -> np.ndarray:
-    """The non-dominated subset (maximisation) of finite points, duplicates kept once."""
-    points = np.asarray(points, dtype=np.float64)
-    points = points[np.isfinite(points).all(axis=1)]
-    if len(points) == 0:
-        return points
-    points = np.unique(points, axis=0)
-    return points[moocore.is_nondominated(points, maximise=True)]
-
-
-def hypervolume(points: np.ndarray, ref: Iterable[float] | None = None) -> float:
-    """Exact HV (moocore's) of maximised ``points`` w.r.t. ``ref`` (default 0).
-
-    Points with any objective below the reference are discarded (they add no volume), as
-    PGMORL does for ref 0.  An empty set has HV 0, with a warning.
-    """
-    front = _front_above(points, ref)
-    if len(front) == 0:
-        warnings.warn("hypervolume of an empty front (no point dominates the reference point) "
-                      "is 0", stacklevel=2)
-        return 0.0
-    return float(moocore.hypervolume(front, ref=_ref(points, ref), maximise=True))
-
-
-def sparsity(points: np.ndarray, ref: Iterable[float] | None = None) -> float:
-    """PGMORL's sparsity of the non-dominated set above ``ref``: mean squared gap per objective.
-
-    ``1/(|P|-1) Σ_j Σ_i (P̃_j(i) − P̃_j(i+1))²`` with P̃_j objective j of the set, sorted.
-    """
-    front = _front_above(points, ref)
-    if len(front) < 2:
-        return 0.0
-    gaps = np.diff(np.sort(front, axis=0), axis=0)
-    return float(np.square(gaps).sum() / (len(front) - 1))
-
-
-def expected_utility(points: np.ndarray, weights: np.ndarray) -> float:
-    """Mean over the weights of the best linear utility ``max_f w·f`` (0 for an empty set)."""
-    points = np.asarray(points, dtype=np.float64)
-    points = points[np.isfinite(points).all(axis=1)]
-    if len(points) == 0:
-        return 0.0
-    return float((np.asarray(weights, dtype=np.float64) @ points.T).max(axis=1).mean())
-
-
-def _ref(points: np.ndarray, ref: Iterable[float] | None) -> np.ndarray:
-    m = np.shape(points)[-1]
-    return np.zeros(m) if ref is None else np.asarray(list(ref), dtype=np.float64)
-
-
-def _front_above(points: np.ndarray, ref: Iterable[float] | None) -> np.ndarray:
-    points = np.asarray(points, dtype=np.float64).reshape(-1, np.shape(points)[-1])
-    front = pareto_front(points)
-    return front[(front >= _ref(points, ref)).all(axis=1)]

@@ -1,10 +1,11 @@
 """``controller``: a preference-conditioned effort controller served from a Hyper-MORL model.
 
-Subscribes to ``/preference`` (std_msgs/Float64MultiArray), ``/joint_states`` and, for robots
-with a free root, ``/odom``.  Every new joint state becomes the policy's observation (the
-problem's one observation function, joints matched by name), is normalized with the model's
-statistics, and the generated policy's mean action is published on
-``/effort_controller/commands`` (JointGroupEffortController convention).
+Subscribes to ``preference`` (std_msgs/Float64MultiArray), ``joint_states`` and, for robots
+with a free root, ``odom`` (paired with the joint state of the same stamp).  Every new joint
+state becomes the policy's observation (the problem's one observation function, joints matched
+by name), is normalized with the model's statistics, and the generated policy's mean action is
+published on ``effort_controller/commands`` (JointGroupEffortController convention).  Names
+are relative, so ``-r __ns:=/robot1`` serves the bridge in that namespace.
 
 θ(ω) is generated once per preference change, not per step; with ``preference_ramp_time`` > 0
 the preference moves linearly to the new one over that time and θ follows it.  The ramp runs on
@@ -17,8 +18,9 @@ invalid preferences are rejected (the last valid one stays), unusable joint stat
 efforts, efforts are clamped to the actuator ranges as the training env clamps them (Humanoid:
 by the actuator) and are never non-finite.
 
-With ``record`` set, the run is recorded to MCAP (rosbag2 layout): ``/preference``,
-``/joint_states``, ``/odom``, ``/objectives`` and the commands.
+With ``record`` set, the run is recorded to MCAP (rosbag2 layout): ``preference``,
+``joint_states``, ``odom``, ``objectives`` and the commands, from a thread off the executor
+(``ros/recording/recorder.py``); messages lost all the same are counted in ``~/status``.
 """
 
 from __future__ import annotations
@@ -38,10 +40,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.core.importer import load_model
+from hypermorl_ros.evaluation.importer import load_model
 from hypermorl_ros.core.model_file import ModelFileError, file_sha256
-from hypermorl_ros.shipped import default_model_path
-from hypermorl_ros.ros.interfaces import LATCHED_QOS, RECORDED_QOS, STATE_QOS
+from hypermorl_ros.shipped import default_model_path, shipped_model_path, shipped_problems
+from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER, JOINT_STATES,
+                                          LATCHED_QOS, OBJECTIVES, ODOM, PREFERENCE, RECORDED_QOS,
+                                          STATE_QOS, ns_from_time, root_from_odometry)
 from hypermorl_ros.serving.joints import StateError
 from hypermorl_ros.ros.node_main import run_node
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
@@ -50,7 +54,7 @@ from hypermorl_ros.serving.policy_server import PolicyServer, PreferenceError, v
 
 class Controller(Node):
     def __init__(self, **kwargs):
-        super().__init__("controller", **kwargs)
+        super().__init__(CONTROLLER, cli_args=CLOCK_IN_NAMESPACE, **kwargs)
         describe = ParameterDescriptor
         self.declare_parameter("model", "", describe(
             description="model file, run folder or reference checkpoint folder "
@@ -63,12 +67,13 @@ class Controller(Node):
         self.declare_parameter("record", "", describe(
             description="MCAP recording: a .mcap path, a directory (time-stamped file) or "
                         "empty (off)", read_only=True))
-        self.declare_parameter("command_topic", "/effort_controller/commands", describe(
+        self.declare_parameter("command_topic", COMMANDS, describe(
             description="where efforts are published", read_only=True))
 
-        path = self.get_parameter("model").value or default_model_path()
-        if not path:
-            raise ValueError("no model: set -p model:=PATH (no shipped default model found)")
+        self.declare_parameter("problem", "", describe(
+            description="with model empty: serve the shipped model of this problem (empty: "
+                        "the default problem)", read_only=True))
+        path = self.get_parameter("model").value or self._shipped_model()
         try:
             model = load_model(path)
         except ModelFileError as exc:
@@ -95,11 +100,11 @@ class Controller(Node):
         self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
                                                 LATCHED_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
-        self.create_subscription(Float64MultiArray, "/preference", self.on_preference,
+        self.create_subscription(Float64MultiArray, PREFERENCE, self.on_preference,
                                  STATE_QOS)
-        self.create_subscription(JointState, "/joint_states", self.on_joint_state, STATE_QOS)
+        self.create_subscription(JointState, JOINT_STATES, self.on_joint_state, STATE_QOS)
         if self.server.joints.free_qpos_adr is not None:
-            self.create_subscription(Odometry, "/odom", self.on_odometry, STATE_QOS)
+            self.create_subscription(Odometry, ODOM, self.on_odometry, STATE_QOS)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_status, clock=steady)
@@ -115,6 +120,14 @@ class Controller(Node):
             f"serving {model.env_id} from {self.model_path}; commands on {command_topic} for "
             f"[{', '.join(self.server.joints.command_joints)}]"
             + (f"; recording to {self.recorder.path}" if self.recorder else ""))
+
+    def _shipped_model(self) -> str:
+        problem = self.get_parameter("problem").value
+        path = shipped_model_path(problem) if problem else default_model_path()
+        if path is None:
+            raise ValueError(f"no shipped model for {problem or 'the default problem'}: set "
+                             f"-p model:=PATH (shipped: {', '.join(shipped_problems())})")
+        return str(path)
 
     # -- preferences ------------------------------------------------------------------------
 
@@ -183,18 +196,15 @@ class Controller(Node):
     # -- control ----------------------------------------------------------------------------
 
     def on_odometry(self, msg: Odometry) -> None:
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        v, w = msg.twist.twist.linear, msg.twist.twist.angular
-        self.odometry = (np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]),
-                         np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z]))
-        self.odometry_stamp = _stamp_ns(msg.header.stamp)
+        self.odometry = root_from_odometry(msg)
+        self.odometry_stamp = ns_from_time(msg.header.stamp)
         pending, self.pending_state = self.pending_state, None
-        if pending is not None and _stamp_ns(pending.header.stamp) == self.odometry_stamp:
+        if pending is not None and ns_from_time(pending.header.stamp) == self.odometry_stamp:
             self.on_joint_state(pending)
 
     def on_joint_state(self, msg: JointState) -> None:
         received = time.perf_counter()
-        stamp_ns = _stamp_ns(msg.header.stamp)
+        stamp_ns = ns_from_time(msg.header.stamp)
         if self.server.joints.free_qpos_adr is not None and (
                 self.odometry_stamp is None or stamp_ns > self.odometry_stamp):
             # The bridge sends the root's odometry with the same stamp; topics arrive in
@@ -248,12 +258,12 @@ class Controller(Node):
         if not target:
             return None
         identity = file_sha256(self.model_path) if os.path.isfile(self.model_path) else ""
-        topics = [("/preference", Float64MultiArray, STATE_QOS),
-                  ("/joint_states", JointState, RECORDED_QOS),
-                  ("/objectives", Float64MultiArray, RECORDED_QOS),
+        topics = [(PREFERENCE, Float64MultiArray, STATE_QOS),
+                  (JOINT_STATES, JointState, RECORDED_QOS),
+                  (OBJECTIVES, Float64MultiArray, RECORDED_QOS),
                   (command_topic, Float64MultiArray, RECORDED_QOS)]
         if self.server.joints.free_qpos_adr is not None:
-            topics.append(("/odom", Odometry, RECORDED_QOS))
+            topics.append((ODOM, Odometry, RECORDED_QOS))
         return TopicRecorder(self.context, self.get_namespace(), f"{self.get_name()}_recorder",
                              recording_path(target), topics, {
                                  "model": self.model_path, "model_sha256": identity,
@@ -264,10 +274,6 @@ class Controller(Node):
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
-
-
-def _stamp_ns(stamp) -> int:
-    return stamp.sec * 10**9 + stamp.nanosec
 
 
 def main(args: list[str] | None = None) -> int:

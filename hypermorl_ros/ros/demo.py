@@ -44,17 +44,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from hypermorl_ros.cli.common import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
-from hypermorl_ros.evaluation.evaluate import preference_grid, rollout_deterministic
-from hypermorl_ros.core.importer import load_model
-from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
+from hypermorl_ros.core.preferences import covering_grid, preference_grid
+from hypermorl_ros.evaluation.evaluate import rollout_deterministic
+from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.shipped import DEFAULT_PROBLEM, shipped_model_path, shipped_problems
 from hypermorl_ros.analysis.plots import demo_figure, save
 from hypermorl_ros.analysis.rendering import render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
-from hypermorl_ros.ros.interfaces import LATCHED_QOS, STATE_QOS
+from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CLOCK, EPISODE_RETURN, JOINT_STATES,
+                                          LATCHED_QOS, ODOM, PAUSE, PREFERENCE, STATE_QOS,
+                                          ns_from_time, root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap
 
 STARTUP_TIMEOUT_S = 90.0
@@ -62,14 +65,9 @@ STARTUP_TIMEOUT_S = 90.0
 
 def sweep_preferences(obj_dim: int, count: int) -> np.ndarray:
     """At least ``count`` evenly spaced preferences covering the simplex, corners included."""
-    if count < 2:
-        raise ValueError("--num-prefs must be at least 2")
-    if obj_dim == 2:
+    if obj_dim == 2 and count >= 2:
         return preference_grid(2, count - 1)[::-1].copy()  # from (1, 0) to (0, 1)
-    k = 1
-    while (k + 1) * (k + 2) // 2 < count:
-        k += 1
-    return preference_grid(obj_dim, k)
+    return covering_grid(obj_dim, count)
 
 
 def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
@@ -149,21 +147,21 @@ class Conductor:
         self.returns: list[np.ndarray] = []
         self.active: np.ndarray | None = None
         self.clock_ns = 0
-        self.preference_pub = self.node.create_publisher(Float64MultiArray, "/preference",
+        self.preference_pub = self.node.create_publisher(Float64MultiArray, PREFERENCE,
                                                          STATE_QOS)
-        self.node.create_subscription(Float64MultiArray, "/sim_bridge/episode_return",
+        self.node.create_subscription(Float64MultiArray, EPISODE_RETURN,
                                       lambda m: self.returns.append(np.array(m.data)),
                                       STATE_QOS)
-        self.node.create_subscription(Float64MultiArray, "/controller/active_preference",
-                                      self._on_active, LATCHED_QOS)
-        self.node.create_subscription(Clock, "/clock", self._on_clock, STATE_QOS)
-        self.pause_client = self.node.create_client(SetBool, "/sim_bridge/pause")
+        self.node.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE, self._on_active,
+                                      LATCHED_QOS)
+        self.node.create_subscription(Clock, CLOCK, self._on_clock, STATE_QOS)
+        self.pause_client = self.node.create_client(SetBool, PAUSE)
 
     def _on_active(self, msg) -> None:
         self.active = np.array(msg.data)
 
     def _on_clock(self, msg) -> None:
-        self.clock_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
+        self.clock_ns = ns_from_time(msg.clock)
 
     def spin_until(self, condition, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
@@ -221,22 +219,19 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
     Returns the rows, each episode's length in control steps (from its sim-time span) and how
     many joint-state messages the recording holds.
     """
-    recording = read_recording(recording_path, {"/joint_states", "/odom"})
+    recording = read_recording(recording_path, {f"/{JOINT_STATES}", f"/{ODOM}"})
     env = make_env(model.env_id)
     sim = env.unwrapped
     joints = JointMap.from_model(sim.model)
     odometry: dict[int, tuple] = {}
     states: dict[int, JointState] = {}  # by stamp: a reset publishes one state twice
     for message in recording.messages:
-        if message.topic == "/odom":
+        if message.topic == f"/{ODOM}":
             odom = deserialize_message(message.data, Odometry)
-            p, q = odom.pose.pose.position, odom.pose.pose.orientation
-            v, w = odom.twist.twist.linear, odom.twist.twist.angular
-            odometry[odom.header.stamp.sec * 10**9 + odom.header.stamp.nanosec] = (
-                [p.x, p.y, p.z], [q.x, q.y, q.z, q.w], [v.x, v.y, v.z], [w.x, w.y, w.z])
+            odometry[ns_from_time(odom.header.stamp)] = root_from_odometry(odom)
         else:
             state = deserialize_message(message.data, JointState)
-            states[state.header.stamp.sec * 10**9 + state.header.stamp.nanosec] = state
+            states[ns_from_time(state.header.stamp)] = state
     rows: list[np.ndarray] = []
     lengths = [round((e.end_ns - e.start_ns) / (sim.dt * 1e9)) for e in episodes]
     for episode in episodes:
@@ -248,7 +243,7 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
             qpos.append(sim.data.qpos.copy())
         rows.append(np.array(qpos).reshape(-1, sim.model.nq))
     env.close()
-    return rows, lengths, sum(1 for m in recording.messages if m.topic == "/joint_states")
+    return rows, lengths, sum(1 for m in recording.messages if m.topic == f"/{JOINT_STATES}")
 
 
 def format_table(names: list[str], episodes: list[Episode], predicted: np.ndarray,
@@ -270,8 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-demo", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--problem", help=f"a shipped model's problem (default "
-                        f"{DEFAULT_PROBLEM})")
+    source.add_argument("--env", "--problem", dest="env",
+                        help=f"a shipped model's problem (default {DEFAULT_PROBLEM})")
     source.add_argument("--model", help="a model file or run folder instead of a shipped one")
     parser.add_argument("--num-prefs", type=int, default=5, help="preferences in the sweep")
     parser.add_argument("--ramp-time", type=float, default=0.5,
@@ -286,11 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    path, origin = resolve_model(args.problem, args.model)
-    try:
-        model = load_model(path)
-    except ModelFileError as exc:
-        fail(str(exc))
+    path, origin = resolve_model(args.env, args.model)
+    model = load_model_or_fail(path)
     problem = problem_for(model.env_id)
     if problem is None:
         fail(f"{path} is a model for {model.env_id}, which the sim bridge does not simulate "
@@ -332,8 +324,9 @@ def main(argv: list[str] | None = None) -> int:
             episode = conductor.run_episode(preference, episode_timeout)
             episodes.append(episode)
             print(f"  episode {i}: ω=({', '.join(f'{w:.2f}' for w in preference)}) -> "
-                  + ", ".join(f"{n} {v:.1f}" for n, v in zip(model.objective_names,
-                                                              episode.achieved)), flush=True)
+                  + ", ".join(f"{n} {v:.1f}"
+                              for n, v in zip(model.objective_names, episode.achieved)),
+                  flush=True)
     except (RuntimeError, TimeoutError) as exc:
         fail(f"{exc} (node logs in {out})")
     except KeyboardInterrupt:  # Ctrl-C: the nodes are stopped below, the recording closed

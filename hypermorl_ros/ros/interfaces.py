@@ -1,13 +1,32 @@
-"""The ROS interface of the package in one place: topic names, QoS profiles, time helpers.
+"""The ROS interface of the package in one place: names, QoS profiles, message helpers.
 
-Topic names are relative, so ``--ros-args -r __ns:=/robot1`` moves a bridge and controller
-pair as a whole; they follow ros2_control's conventions (``joint_states``,
-``effort_controller/commands``).
+Topic, service and node names are relative, so ``--ros-args -r __ns:=/robot1`` moves a bridge
+and controller pair as a whole, and two robots share a domain in two namespaces.  They follow
+ros2_control's conventions (``joint_states``, ``effort_controller/commands``).  Each robot's
+sim time is published on its own ``clock`` too: every node remaps the ``/clock`` subscription
+that ``use_sim_time`` creates to the relative name (:data:`CLOCK_IN_NAMESPACE`); outside a
+namespace that is ``/clock`` as usual.
 """
 
 from __future__ import annotations
 
+import numpy as np
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+
+BRIDGE, CONTROLLER = "sim_bridge", "controller"  # node names
+PREFERENCE = "preference"
+JOINT_STATES = "joint_states"
+ODOM = "odom"
+OBJECTIVES = "objectives"
+COMMANDS = "effort_controller/commands"
+CLOCK = "clock"
+EPISODE_RETURN = f"{BRIDGE}/episode_return"
+PAUSE = f"{BRIDGE}/pause"
+ACTIVE_PREFERENCE = f"{CONTROLLER}/active_preference"
+STATUS = f"{CONTROLLER}/status"
+CLOCK_IN_NAMESPACE = ["--ros-args", "-r", f"/clock:={CLOCK}"]
 
 # Reliable, volatile, depth 10: SystemDefaultsQoS, as ros2_control uses for states and commands.
 STATE_QOS = QoSProfile(depth=10)
@@ -18,3 +37,42 @@ RECORDED_QOS = QoSProfile(depth=1000)
 RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
 # Latched: a late subscriber still gets the last message (the active preference).
 LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def is_topic(resolved: str, name: str) -> bool:
+    """Whether a resolved topic (``/r1/joint_states``) is ``name`` in some namespace."""
+    return resolved == f"/{name}" or resolved.endswith(f"/{name}")
+
+
+def time_from_ns(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 10**9, nanosec=nanoseconds % 10**9)
+
+
+def ns_from_time(stamp: Time) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+Root = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def odometry_message(root: Root, stamp: Time, child_frame: str) -> Odometry:
+    """REP-105 odometry of a free root: (position, quaternion xyzw, body-frame linear and
+    angular velocity), as :meth:`JointMap.odometry` gives them."""
+    position, quat, linear, angular = root
+    msg = Odometry()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, "odom", child_frame
+    pose, twist = msg.pose.pose, msg.twist.twist
+    pose.position.x, pose.position.y, pose.position.z = map(float, position)
+    (pose.orientation.x, pose.orientation.y, pose.orientation.z,
+     pose.orientation.w) = map(float, quat)
+    twist.linear.x, twist.linear.y, twist.linear.z = map(float, linear)
+    twist.angular.x, twist.angular.y, twist.angular.z = map(float, angular)
+    return msg
+
+
+def root_from_odometry(msg: Odometry) -> Root:
+    """The inverse of :func:`odometry_message`."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    return (np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]),
+            np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z]))

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hypermorl_ros.ros.interfaces import (CLOCK, OBJECTIVES, PREFERENCE, STATE_QOS, is_topic,
+                                          time_from_ns)
 from hypermorl_ros.ros.recording.bag import Recording, read_recording
 
 
@@ -30,12 +32,12 @@ def preference_segments(recording: Recording) -> list[tuple[list[float] | None, 
     segments: list[tuple[list[float] | None, np.ndarray, int]] = []
     preference, total, steps = None, None, 0
     for message in recording.messages:
-        if message.topic == "/preference":
+        if is_topic(message.topic, PREFERENCE):
             if total is not None:
                 segments.append((preference, total, steps))
             preference = list(deserialize_message(message.data, Float64MultiArray).data)
             total, steps = None, 0
-        elif message.topic == "/objectives":
+        elif is_topic(message.topic, OBJECTIVES):
             values = np.array(deserialize_message(message.data, Float64MultiArray).data)
             total = values if total is None else total + values
             steps += 1
@@ -72,7 +74,6 @@ def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float
     import rclpy
     from rclpy.qos import QoSProfile
     from rosgraph_msgs.msg import Clock
-    from builtin_interfaces.msg import Time
 
     from hypermorl_ros.ros.recording.message_definitions import message_class
 
@@ -81,7 +82,7 @@ def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float
     qos = QoSProfile(depth=1000)
     publishers = {topic: node.create_publisher(message_class(type_name), topic, qos)
                   for topic, type_name in recording.topics.items()}
-    clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=10)) if clock else None
+    clock_pub = node.create_publisher(Clock, CLOCK, STATE_QOS) if clock else None
     # Discovery takes up to seconds: give every topic that has messages time to find its
     # subscribers before the first message goes out (messages are volatile).
     used = {message.topic for message in recording.messages}
@@ -100,8 +101,7 @@ def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float
                 if delay > 0:
                     time.sleep(delay)
                 if clock_pub is not None:
-                    ns = message.log_time
-                    clock_pub.publish(Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)))
+                    clock_pub.publish(Clock(clock=time_from_ns(message.log_time)))
                 publishers[message.topic].publish(message.data)
                 published += 1
             if not loop:

@@ -1,13 +1,14 @@
 """``sim_bridge``: one of the seven problems in MuJoCo, behind ros2_control's topic conventions.
 
-Publishes ``/joint_states`` (every named 1-DoF joint: position, velocity, applied actuator
-effort), ``/odom`` (the free root body of Ant and Humanoid), ``/clock`` (sim time, continuous
-across episodes) and ``/objectives`` (the reward vector of each control step), all stamped with
-sim time; at the end of an episode also ``~/episode_return`` (the summed objectives).  The
-services ``~/reset`` and ``~/pause`` restart the episode and hold the simulation; with
-``pause_at_episode_end`` every episode ends paused, the next one already reset.
-Subscribes to ``/effort_controller/commands`` (std_msgs/Float64MultiArray, one value per
-actuator, in the order of :attr:`JointMap.command_joints`).
+Publishes ``joint_states`` (every named 1-DoF joint: position, velocity, applied actuator
+effort), ``odom`` (the free root body of Ant and Humanoid, REP-105), ``clock`` (sim time,
+continuous across episodes) and ``objectives`` (the reward vector of each control step), all
+stamped with sim time; at the end of an episode also ``~/episode_return`` (the summed
+objectives).  The services ``~/reset`` and ``~/pause`` restart the episode and hold the
+simulation; with ``pause_at_episode_end`` every episode ends paused, the next one already
+reset.  Subscribes to ``effort_controller/commands`` (std_msgs/Float64MultiArray, one value per
+actuator, in the order of :attr:`JointMap.command_joints`).  Every name is relative
+(``--ros-args -r __ns:=/robot1`` moves them all; see ``ros/interfaces.py``).
 
 Two modes: ``real_time_factor`` > 0 steps the simulation at that multiple of real time, holding
 the latest command (zero efforts once none came for ``command_timeout`` seconds); ``lockstep``
@@ -30,9 +31,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.ros.interfaces import RECORDED_QOS, STATE_QOS
-from hypermorl_ros.serving.joints import JointMap
+from hypermorl_ros.ros.interfaces import (BRIDGE, CLOCK, CLOCK_IN_NAMESPACE, COMMANDS,
+                                          JOINT_STATES, OBJECTIVES, ODOM, RECORDED_QOS, STATE_QOS,
+                                          odometry_message, time_from_ns)
 from hypermorl_ros.ros.node_main import run_node
+from hypermorl_ros.serving.joints import JointMap
 
 
 def objectives_message(values: np.ndarray, names: list[str]) -> Float64MultiArray:
@@ -44,15 +47,9 @@ def objectives_message(values: np.ndarray, names: list[str]) -> Float64MultiArra
     return msg
 
 
-def stamp(nanoseconds: int):
-    from builtin_interfaces.msg import Time
-
-    return Time(sec=nanoseconds // 10**9, nanosec=nanoseconds % 10**9)
-
-
 class SimBridge(Node):
     def __init__(self, **kwargs):
-        super().__init__("sim_bridge", **kwargs)
+        super().__init__(BRIDGE, cli_args=CLOCK_IN_NAMESPACE, **kwargs)
         describe = ParameterDescriptor
         self.declare_parameter("problem", "MO-Hopper-v2", describe(
             description="benchmark problem to simulate, e.g. MO-Hopper-v2", read_only=True))
@@ -64,7 +61,7 @@ class SimBridge(Node):
             description="real-time mode: seconds without a command before efforts drop to 0"))
         self.declare_parameter("seed", 0, describe(
             description="reset seed (only Humanoid's reset noise uses it)", read_only=True))
-        self.declare_parameter("command_topic", "/effort_controller/commands", describe(
+        self.declare_parameter("command_topic", COMMANDS, describe(
             description="Float64MultiArray effort commands, one per actuator", read_only=True))
         self.declare_parameter("start_paused", False, describe(
             description="start paused; ~/pause (std_srvs/SetBool) false starts stepping",
@@ -94,12 +91,11 @@ class SimBridge(Node):
         self.episodes = 0
         self.dropped_commands = 0
 
-        self.clock_pub = self.create_publisher(Clock, "/clock", STATE_QOS)
-        self.joint_pub = self.create_publisher(JointState, "/joint_states", RECORDED_QOS)
-        self.odom_pub = (self.create_publisher(Odometry, "/odom", RECORDED_QOS)
+        self.clock_pub = self.create_publisher(Clock, CLOCK, STATE_QOS)
+        self.joint_pub = self.create_publisher(JointState, JOINT_STATES, RECORDED_QOS)
+        self.odom_pub = (self.create_publisher(Odometry, ODOM, RECORDED_QOS)
                          if self.joints.free_qpos_adr is not None else None)
-        self.objectives_pub = self.create_publisher(Float64MultiArray, "/objectives",
-                                                    RECORDED_QOS)
+        self.objectives_pub = self.create_publisher(Float64MultiArray, OBJECTIVES, RECORDED_QOS)
         self.episode_pub = self.create_publisher(Float64MultiArray, "~/episode_return",
                                                  STATE_QOS)
         self.create_subscription(Float64MultiArray, self.get_parameter("command_topic").value,
@@ -147,20 +143,11 @@ class SimBridge(Node):
             self.publish_state()
 
     def publish_state(self) -> None:
-        now = stamp(self.sim_time_ns)
+        now = time_from_ns(self.sim_time_ns)
         self.clock_pub.publish(Clock(clock=now))
         if self.odom_pub is not None:
-            position, quat, linear, angular = self.joints.odometry(self.sim.data)
-            odom = Odometry()
-            odom.header.stamp, odom.header.frame_id = now, "odom"
-            odom.child_frame_id = self.joints.root_body
-            pose, twist = odom.pose.pose, odom.twist.twist
-            pose.position.x, pose.position.y, pose.position.z = map(float, position)
-            (pose.orientation.x, pose.orientation.y, pose.orientation.z,
-             pose.orientation.w) = map(float, quat)
-            twist.linear.x, twist.linear.y, twist.linear.z = map(float, linear)
-            twist.angular.x, twist.angular.y, twist.angular.z = map(float, angular)
-            self.odom_pub.publish(odom)
+            self.odom_pub.publish(odometry_message(self.joints.odometry(self.sim.data), now,
+                                                   self.joints.root_body))
         positions, velocities, efforts = self.joints.joint_state(self.sim.data)
         msg = JointState()
         msg.header.stamp = now

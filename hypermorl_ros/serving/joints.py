@@ -30,7 +30,6 @@ class JointMap:
     free_dof_adr: int | None
     root_body: str | None
     command_joints: tuple[str, ...]   # the joint each actuator drives, in actuator order
-    actuator_dof: np.ndarray
     gear: np.ndarray
     ctrl_low: np.ndarray
     ctrl_high: np.ndarray
@@ -51,11 +50,9 @@ class JointMap:
             else:
                 raise ValueError(f"joint {model.joint(j).name}: ball joints are not supported")
         command = [model.joint(model.actuator_trnid[a, 0]).name for a in range(model.nu)]
-        actuator_dof = np.array([model.jnt_dofadr[model.actuator_trnid[a, 0]]
-                                 for a in range(model.nu)], dtype=int)
         low, high = model.actuator_ctrlrange.T
         return cls(tuple(names), np.array(qpos, dtype=int), np.array(dof, dtype=int), free_qpos,
-                   free_dof, root_body, tuple(command), actuator_dof,
+                   free_dof, root_body, tuple(command),
                    model.actuator_gear[:, 0].copy(), low.copy(), high.copy())
 
     @cached_property

@@ -1,4 +1,7 @@
-"""Every training option, with the paper's defaults (spec §4.1), loadable from YAML.
+"""Every training option, loadable from YAML, with the paper's defaults.
+
+The Hyper-MORL settings are the paper's (§4.1 and Algorithm 1); the PPO settings are the
+reference implementation's.
 
 ``config/train/<problem>.yaml`` sets the per-problem values (budget, envs per preference, K);
 anything not set there keeps the default below.  A key that is not an option is an error, so a
@@ -16,6 +19,9 @@ from typing import Any
 
 import yaml
 
+from hypermorl_ros.core.preferences import grid_size
+from hypermorl_ros.envs.problems import DISCOUNT
+
 
 class ConfigError(ValueError):
     """A configuration that cannot be trained; the message is one line."""
@@ -23,51 +29,78 @@ class ConfigError(ValueError):
 
 @dataclass
 class TrainConfig:
+    """Everything a training run needs; ``config/train/<problem>.yaml`` sets the paper's values."""
+
     env_id: str = ""
-    total_steps: int = 0          # env-step budget N of both stages together
+    """the problem, e.g. ``MO-Hopper-v2`` (any id :func:`hypermorl_ros.envs.make_env` takes)"""
+    total_steps: int = 0
+    """env-step budget of the warm-up and Pareto-set learning together (paper Table 3)"""
     seed: int = 0
+    """seed of every random draw of the run: envs, exploration noise, sampler, initialisation"""
 
-    # Rollouts: num_steps x num_envs per preference and iteration (8192; Humanoid 16384).
+    # Rollouts.
     num_envs: int = 4
+    """envs per preference (Humanoid: 8)"""
     num_steps: int = 2048
-    num_workers: int = 0          # env worker processes; 0 = one per core
+    """steps each env collects per iteration: 8,192 samples per preference (Humanoid 16,384)"""
+    num_workers: int = 0
+    """env worker processes (0: one per core); changes speed, never results"""
 
-    # PPO (the reference's MOPG core).
-    gamma: float = 0.995
+    # PPO, as the reference's multi-objective PPO (MOPG) runs it.
+    gamma: float = DISCOUNT
+    """discount γ of every objective"""
     gae_lambda: float = 0.95
+    """λ of the per-objective generalized advantage estimates"""
     ppo_epochs: int = 10
+    """passes over each iteration's samples"""
     num_minibatches: int = 32
+    """minibatches per pass, per preference"""
     clip: float = 0.2
+    """PPO's ratio clip ε, also used for the clipped value loss"""
     value_coef: float = 0.5
+    """weight of the value loss"""
     entropy_coef: float = 0.0
+    """weight of the entropy bonus (the reference uses none)"""
     max_grad_norm: float = 0.5
+    """gradient-norm clip of every Adam step"""
     adam_eps: float = 1e-5
+    """Adam's ε"""
     warmup_lr: float = 5e-5
+    """learning rate of the warm-up, decayed linearly to 0 over it"""
     psl_lr: float = 5e-5
+    """learning rate of Pareto-set learning, decayed linearly to 0 over it"""
 
-    # Hyper-MORL.
-    warmup_fraction: float = 0.15   # α
-    pref_splits: int = 5            # k of the stratified sampler: K = k+1 (m=2), (k+1)(k+2)/2 (m=3)
-    hypernet_dim: int = 10          # d
+    # Hyper-MORL (paper §3.3, Algorithm 1).
+    warmup_fraction: float = 0.15
+    """α: the share of the budget spent on the warm-up's single policy"""
+    pref_splits: int = 5
+    """k of the stratified sampler: K = k+1 preferences per iteration (m=2), (k+1)(k+2)/2 (m=3)"""
+    hypernet_dim: int = 10
+    """d: the size of f_μ(ω), the code the linear map W turns into θ (paper §3.2)"""
     hypernet_hidden: list[int] = field(default_factory=lambda: [128, 128])
+    """widths of f_μ's hidden ReLU layers"""
     policy_hidden: list[int] = field(default_factory=lambda: [64, 64])
+    """widths of the actor's and the critic's hidden tanh layers"""
     reset_logstd: bool = True
+    """Bias-HyperInit resets the warm-up policy's log-std to 0 before PSL, as the reference"""
 
-    # Normalization (observations are always clipped to +-10: the model format relies on it).
+    # Normalization (observations are always clipped to ±10: the model format relies on it).
     reward_clip: float = 10.0
+    """scaled rewards are clipped to ± this"""
 
     # Bookkeeping.
-    eval_interval: int = 10        # PSL iterations between evaluations (and warm-up iterations)
-    eval_num_prefs: int = 0        # 0 = 200 (m=2) / 406 (m=3)
+    eval_interval: int = 10
+    """PSL iterations between HV evaluations (and warm-up iterations between log evaluations)"""
+    eval_num_prefs: int = 0
+    """preferences of those evaluations (0: 200 for two objectives, 406 for three)"""
 
     @property
     def steps_per_iteration(self) -> int:
-        """Env steps one policy collects per iteration (P in the spec)."""
+        """Env steps one policy collects per iteration (P in Algorithm 1)."""
         return self.num_steps * self.num_envs
 
     def num_preferences(self, obj_dim: int) -> int:
-        k = self.pref_splits
-        return k + 1 if obj_dim == 2 else (k + 1) * (k + 2) // 2
+        return grid_size(obj_dim, self.pref_splits)
 
     def iterations(self, obj_dim: int) -> tuple[int, int]:
         """(warm-up iterations W_it, PSL iterations T), as the reference computes them."""

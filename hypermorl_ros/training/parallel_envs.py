@@ -75,7 +75,8 @@ class ParallelEnvs:
     def __init__(self, env_id: str, num_envs: int, obs_dim: int, obj_dim: int, act_dim: int,
                  seed: int, num_workers: int = 0):
         num_workers = max(1, min(num_workers or os.cpu_count() or 1, num_envs))
-        self.num_envs, self.obs_dim, self.obj_dim, self.act_dim = num_envs, obs_dim, obj_dim, act_dim
+        self.num_envs, self.obs_dim = num_envs, obs_dim
+        self.obj_dim, self.act_dim = obj_dim, act_dim
         self._slices = np.array_split(np.arange(num_envs), num_workers)
         context = get_context("spawn")
         self._conns, self._processes = [], []

@@ -1,4 +1,4 @@
-"""One PPO update of a parameter generator over K preferences (spec §4.2 and §4.4).
+"""One PPO update of a parameter generator over K preferences (paper §3.3, Algorithm 1).
 
 The generator maps preferences to policy parameter vectors: in the warm-up stage it is a single
 learnable θ shared by the one (equal) preference, in the Pareto-set-learning stage it is the
@@ -73,7 +73,8 @@ class UpdateStats:
 
 
 def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, clip: float,
-               value_coef: float, entropy_coef: float) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+               value_coef: float, entropy_coef: float
+               ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Each preference's PPO loss ``(K,)`` on its own minibatch (tensors shaped (K, b, ...)).
 
     ``L = −mean(min(ρÂ, clip(ρ)Â)) + value_coef · 0.5·mean(max((V−R)², (V_clip−R)²))``, with the

@@ -3,7 +3,8 @@
 One :class:`RolloutCollector` owns the envs of every preference slot (K x E of them, stepped by
 :class:`ParallelEnvs`) and the normalization shared by all preferences: the running statistics
 of the raw observations and the per-objective reward scaling by the standard deviation of the
-discounted return (spec §2.3).  Each control step is one batched policy forward for all slots.
+discounted return (as the reference implementation does).  Each control step is one batched
+policy forward for all slots.
 The envs keep running across iterations, as the reference's collectors do.
 """
 

@@ -1,4 +1,4 @@
-"""The stratified preference sampler of Hyper-MORL's Pareto-set-learning stage (spec §4.4).
+"""The stratified preference sampler of Hyper-MORL's Pareto-set-learning stage (paper §3.3).
 
 Each iteration draws one preference per cell of the simplex grid with step 1/k, so the K
 preferences cover the whole simplex while still varying from one iteration to the next:
@@ -20,7 +20,7 @@ import itertools
 
 import numpy as np
 
-from hypermorl_ros.evaluation.evaluate import preference_grid
+from hypermorl_ros.core.preferences import preference_grid
 
 NUM_CANDIDATES = 1000
 

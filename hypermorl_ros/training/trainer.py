@@ -1,4 +1,6 @@
-"""The Hyper-MORL training loop: warm-up, Bias-HyperInit, Pareto-set learning (spec §4).
+"""The Hyper-MORL training loop: warm-up, Bias-HyperInit, Pareto-set learning.
+
+Paper §3.3, Algorithm 1.
 
 Read :meth:`Trainer.run` first; it is the whole algorithm:
 
@@ -30,10 +32,11 @@ import torch
 import yaml
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.evaluation.evaluate import (default_num_prefs, evaluate_model, evaluation_pool,
-                                      rollout_deterministic)
+from hypermorl_ros.core.preferences import default_num_prefs
+from hypermorl_ros.evaluation.evaluate import (evaluate_model, evaluation_pool,
+                                               rollout_deterministic)
 from hypermorl_ros.core.hypernet import Hypernet
-from hypermorl_ros.core.model_file import HyperMORLModel, atomic_write_bytes
+from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, atomic_write_bytes
 from hypermorl_ros.core.normalization import RunningMeanStd
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import ConfigError, TrainConfig
@@ -103,7 +106,8 @@ class Trainer:
         self.torch_rng = torch.Generator().manual_seed(config.seed)
         self.np_rng = np.random.default_rng(config.seed)
         theta = initial_theta(self.layout, self.torch_rng)
-        self.generator: torch.nn.Module = SinglePolicy(theta)
+        # What maps preferences to θ: one policy in the warm-up, the hypernet in PSL.
+        self.theta_net: torch.nn.Module = SinglePolicy(theta)
         self.optimizer = self._optimizer(config.warmup_lr)
         self.obs_rms = RunningMeanStd((self.env.obs_dim,))
         self.obj_rms = RunningMeanStd((self.env.obj_dim,))
@@ -144,18 +148,18 @@ class Trainer:
             self.stage = "done"
             self._save_checkpoint()
             model = self.model()
-            model.save(self.out / "model.pt")
+            model.save(self.out / MODEL_FILENAME)
             return model
         finally:
             self.close()
 
     def _iteration(self, preferences: torch.Tensor, lr: float) -> None:
-        """Collect K rollouts with θ(ω_k), then one PPO update of the generator."""
+        """Collect K rollouts with θ(ω_k), then one PPO update of the θ network."""
         config = self.config
         collector = self._rollout_collector(len(preferences))
         start = time.perf_counter()
         with torch.no_grad():
-            thetas = self.generator(preferences).detach().clone()
+            thetas = self.theta_net(preferences).detach().clone()
         rollout = collector.collect(thetas, self.torch_rng)
         self.obs_rms, self.obj_rms = collector.obs_rms, collector.rewards.rms
         rollout_s = time.perf_counter() - start
@@ -166,7 +170,7 @@ class Trainer:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         torch.set_num_threads(_update_threads())  # the env workers idle during the update
-        stats = ppo_update(self.generator, self.optimizer, preferences, self.layout, batch,
+        stats = ppo_update(self.theta_net, self.optimizer, preferences, self.layout, batch,
                            epochs=config.ppo_epochs, num_minibatches=config.num_minibatches,
                            clip=config.clip, value_coef=config.value_coef,
                            entropy_coef=config.entropy_coef,
@@ -187,7 +191,7 @@ class Trainer:
 
     def _start_psl(self) -> None:
         """Bias-HyperInit: b = the warm-up policy (log-std reset to 0), W = 0."""
-        theta = self.generator.theta.detach().clone()
+        theta = self.theta_net.theta.detach().clone()
         if self.config.reset_logstd:
             self.layout.split(theta)["log_std"].zero_()
         # f_μ gets PyTorch's default init, drawn from a seed of the run's own generator so that
@@ -198,7 +202,7 @@ class Trainer:
                                 tuple(self.config.hypernet_hidden))
         with torch.no_grad():
             hypernet.b.copy_(theta)
-        self.generator = hypernet
+        self.theta_net = hypernet
         self.optimizer = self._optimizer(self.config.psl_lr)
         self.stage, self.iteration = "psl", 0
         if self._collector is not None and self._collector.num_slots != self.num_prefs:
@@ -206,7 +210,7 @@ class Trainer:
             self._collector = None
 
     def _optimizer(self, lr: float) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.generator.parameters(), lr=lr, eps=self.config.adam_eps,
+        return torch.optim.Adam(self.theta_net.parameters(), lr=lr, eps=self.config.adam_eps,
                                 fused=True)
 
     def _warmup_lr(self, iteration: int) -> float:
@@ -246,13 +250,13 @@ class Trainer:
 
     def model(self) -> HyperMORLModel:
         """The current hypernet as a model file object (a warm-up policy has W = 0)."""
-        if isinstance(self.generator, Hypernet):
-            hypernet = self.generator
+        if isinstance(self.theta_net, Hypernet):
+            hypernet = self.theta_net
         else:
             hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
                                 tuple(self.config.hypernet_hidden))
             with torch.no_grad():
-                hypernet.b.copy_(self.generator.theta)
+                hypernet.b.copy_(self.theta_net.theta)
         return HyperMORLModel(
             env_id=self.env.env_id, objective_names=self.env.objective_names,
             layout=self.layout, hypernet=hypernet, obs_mean=self.obs_rms.mean.copy(),
@@ -284,7 +288,7 @@ class Trainer:
 
     def _log_warmup_evaluation(self) -> None:
         """A deterministic equal-preference episode, as the reference logs during warm-up."""
-        theta = self.generator(self._equal_preference()).detach().numpy()
+        theta = self.theta_net(self._equal_preference()).detach().numpy()
         result = rollout_deterministic(self.env.env_id, self.layout, theta, self.obs_rms.mean,
                                        self.obs_rms.var, self.config.seed)
         self._log({"eval_objectives": _vector(result.objectives[0])})
@@ -333,7 +337,7 @@ class Trainer:
             "wall_time": self.wall_time,
             "last_hv": self.last_hv,
             "evaluated_at": self.evaluated_at,
-            "generator": self.generator.state_dict(),
+            "theta_net": self.theta_net.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "obs_rms": _rms_state(self.obs_rms),
             "obj_rms": _rms_state(self.obj_rms),
@@ -367,7 +371,9 @@ class Trainer:
         if self.stage != "warmup":
             self._start_psl()
             self.stage, self.iteration = state["stage"], state["iteration"]
-        self.generator.load_state_dict(state["generator"])
+        # ("generator": the key of checkpoints written before it was named theta_net)
+        self.theta_net.load_state_dict(state["theta_net"] if "theta_net" in state
+                                       else state["generator"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.obs_rms, self.obj_rms = _rms_from(state["obs_rms"]), _rms_from(state["obj_rms"])
         self.torch_rng.set_state(state["torch_rng"])

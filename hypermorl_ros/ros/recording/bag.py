@@ -19,10 +19,8 @@ from mcap.stream_reader import StreamReader
 @dataclass
 class RecordedMessage:
     topic: str
-    type_name: str
-    data: bytes
-    log_time: int
-    publish_time: int
+    data: bytes      # raw CDR, as received
+    log_time: int    # ns, when the recorder received it
 
 
 @dataclass
@@ -35,7 +33,6 @@ class Recording:
     channels: dict[str, tuple[str, dict[str, str]]] = field(default_factory=dict)
     profile: str = ""
     truncated: bool = False
-    error: str = ""
 
     @property
     def topics(self) -> dict[str, str]:
@@ -50,9 +47,8 @@ def _records(path: Path, state: Recording) -> Iterator:
                 yield record
                 if isinstance(record, Footer):
                     return
-        except (McapError, EOFError, ValueError, OSError) as exc:
+        except (McapError, EOFError, ValueError, OSError):
             state.truncated = True
-            state.error = str(exc)
             return
     state.truncated = True  # no footer: the writer never finished
 
@@ -62,19 +58,18 @@ def read_recording(path: str | Path, topics: set[str] | None = None) -> Recordin
     path = Path(path)
     state = Recording(path)
     schemas: dict[int, Schema] = {}
-    channel_types: dict[int, tuple[str, str]] = {}
+    channel_topics: dict[int, str] = {}
     for record in _records(path, state):
         if isinstance(record, Schema):
             schemas[record.id] = record
         elif isinstance(record, Channel):
             type_name = schemas[record.schema_id].name if record.schema_id in schemas else ""
-            channel_types[record.id] = (record.topic, type_name)
+            channel_topics[record.id] = record.topic
             state.channels[record.topic] = (type_name, dict(record.metadata))
         elif isinstance(record, Message):
-            topic, type_name = channel_types[record.channel_id]
+            topic = channel_topics[record.channel_id]
             if topics is None or topic in topics:
-                state.messages.append(RecordedMessage(topic, type_name, record.data,
-                                                      record.log_time, record.publish_time))
+                state.messages.append(RecordedMessage(topic, record.data, record.log_time))
         elif isinstance(record, Metadata):
             state.metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Header):

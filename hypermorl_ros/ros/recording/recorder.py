@@ -6,8 +6,8 @@ type holding the full definition; ``cdr`` channels whose metadata carries
 the model that produced the run.  Messages are stored exactly as received (raw CDR bytes).
 
 Chunks are small and the file is flushed every 0.1 s, so a recorder killed with SIGKILL leaves
-a file readable up to its last complete chunk (:func:`hypermorl_ros.ros.recording.bag.read_messages`
-reads such a file); a normal close writes the summary and footer.
+a file readable up to its last complete chunk (:func:`hypermorl_ros.ros.recording.bag.
+read_recording` reads such a file); a normal close writes the summary and footer.
 
 :class:`TopicRecorder` is what the controller records with.  Recording must stay lossless at
 1 kHz while other work saturates the cores, and a Python executor cannot afford one callback per

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from hypermorl_ros.envs import make_env, problem_for
+from hypermorl_ros.core.command_line import fail
 from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
 from hypermorl_ros.core.policy import PolicyLayout
@@ -31,7 +32,8 @@ _REFERENCE_NAMES = {
     "actor.1.weight": "base.actor.2.weight", "actor.1.bias": "base.actor.2.bias",
     "critic.0.weight": "base.critic.0.weight", "critic.0.bias": "base.critic.0.bias",
     "critic.1.weight": "base.critic.2.weight", "critic.1.bias": "base.critic.2.bias",
-    "critic.head.weight": "base.critic_linear.weight", "critic.head.bias": "base.critic_linear.bias",
+    "critic.head.weight": "base.critic_linear.weight",
+    "critic.head.bias": "base.critic_linear.bias",
     "actor.mean.weight": "dist.fc_mean.weight", "actor.mean.bias": "dist.fc_mean.bias",
     "log_std": "dist.logstd._bias",
 }
@@ -95,7 +97,8 @@ def read_env_name(folder: Path) -> str | None:
 
 def is_reference_checkpoint(path: str | Path) -> bool:
     path = Path(path)
-    return path.is_dir() and (path / "policy.pt").is_file() and (path / "normalization.pkl").is_file()
+    return (path.is_dir() and (path / "policy.pt").is_file()
+            and (path / "normalization.pkl").is_file())
 
 
 def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORLModel:
@@ -171,3 +174,11 @@ def load_model(path: str | Path, env_id: str | None = None) -> HyperMORLModel:
     if is_reference_checkpoint(path):
         return import_reference(path, env_id)
     return HyperMORLModel.load(path, env_id)
+
+
+def load_model_or_fail(path, env_id: str | None = None):
+    """A model file, run folder or reference checkpoint, or a one-line error and exit 2."""
+    try:
+        return load_model(path, env_id)
+    except ModelFileError as exc:
+        fail(str(exc))

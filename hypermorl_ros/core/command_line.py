@@ -1,4 +1,5 @@
-"""Helpers shared by the command-line tools: one-line errors and ROS argument stripping."""
+"""Plumbing every command-line tool shares (cli/ and the ROS executables in ros/): one-line
+errors and ROS argument stripping."""
 
 from __future__ import annotations
 
@@ -13,5 +14,5 @@ def fail(message: str, code: int = 2) -> NoReturn:
 
 
 def strip_ros_args(argv: list[str]) -> list[str]:
-    """Drop a trailing ``--ros-args ...`` section, which ``ros2 run`` users may pass to any tool."""
+    """Drop a trailing ``--ros-args ...`` section (``ros2 run`` users may pass one to any tool)."""
     return argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv

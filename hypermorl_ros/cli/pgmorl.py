@@ -1,0 +1,36 @@
+"""``hypermorl-pgmorl``: the command line of :mod:`hypermorl_ros.analysis.pgmorl`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hypermorl_ros.analysis import pgmorl
+from hypermorl_ros.analysis.pgmorl import run_pgmorl
+from hypermorl_ros.core.command_line import fail, strip_ros_args
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hypermorl-pgmorl", description=pgmorl.__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", "--problem", dest="env",
+                        required=True, help="problem, e.g. MO-Swimmer-v2")
+    parser.add_argument("--total-steps", type=int, required=True, help="env-step budget")
+    parser.add_argument("--out", required=True, help="folder for results.json, archive.npz")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=None, help="evaluation processes")
+    args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    try:
+        report = run_pgmorl(args.env, args.total_steps, Path(args.out), args.seed,
+                            args.workers)
+    except (RuntimeError, ValueError) as exc:
+        fail(str(exc))
+    print(f"{report['env_id']}: PG-MORL archive of {report['num_policies']} policies, HV "
+          f"{report['hv']:.6g} after {report['training']['env_steps']:,} env steps in "
+          f"{report['training']['wall_time_s']:.0f} s -> {args.out}/results.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""Preferences on the simplex: the evenly spaced grids of evaluation and of the sampler.
+
+A grid with step 1/k has ``k+1`` points for two objectives and ``(k+1)(k+2)/2`` for three
+(paper §4.3; the reference evaluates 200 and 406 preferences: k = 199 and k = 27).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+DEFAULT_EVALUATION_SIZE = {2: 200, 3: 406}
+
+
+def grid_size(obj_dim: int, k: int) -> int:
+    """The number of points of the step-1/k grid."""
+    if obj_dim == 2:
+        return k + 1
+    if obj_dim == 3:
+        return (k + 1) * (k + 2) // 2
+    raise ValueError(f"preference grids are defined for 2 or 3 objectives, not {obj_dim}")
+
+
+def preference_grid(obj_dim: int, k: int) -> np.ndarray:
+    """The evenly spaced simplex grid with step 1/k, :func:`grid_size` points.
+
+    For two objectives the order is ``(i/k, 1 - i/k)``, i = 0..k, as in the reference.
+    """
+    grid_size(obj_dim, k)  # validates obj_dim
+    if obj_dim == 2:
+        i = np.arange(k + 1) / k
+        return np.stack([i, 1.0 - i], axis=1)
+    return np.array([(i / k, j / k, (k - i - j) / k)
+                     for i in range(k + 1) for j in range(k + 1 - i)])
+
+
+def default_num_prefs(obj_dim: int) -> int:
+    return DEFAULT_EVALUATION_SIZE[obj_dim]
+
+
+def evaluation_preferences(obj_dim: int, num_prefs: int | None = None) -> np.ndarray:
+    """The grid with ``num_prefs`` points (default 200 / 406); m=3 needs a triangular number."""
+    num_prefs = num_prefs or default_num_prefs(obj_dim)
+    if obj_dim == 2:
+        if num_prefs < 2:
+            raise ValueError("--num-prefs must be at least 2")
+        return preference_grid(2, num_prefs - 1)
+    k = int(round((math.sqrt(8 * num_prefs + 1) - 3) / 2))  # grid_size(3, k) = num_prefs
+    if k < 1 or grid_size(3, k) != num_prefs:
+        raise ValueError(f"{num_prefs} preferences do not form a 3-objective grid; use a number "
+                         "(k+1)(k+2)/2 such as 406 (k=27) or 20100 (k=199)")
+    return preference_grid(3, k)
+
+
+def covering_grid(obj_dim: int, count: int) -> np.ndarray:
+    """The coarsest grid with at least ``count`` points, corners included."""
+    if count < 2:
+        raise ValueError("--num-prefs must be at least 2")
+    k = 1
+    while grid_size(obj_dim, k) < count:
+        k += 1
+    return preference_grid(obj_dim, k)

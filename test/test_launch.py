@@ -1,0 +1,87 @@
+"""``launch/demo.launch.py``, checked statically: PyPI has no ``launch`` package to run it.
+
+Every executable it starts is one the package installs, every parameter it sets is one the
+node declares, every parameter file it names is installed, and every launch argument it reads
+is declared.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH = ROOT / "launch" / "demo.launch.py"
+NODE_SOURCES = {"sim_bridge": ROOT / "hypermorl_ros" / "ros" / "sim_bridge.py",
+                "controller": ROOT / "hypermorl_ros" / "ros" / "controller.py"}
+BUILT_IN_PARAMETERS = {"use_sim_time"}
+
+
+def _calls(tree: ast.AST, name: str) -> list[ast.Call]:
+    return [node for node in ast.walk(tree) if isinstance(node, ast.Call)
+            and getattr(node.func, "id", getattr(node.func, "attr", None)) == name]
+
+
+def _keywords(call: ast.Call) -> dict[str, ast.AST]:
+    return {kw.arg: kw.value for kw in call.keywords}
+
+
+def _entry_points() -> dict:
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "ENTRY_POINTS":
+            return ast.literal_eval(node.value)
+    raise AssertionError("setup.py has no ENTRY_POINTS")
+
+
+def _declared(source: Path) -> set[str]:
+    return set(re.findall(r'declare_parameter\(\s*"(\w+)"', source.read_text()))
+
+
+def test_launch_file_names_real_executables_parameters_and_files() -> None:
+    tree = ast.parse(LAUNCH.read_text())
+    namespace: dict = {}
+    for node in tree.body:  # the module-level ARGUMENTS table
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "ARGUMENTS":
+            namespace = ast.literal_eval(node.value)
+    assert {"namespace", "problem", "model"} <= set(namespace)
+    nodes = _calls(tree, "Node")
+    assert len(nodes) == 2
+    executables = _entry_points()
+    for call in nodes:
+        kw = _keywords(call)
+        assert ast.literal_eval(kw["package"]) == "hypermorl_ros"
+        executable = ast.literal_eval(kw["executable"])
+        assert executable in executables, executable
+        assert ast.literal_eval(kw["name"]) == executable
+        assert "namespace" in kw
+        joins = _calls(kw["parameters"], "PathJoinSubstitution")
+        files = [ast.literal_eval(arg) for join in joins
+                 for element in join.args for arg in getattr(element, "elts", [])
+                 if isinstance(arg, ast.Constant)]
+        assert f"{executable}.yaml" in files
+        assert (ROOT / "config" / f"{executable}.yaml").is_file()
+        overrides = {ast.literal_eval(key) for d in ast.walk(kw["parameters"])
+                     if isinstance(d, ast.Dict) for key in d.keys}
+        missing = overrides - _declared(NODE_SOURCES[executable]) - BUILT_IN_PARAMETERS
+        assert not missing, f"{executable} does not declare {missing}"
+    # Launch arguments are read as arg["name"] (LaunchConfiguration(name) for each declared).
+    used = {ast.literal_eval(node.slice) for node in ast.walk(tree)
+            if isinstance(node, ast.Subscript) and getattr(node.value, "id", "") == "arg"}
+    assert used and used <= set(namespace), used - set(namespace)
+
+
+def test_parameter_files_set_only_declared_parameters() -> None:
+    import yaml
+
+    for executable, source in NODE_SOURCES.items():
+        config = yaml.safe_load((ROOT / "config" / f"{executable}.yaml").read_text())
+        (key, body), = config.items()
+        assert key == f"/**/{executable}"  # applies in any namespace
+        missing = set(body["ros__parameters"]) - _declared(source) - BUILT_IN_PARAMETERS
+        assert not missing, f"{executable}.yaml sets undeclared {missing}"
+
+
+def test_setup_installs_the_launch_file() -> None:
+    assert 'glob("launch/*.launch.py")' in (ROOT / "setup.py").read_text()

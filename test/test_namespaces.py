@@ -1,0 +1,71 @@
+"""Two robots in one ROS domain, each a bridge and controller pair moved by one namespace."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
+
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.evaluation.evaluate import rollout_deterministic
+from hypermorl_ros.ros.interfaces import LATCHED_QOS, STATE_QOS
+from hypermorl_ros.shipped import shipped_model_path
+from ros_helpers import probe_node, start_node, stop_node
+
+ROBOTS = {"/r1": ("MO-Swimmer-v2", [1.0, 0.0]), "/r2": ("MO-Hopper-v2", [0.2, 0.8])}
+
+
+def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Path) -> None:
+    nodes = []
+    for ns, (problem, _) in ROBOTS.items():
+        log = tmp_path / ns.strip("/")
+        nodes.append(start_node("sim-bridge", f"problem:={problem}", "lockstep:=true",
+                                "start_paused:=true", "pause_at_episode_end:=true",
+                                namespace=ns, log=log.with_suffix(".bridge.log")))
+        nodes.append(start_node("controller", f"model:={shipped_model_path(problem)}",
+                                "use_sim_time:=true", namespace=ns,
+                                log=log.with_suffix(".controller.log")))
+    active: dict[str, list[float]] = {}
+    returns: dict[str, np.ndarray] = {}
+    try:
+        with probe_node() as probe:
+            node = probe.node
+            publishers, clients = {}, {}
+            for ns in ROBOTS:
+                node.create_subscription(
+                    Float64MultiArray, f"{ns}/controller/active_preference",
+                    lambda msg, ns=ns: active.__setitem__(ns, list(msg.data)), LATCHED_QOS)
+                node.create_subscription(
+                    Float64MultiArray, f"{ns}/sim_bridge/episode_return",
+                    lambda msg, ns=ns: returns.setdefault(ns, np.array(msg.data)), STATE_QOS)
+                publishers[ns] = node.create_publisher(Float64MultiArray, f"{ns}/preference",
+                                                       STATE_QOS)
+                clients[ns] = node.create_client(SetBool, f"{ns}/sim_bridge/pause")
+            assert probe.spin_until(lambda: all(p.get_subscription_count() >= 1
+                                                for p in publishers.values())
+                                    and all(c.service_is_ready() for c in clients.values()),
+                                    timeout=90)
+            for ns, (_, preference) in ROBOTS.items():
+                publishers[ns].publish(Float64MultiArray(data=preference))
+            assert probe.spin_until(lambda: all(active.get(ns) == pref
+                                                for ns, (_, pref) in ROBOTS.items()),
+                                    timeout=60), active
+            for client in clients.values():
+                client.call_async(SetBool.Request(data=False))
+            assert probe.spin_until(lambda: len(returns) == len(ROBOTS), timeout=180), returns
+            topics = {name for name, _ in node.get_topic_names_and_types()}
+    finally:
+        for process in nodes:
+            assert stop_node(process) == 0
+    # Nothing leaked into the root namespace, and each robot kept to its own topics.
+    assert not {"/joint_states", "/preference", "/clock",
+                "/effort_controller/commands"} & topics
+    assert {"/r1/joint_states", "/r2/joint_states", "/r1/clock", "/r2/clock"} <= topics
+    for ns, (problem, preference) in ROBOTS.items():
+        model = HyperMORLModel.load(shipped_model_path(problem))
+        expected = rollout_deterministic(problem, model.layout,
+                                         model.generate(np.array([preference])),
+                                         model.obs_mean, model.obs_var).objectives[0]
+        np.testing.assert_allclose(returns[ns], expected, rtol=1e-9)
