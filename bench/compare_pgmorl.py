@@ -1,4 +1,5 @@
-"""Hyper-MORL against PG-MORL (MORL-Baselines) at one env-step budget, in one run.
+"""
+Hyper-MORL against PG-MORL (MORL-Baselines) at one env-step budget, in one run.
 
     python bench/compare_pgmorl.py [--env MO-Swimmer-v2] [--total-steps 1000000]
                                    [--seed 470241] [--out runs/compare]

@@ -1,4 +1,5 @@
-"""Raw single-env stepping rate of each problem, against gymnasium's own env of the same robot.
+"""
+Raw single-env stepping rate of each problem, against gymnasium's own env of the same robot.
 
     python bench/env_throughput.py [--steps 20000] [--env MO-Hopper-v2 ...]
 

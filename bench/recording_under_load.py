@@ -1,4 +1,5 @@
-"""Lossless recording at 1 kHz with every core saturated, and control latency under that load.
+"""
+Lossless recording at 1 kHz with every core saturated, and control latency under that load.
 
     python bench/recording_under_load.py [--seconds 60] [--rate 1000] [--load N]
 

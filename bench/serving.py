@@ -1,4 +1,5 @@
-"""Serving speed: θ generation, cross-process control latency, and MCAP recorder throughput.
+"""
+Serving speed: θ generation, cross-process control latency, and MCAP recorder throughput.
 
     python bench/serving.py [--problem MO-Hopper-v2] [--messages 2000]
 

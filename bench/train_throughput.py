@@ -1,4 +1,5 @@
-"""Trainer throughput against raw env stepping, measured in the same run.
+"""
+Trainer throughput against raw env stepping, measured in the same run.
 
     python bench/train_throughput.py [--env MO-Hopper-v2 ...] [--iterations 3]
 

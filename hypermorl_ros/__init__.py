@@ -1,4 +1,5 @@
-"""Hyper-MORL: one hypernet for the whole Pareto set of a multi-objective robot controller.
+"""
+Hyper-MORL: one hypernet for the whole Pareto set of a multi-objective robot controller.
 
 Importing the package registers the seven PGMORL problems with gymnasium
 (``hypermorl_ros/MO-Hopper-v2`` and so on).

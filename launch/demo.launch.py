@@ -1,4 +1,5 @@
-"""A sim bridge and a controller, optionally in a namespace (for a full ROS 2 install).
+"""
+A sim bridge and a controller, optionally in a namespace (for a full ROS 2 install).
 
     ros2 launch hypermorl_ros demo.launch.py
     ros2 launch hypermorl_ros demo.launch.py namespace:=r1 problem:=MO-Swimmer-v2 \

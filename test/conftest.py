@@ -1,4 +1,5 @@
-"""Test environment: the ament index, loopback-only DDS and a per-run ROS domain.
+"""
+Test environment: the ament index, loopback-only DDS and a per-run ROS domain.
 
 These must be set before anything initialises rclpy, and are inherited by the subprocesses
 (nodes, CLIs) that tests start.
@@ -21,8 +22,12 @@ os.environ.pop("RMW_IMPLEMENTATION", None)
 
 @pytest.fixture
 def untrained_model_file(tmp_path: Path):
-    """A factory: ``untrained_model_file(problem_id)`` writes an untrained model of that
-    problem (real size, θ depending on ω) and returns the file."""
+    """
+    Return a factory of untrained model files.
+
+    ``untrained_model_file(problem_id)`` writes an untrained model of that problem (real size,
+    θ depending on ω) and returns the file.
+    """
     from hypermorl_ros.training.untrained import untrained_model
 
     def make(problem_id: str = "MO-Swimmer-v2") -> Path:
@@ -33,8 +38,11 @@ def untrained_model_file(tmp_path: Path):
 
 @pytest.fixture
 def hopper_model():
-    """An untrained MO-Hopper-v2 model whose statistics and config are all distinctive, so a
-    file round trip that dropped or swapped one would show."""
+    """
+    Return an untrained MO-Hopper-v2 model whose statistics and config are all distinctive.
+
+    A file round trip that dropped or swapped one of them would show.
+    """
     from hypermorl_ros.training.untrained import untrained_model
 
     return dataclasses.replace(

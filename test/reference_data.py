@@ -1,4 +1,5 @@
-"""Where the read-only reference data lives, and a pytest skip when it is absent.
+"""
+Where the read-only reference data lives, and a pytest skip when it is absent.
 
 The data (``../shared/reference`` next to the repository) exists on the developers' machines and
 in CI, never on a user's machine, and is never copied into the project.
@@ -16,7 +17,7 @@ REFERENCE = Path(os.environ.get(
 
 
 def reference_path(*parts: str) -> Path:
-    """The path of a reference file, skipping the calling test when it is missing."""
+    """Return the path of a reference file, skipping the calling test when it is missing."""
     path = REFERENCE.joinpath(*parts)
     if not path.exists():
         pytest.skip(f"reference data not found at {path} (only on the project's own machines)")

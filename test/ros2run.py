@@ -1,4 +1,5 @@
-"""What ``ros2 run <pkg> <exe>`` does (ros2cli's ros2run, Jazzy), for machines without ros2cli.
+"""
+What ``ros2 run <pkg> <exe>`` does (ros2cli's ros2run, Jazzy), for machines without ros2cli.
 
 1. the package prefix from the ament index (``AMENT_PREFIX_PATH``);
 2. every executable file named ``<exe>`` under ``<prefix>/lib/<pkg>`` (hidden dirs skipped);

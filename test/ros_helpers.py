@@ -22,8 +22,11 @@ SWIMMER_JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2'
 
 def start_node(executable: str, *parameters: str, log: Path | None = None,
                namespace: str | None = None) -> subprocess.Popen:
-    """``hypermorl-<executable> --ros-args [-r __ns:=NS] -p a:=b ...`` in its own process
-    group."""
+    """
+    Start ``hypermorl-<executable> --ros-args [-r __ns:=NS] -p a:=b ...``.
+
+    The node runs in its own process group.
+    """
     args = [str(BIN / f"hypermorl-{executable}"), "--ros-args"]
     if namespace:
         args += ["-r", f"__ns:={namespace}"]
@@ -59,7 +62,7 @@ class Probe:
         return condition()
 
     def collect(self, msg_type, topic: str, convert: Callable = lambda msg: msg) -> list:
-        """A list that fills with ``convert(message)`` for every message on ``topic``."""
+        """Return a list that fills with ``convert(message)`` for every message on ``topic``."""
         from rclpy.qos import QoSProfile
 
         received: list = []

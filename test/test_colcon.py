@@ -18,7 +18,7 @@ VENV_BIN = Path(sys.executable).parent
 
 
 def ros_executables() -> list[str]:
-    """The short ROS names declared in setup.py's ENTRY_POINTS (read, not imported)."""
+    """Return the short ROS names declared in setup.py's ENTRY_POINTS (read, not imported)."""
     tree = ast.parse((ROOT / "setup.py").read_text())
     for node in tree.body:
         if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "ENTRY_POINTS":

@@ -1,4 +1,5 @@
-"""The authors' pretrained hypernets score on this project's envs as they did on the original.
+"""
+The authors' pretrained hypernets score on this project's envs as they did on the original.
 
 Expected (spec §8.2): HV 1-5 % below the stored ``hv=`` because contact dynamics differ between
 MuJoCo 2.0 and current MuJoCo; a faithful port lands at about -1.2 % (Swimmer) and -4.2 %

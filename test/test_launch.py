@@ -1,4 +1,5 @@
-"""``launch/demo.launch.py``, checked statically: PyPI has no ``launch`` package to run it.
+"""
+``launch/demo.launch.py``, checked statically: PyPI has no ``launch`` package to run it.
 
 Every executable it starts is one the package installs, every parameter it sets is one the
 node declares, every parameter file it names is installed, and every launch argument it reads

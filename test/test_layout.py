@@ -1,4 +1,5 @@
-"""Imports run downward: core <- envs <- evaluation <- training / serving <- analysis <- ros / cli.
+"""
+Imports run downward: core <- envs <- evaluation <- training / serving <- analysis <- ros / cli.
 
 A package imports its own modules and those of lower layers only (function-level imports
 included), so each layer can be read, tested and reused without the ones above it.

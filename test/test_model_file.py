@@ -105,8 +105,12 @@ def test_pickled_code_never_runs(tmp_path: Path, hopper_model) -> None:
 
 
 def test_theta_is_the_same_alone_or_in_a_batch(hopper_model) -> None:
-    """The controller generates θ(ω) for one preference, evaluation for a whole grid: they must
-    be the same policy bit for bit, since chaotic gaits amplify even round-off."""
+    """
+    Generate the same θ(ω) for one preference as for a whole grid, bit for bit.
+
+    The controller generates θ(ω) for one preference, evaluation for a whole grid: they must
+    be the same policy bit for bit, since chaotic gaits amplify even round-off.
+    """
     model = hopper_model
     grid = np.stack([np.linspace(0, 1, 201), 1 - np.linspace(0, 1, 201)], axis=1)
     batch = model.generate(grid)

@@ -1,4 +1,5 @@
-"""The project's MuJoCo models compile to the same physics as the PGMORL benchmark's own XMLs.
+"""
+The project's MuJoCo models compile to the same physics as the PGMORL benchmark's own XMLs.
 
 The reference files are PGMORL's (``hopper``, ``walker2d`` and ``swimmer`` in their
 local-coordinate conversions, which load in current MuJoCo).  Tolerances: relative 1e-5, because
@@ -74,7 +75,7 @@ def test_same_physics_as_reference(robot: str) -> None:
 
 def _rollout_reference(problem_id: str, qpos: np.ndarray, qvel: np.ndarray,
                        actions: np.ndarray) -> np.ndarray:
-    """qpos after each control step, simulated on the reference XML with raw mujoco."""
+    """Return qpos after each control step, simulated on the reference XML with raw mujoco."""
     problem = PROBLEMS[problem_id]
     model = _reference_model(problem.robot)
     data = mujoco.MjData(model)

@@ -29,7 +29,7 @@ def test_parameter_counts(dims: tuple[int, int, int]) -> None:
 
 
 def _reference_forward(layout: PolicyLayout, theta: torch.Tensor, obs: torch.Tensor):
-    """The same network written with nn.Linear layers, for one θ."""
+    """Return the same network written with nn.Linear layers, for one θ."""
     p = layout.split(theta)
 
     def linear(name, x):

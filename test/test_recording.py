@@ -1,5 +1,9 @@
-"""MCAP recording by the controller: no loss at 1 kHz, two independent readers, SIGINT/SIGKILL,
-and replay republishing every message."""
+"""
+MCAP recording by the controller.
+
+No loss at 1 kHz, two independent readers, SIGINT/SIGKILL, and replay republishing every
+message.
+"""
 
 from __future__ import annotations
 

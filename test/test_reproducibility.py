@@ -1,4 +1,5 @@
-"""Evaluation gives the same bits whichever instruction set the CPU's libraries pick.
+"""
+Evaluation gives the same bits whichever instruction set the CPU's libraries pick.
 
 The shipped models are scored on one machine and checked on others (AMD and Intel, AVX2 and
 AVX-512).  torch's float64 kernels (MKL's dgemm and vector maths) pick their code path by the

@@ -17,7 +17,7 @@ from ros_helpers import probe_node, start_node, stop_node
 
 @pytest.fixture(scope="module")
 def swimmer_model(tmp_path_factory) -> Path:
-    """The authors' pretrained MO-Swimmer-v2 hypernet, imported (a model that really trades)."""
+    """Return the authors' pretrained MO-Swimmer-v2 hypernet, imported (it really trades)."""
     model = import_reference(reference_path("upstream-checkpoints", "MO-Swimmer-v2"))
     return model.save(tmp_path_factory.mktemp("model") / "model.pt")
 
@@ -58,8 +58,11 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
 
 
 def test_humanoid_loop_equals_evaluation(tmp_path: Path, untrained_model_file) -> None:
-    """Free root, odometry, forward-derived observation, unclamped commands: the lockstep loop
-    of MO-Humanoid-v2 is still the evaluator's rollout."""
+    """
+    Run MO-Humanoid-v2 in the lockstep loop: it is still the evaluator's rollout.
+
+    Free root, odometry, forward-derived observation, unclamped commands.
+    """
     model_path = untrained_model_file("MO-Humanoid-v2")
     bridge = start_node("sim-bridge", "problem:=MO-Humanoid-v2", "lockstep:=true",
                         "pause_at_episode_end:=true", log=tmp_path / "bridge.log")

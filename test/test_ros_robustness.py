@@ -168,8 +168,12 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path, untrained_mode
 
 
 def test_preference_ramp_moves_linearly(tmp_path: Path, untrained_model_file) -> None:
-    """With preference_ramp_time, ω travels from the old preference to the new one, in the
-    time of the joint states' stamps, from the first state after the preference came."""
+    """
+    Ramp ω with preference_ramp_time from the old preference to the new one.
+
+    The ramp runs in the time of the joint states' stamps, from the first state after the
+    preference came.
+    """
     import rclpy
     from rclpy.context import Context
 

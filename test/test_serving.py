@@ -1,4 +1,5 @@
-"""The controller's view of the robot is the training env's, for all seven problems.
+"""
+The controller's view of the robot is the training env's, for all seven problems.
 
 The controller rebuilds the observation from a joint state (and, for a free root, odometry)
 and acts with the reproducible actor; the bridge steps the training env with that command.
@@ -61,8 +62,12 @@ def test_rebuilt_observation_and_command_are_the_envs(problem_id: str,
 
 
 def test_humanoid_observation_is_of_the_state_it_reports() -> None:
-    """mj_step leaves inertias and body velocities of the state before its last substep; the
-    env derives them for the state it reports, which is what a controller can rebuild."""
+    """
+    Observe Humanoid's inertias and body velocities of the state the env reports.
+
+    mj_step leaves them from the state before its last substep; the env derives them for the
+    state it reports, which is what a controller can rebuild.
+    """
     env = make_env("MO-Humanoid-v2").unwrapped
     env.reset(seed=0)
     obs, *_ = env.step(np.full(17, 0.3))
@@ -73,8 +78,12 @@ def test_humanoid_observation_is_of_the_state_it_reports() -> None:
 
 
 def test_the_extra_forward_changes_no_trajectory() -> None:
-    """The env's mj_forward after mj_step recomputes derived quantities only: a trajectory
-    with it is bit for bit the trajectory without it."""
+    """
+    Leave trajectories unchanged by the env's extra derivation after mj_step.
+
+    It recomputes derived quantities only: a trajectory with it is bit for bit the trajectory
+    without it.
+    """
     env = make_env("MO-Humanoid-v2").unwrapped
     env.reset(seed=1)
     plain = mujoco.MjData(env.model)

@@ -1,4 +1,5 @@
-"""Real training on real MuJoCo at tiny budgets, and the trainer's command line.
+"""
+Real training on real MuJoCo at tiny budgets, and the trainer's command line.
 
 The budgets are small (seconds to a minute of training), so these tests use shorter rollouts
 and a larger learning rate than the paper; everything else is the real algorithm.
@@ -103,7 +104,7 @@ def _check_completed(run: Path) -> None:
 
 
 def _start_small_run(tmp_path: Path, rows: int) -> tuple[subprocess.Popen, Path]:
-    """A small training run, once it has logged ``rows`` rows."""
+    """Start a small training run and wait until it has logged ``rows`` rows."""
     config = tmp_path / "small.yaml"
     config.write_text(yaml.safe_dump(SMALL))
     run = tmp_path / "run"

@@ -1,4 +1,5 @@
-"""The paper's two ablations (§5.4): the hypernet's reduced dimension d, and the warm-up α.
+"""
+The paper's two ablations (§5.4): the hypernet's reduced dimension d, and the warm-up α.
 
     hypermorl-ablation --study d --env MO-Swimmer-v2 --total-steps 2000000 --out runs/abl-d
                        [--values 1 2 3 5 10 20] [--seeds 470241 ...] [--eval-num-prefs N]
@@ -54,7 +55,7 @@ def train_one(config, folder: Path, quiet: bool) -> float:
 
 def summarize(study: str, hv: dict[float, list[float]]
               ) -> tuple[str, list[float], np.ndarray, np.ndarray]:
-    """The Markdown table, and (values, means, stds) for the picture."""
+    """Return the Markdown table, and (values, means, stds) for the picture."""
     reference = STUDIES[study][2]
     values = sorted(hv)
     means = np.array([np.mean(hv[v]) for v in values])

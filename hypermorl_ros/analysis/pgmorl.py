@@ -1,5 +1,7 @@
-"""PG-MORL (Xu et al., ICML 2020) from MORL-Baselines on this project's problems, judged by
-this project's evaluator, so that it shares one table with Hyper-MORL.
+"""
+PG-MORL (Xu et al., ICML 2020) from MORL-Baselines, on this project's problems.
+
+It is judged by this project's evaluator, so that it shares one table with Hyper-MORL.
 
     hypermorl-pgmorl --env MO-Swimmer-v2 --total-steps N --out DIR [--seed S]
 
@@ -58,7 +60,7 @@ def schedule(env_id: str, total_steps: int, pop_size: int) -> tuple[int, int]:
 
 
 def _normalizer_stats(vector_env) -> RunningMeanStd:
-    """The NormalizeObservation statistics of a vector env's sub-envs, merged into one."""
+    """Return the NormalizeObservation statistics of a vector env's sub-envs, merged into one."""
     import gymnasium
 
     merged = None
@@ -80,7 +82,7 @@ def _normalizer_stats(vector_env) -> RunningMeanStd:
 
 
 def _normalized_eval_env(env_id: str, source):
-    """A raw env whose observations are normalized with ``source``'s current statistics."""
+    """Return a raw env whose observations are normalized with ``source``'s current statistics."""
     import gymnasium
     import mo_gymnasium
 

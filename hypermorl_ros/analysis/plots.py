@@ -1,4 +1,5 @@
-"""The pictures of a learned Pareto set: objective space, parameter space, learning curves.
+"""
+The pictures of a learned Pareto set: objective space, parameter space, learning curves.
 
 Every point is coloured by its preference, the same way in every picture, so a front, its
 t-SNE and the preference simplex can be read side by side: for two objectives by ω₁ on a
@@ -47,7 +48,7 @@ def save(figure: Figure, path: str | Path, svg: bool = False) -> list[Path]:
 
 
 def _simplex_axes(figure: Figure, position, preferences: np.ndarray, colors: np.ndarray):
-    """The preference simplex with each evaluated ω in its colour."""
+    """Draw the preference simplex with each evaluated ω in its colour."""
     m = preferences.shape[1]
     if m == 2:
         axes = figure.add_subplot(position)
@@ -103,8 +104,10 @@ def front_figure(results: dict, title: str | None = None) -> Figure:
 
 
 def tsne_embedding(thetas: np.ndarray, seed: int = 0, runs: int = 10) -> np.ndarray:
-    """2-D t-SNE of the θ rows as the paper draws it (Appendix D.1): perplexity 50 (or less
-    for small sets), the best of ``runs`` runs by KL divergence.
+    """
+    Embed the θ rows in 2-D by t-SNE, as the paper draws them (Appendix D.1).
+
+    Perplexity 50 (or less for small sets), the best of ``runs`` runs by KL divergence.
 
     Parameters are standardised per coordinate first, so that large-magnitude weights (often
     the critic's) do not decide the picture alone.
@@ -126,7 +129,7 @@ def tsne_embedding(thetas: np.ndarray, seed: int = 0, runs: int = 10) -> np.ndar
 
 def tsne_figure(thetas: np.ndarray, preferences: np.ndarray, title: str = "",
                 seed: int = 0, runs: int = 10) -> Figure:
-    """The generated policies θ(ω) embedded in 2-D by t-SNE, coloured by preference."""
+    """Draw the generated policies θ(ω) embedded in 2-D by t-SNE, coloured by preference."""
     thetas = np.asarray(thetas, dtype=np.float64)
     embedding = tsne_embedding(thetas, seed, runs)
     colors = preference_colors(preferences)
@@ -156,7 +159,8 @@ def read_hv_curve(run: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def learning_curve_figure(groups: dict[str, Sequence[str | Path]], title: str = "") -> Figure:
-    """HV over env steps; each group (label -> runs) as its mean ± std over runs.
+    """
+    HV over env steps; each group (label -> runs) as its mean ± std over runs.
 
     Runs of one group are compared at the env-step counts they share; a group of one run is
     drawn as its own curve.
@@ -185,7 +189,7 @@ def learning_curve_figure(groups: dict[str, Sequence[str | Path]], title: str = 
 
 def ablation_figure(study: str, values: Sequence[float], means: np.ndarray, stds: np.ndarray,
                     title: str) -> Figure:
-    """Final HV against the ablated setting, with the std over seeds as error bars."""
+    """Draw the final HV against the ablated setting, with the std over seeds as error bars."""
     figure = Figure(figsize=(6, 4))
     axes = figure.add_subplot()
     axes.errorbar([f"{v:g}" for v in values], means, yerr=stds, fmt="o-", capsize=4)
@@ -198,7 +202,7 @@ def ablation_figure(study: str, values: Sequence[float], means: np.ndarray, stds
 
 def demo_figure(front: dict | None, preferences: np.ndarray, achieved: np.ndarray,
                 predicted: np.ndarray, names: Iterable[str], title: str) -> Figure:
-    """The points a ROS run achieved, over the model's evaluated front (2-D: first two objs)."""
+    """Draw the points a ROS run achieved over the model's evaluated front (first two objs)."""
     names = list(names)
     colors = preference_colors(preferences)
     figure = Figure(figsize=(7, 5))

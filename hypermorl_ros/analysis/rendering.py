@@ -1,4 +1,5 @@
-"""GIFs of recorded episodes, drawn by MuJoCo's offscreen renderer (EGL or OSMesa).
+"""
+GIFs of recorded episodes, drawn by MuJoCo's offscreen renderer (EGL or OSMesa).
 
 There is no screen on a server, so rendering needs a headless OpenGL context: EGL (Debian
 ``libegl1`` + ``libgl1-mesa-dri``) or OSMesa (``libosmesa6``).  MuJoCo picks the backend from
@@ -28,15 +29,20 @@ MIN_FPS = 10.0    # long episodes play faster than real time rather than as a sl
 
 
 def frame_plan(num_states: int, dt: float) -> tuple[int, float]:
-    """(stride, fps): every ``stride``-th state, played back at real time where that gives
-    at least MIN_FPS (a 4 s Hopper episode), faster otherwise (a 20 s Swimmer one)."""
+    """
+    Return (stride, fps): which recorded states a GIF shows, and how fast.
+
+    Every ``stride``-th state, played back at real time where that gives at least MIN_FPS
+    (a 4 s Hopper episode), faster otherwise (a 20 s Swimmer one).
+    """
     stride = max(1, math.ceil(1.0 / (MAX_FPS * dt)), math.ceil(num_states / MAX_FRAMES))
     return stride, max(MIN_FPS, 1.0 / (stride * dt))
 
 
 def render_gifs(env_id: str, episodes: dict[str, np.ndarray], out_dir: str | Path,
                 timeout: float = 300.0) -> tuple[list[Path], str]:
-    """Write ``<name>.gif`` for each episode (``name -> (T, nq)`` qpos rows).
+    """
+    Write ``<name>.gif`` for each episode (``name -> (T, nq)`` qpos rows).
 
     Returns the GIFs written and a line saying which backend drew them, or why none could.
     """

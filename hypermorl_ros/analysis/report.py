@@ -1,4 +1,5 @@
-"""Results tables: HV mean ± std per problem and method, next to the published numbers.
+"""
+Results tables: HV mean ± std per problem and method, next to the published numbers.
 
 The published rows are the Hyper-MORL paper's (IJCAI 2024, Table 3): Hyper-MORL's
 own nine runs, and PG-MORL and PD-MORL as the paper reports them, all at the paper's env-step
@@ -39,14 +40,14 @@ PAPER_WALL_TIME_S = {"MO-Swimmer-v2": 5551, "MO-HalfCheetah-v2": 16439,
 
 
 def paper_budget(problem: str) -> int:
-    """The paper's env-step budget for a problem: the total of its training config."""
+    """Return the paper's env-step budget for a problem: the total of its training config."""
     from hypermorl_ros.training.config import default_config_path, load_config
 
     return load_config(default_config_path(problem)).total_steps
 
 
 def load_results(path: str | Path) -> dict:
-    """A results JSON, or the ``results.json`` inside a run folder."""
+    """Return a results JSON, or the ``results.json`` inside a run folder."""
     path = Path(path)
     file = path / "results.json" if path.is_dir() else path
     if not file.is_file():
@@ -64,7 +65,7 @@ def load_results(path: str | Path) -> dict:
 
 
 def protocol_of(results: dict) -> str:
-    """The protocol name; reports from before protocols had names are PGMORL's."""
+    """Return the protocol name; reports from before protocols had names are PGMORL's."""
     protocol = results.get("protocol", "pgmorl")
     return "pgmorl" if protocol.startswith("pgmorl") else protocol
 

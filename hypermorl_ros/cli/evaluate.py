@@ -1,4 +1,5 @@
-"""``hypermorl-evaluate``: judge a learned Pareto set on the evaluation preference grid.
+"""
+``hypermorl-evaluate``: judge a learned Pareto set on the evaluation preference grid.
 
     hypermorl-evaluate --model PATH --out results.json [--num-prefs N] [--env ID]
                        [--protocol pgmorl|morl-baselines] [--ref-point R ...] [--gamma G]

@@ -1,4 +1,5 @@
-"""``hypermorl-import``: convert a reference Hyper-MORL checkpoint into the project's model file.
+"""
+``hypermorl-import``: convert a reference Hyper-MORL checkpoint into the project's model file.
 
     hypermorl-import CHECKPOINT_DIR --out model.pt [--env MO-Swimmer-v2]
 """

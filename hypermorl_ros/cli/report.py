@@ -1,4 +1,5 @@
-"""``hypermorl-report``: tables and pictures from evaluations and training runs.
+"""
+``hypermorl-report``: tables and pictures from evaluations and training runs.
 
     hypermorl-report table RESULTS... [--out table.md] [--no-paper]
     hypermorl-report front RESULTS --out front.png [--svg]

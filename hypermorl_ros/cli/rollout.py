@@ -1,4 +1,5 @@
-"""``hypermorl-rollout``: roll out each benchmark problem and print its objective vectors.
+"""
+``hypermorl-rollout``: roll out each benchmark problem and print its objective vectors.
 
 One seeded episode of uniformly random actions per problem: a quick check that the seven
 problems build, step and score on this machine, with their raw single-env stepping rate.

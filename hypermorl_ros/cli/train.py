@@ -1,4 +1,5 @@
-"""``hypermorl-train``: learn a Hyper-MORL hypernet for one problem.
+"""
+``hypermorl-train``: learn a Hyper-MORL hypernet for one problem.
 
     hypermorl-train --env MO-Hopper-v2 --out runs/hopper [--config FILE] [--total-steps N]
                     [--seed S] [--resume] [--quiet]
@@ -38,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def resolve_config(args: argparse.Namespace) -> TrainConfig:
-    """The config file (explicit, or the problem's default), then the command-line overrides."""
+    """Load the config (explicit, or the problem's default) and apply the command line."""
     if args.resume:
         saved = Path(args.out) / "config.yaml"
         if not saved.is_file():

@@ -1,5 +1,8 @@
-"""Plumbing every command-line tool shares (cli/ and the ROS executables in ros/): one-line
-errors and ROS argument stripping."""
+"""
+Plumbing every command-line tool shares: one-line errors and ROS argument stripping.
+
+Used by the tools in cli/ and by the ROS executables in ros/.
+"""
 
 from __future__ import annotations
 

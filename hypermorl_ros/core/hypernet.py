@@ -1,4 +1,5 @@
-"""The Hyper-MORL hypernet: θ(ω) = f_μ(ω)·W + b (paper §3.2).
+"""
+The Hyper-MORL hypernet: θ(ω) = f_μ(ω)·W + b (paper §3.2).
 
 f_μ is a small MLP from the preference simplex to a d-dimensional code (d = 10); the linear map
 W (d x n) with bias b then produces every parameter of the policy, critic and log-std included.

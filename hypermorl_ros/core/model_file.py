@@ -1,4 +1,5 @@
-"""The one model file format: a trained hypernet with everything needed to use it.
+"""
+The one model file format: a trained hypernet with everything needed to use it.
 
 Written by the trainer and the reference importer, read by evaluation and the ROS controller.
 A file is a ``torch.save`` of a plain dict, so it loads with ``torch.load(weights_only=True)``
@@ -52,7 +53,8 @@ class ModelFileError(ValueError):
 
 @dataclass
 class HyperMORLModel:
-    """A hypernet plus its policy layout and the statistics its policies were trained with.
+    """
+    A hypernet plus its policy layout and the statistics its policies were trained with.
 
     ``obs_mean``/``obs_var`` normalize observations; ``obj_var`` is the variance of the
     discounted return per objective, used during training to scale rewards.
@@ -76,8 +78,11 @@ class HyperMORLModel:
         return self.layout.obj_dim
 
     def generate(self, preferences: np.ndarray) -> np.ndarray:
-        """θ for each preference: ``(P, m) -> (P, n)`` (or ``(m,) -> (n,)``); see
-        :meth:`Hypernet.generate` (the same bits alone or in a batch, on any CPU)."""
+        """
+        Return θ for each preference: ``(P, m) -> (P, n)`` (or ``(m,) -> (n,)``).
+
+        See :meth:`Hypernet.generate`: the same bits alone or in a batch, on any CPU.
+        """
         return self.hypernet.generate(preferences)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
@@ -202,7 +207,7 @@ def same_env(a: str, b: str) -> bool:
 
 
 def file_sha256(path: str | os.PathLike) -> str:
-    """The identity of a model file, recorded with evaluations and ROS recordings."""
+    """Return the identity of a model file, recorded with evaluations and ROS recordings."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 

@@ -1,4 +1,5 @@
-"""Observation normalization shared by training, evaluation and the ROS controller.
+"""
+Observation normalization shared by training, evaluation and the ROS controller.
 
 Statistics are a running mean/variance (the parallel-variance update of OpenAI baselines, with
 initial count 1e-4) of the *raw* observations; a policy sees
@@ -43,5 +44,5 @@ class RunningMeanStd:
 
 
 def normalize_observation(obs: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
-    """What the policy sees of a raw observation (any leading batch dims)."""
+    """Return what the policy sees of a raw observation (any leading batch dims)."""
     return np.clip((obs - mean) / np.sqrt(var + EPSILON), -OBS_CLIP, OBS_CLIP)

@@ -1,4 +1,5 @@
-"""The policy network of Hyper-MORL as a function of a flat parameter vector θ.
+"""
+The policy network of Hyper-MORL as a function of a flat parameter vector θ.
 
 The hypernet generates θ, so the policy is not an ``nn.Module`` with its own parameters: it is
 a set of functions of ``(θ, obs)``.  Every function broadcasts over leading batch dimensions, so
@@ -13,7 +14,8 @@ ROS controller, the demo) :class:`DeterministicActor` computes the same action w
 Architecture (the reference implementation's MOMLPBase): a 2x64 tanh actor with a linear mean
 head, a separate 2x64 tanh critic with one value per objective, and a state-independent log-
 std.  The order of θ is the reference implementation's ``named_parameters()`` order, so its
-checkpoints import without reshuffling. """
+checkpoints import without reshuffling.
+"""
 
 from __future__ import annotations
 
@@ -59,7 +61,7 @@ class PolicyLayout:
 
     @cached_property
     def n(self) -> int:
-        """The number of policy parameters the hypernet generates (actor, critic and log-std)."""
+        """Return the number of policy parameters the hypernet generates (all of them)."""
         return sum(math.prod(shape) for _, shape in self.entries)
 
     @cached_property
@@ -67,7 +69,7 @@ class PolicyLayout:
         return tuple(math.prod(shape) for _, shape in self.entries)
 
     def split(self, theta: torch.Tensor | np.ndarray) -> Params:
-        """Views of θ (``(..., n)``, torch or numpy) as named arrays ``(..., *entry_shape)``."""
+        """Split θ ``(..., n)`` (torch or numpy) into named views ``(..., *entry_shape)``."""
         if theta.shape[-1] != self.n:
             raise ValueError(f"theta has {theta.shape[-1]} entries, the layout needs {self.n}")
         batch = tuple(theta.shape[:-1])
@@ -96,20 +98,20 @@ def _trunk(params: Params, name: str, obs: torch.Tensor, depth: int) -> torch.Te
 
 
 def action_mean(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
-    """The Gaussian mean, i.e. the deterministic action: ``(..., E, S) -> (..., E, A)``."""
+    """Return the Gaussian mean, i.e. the deterministic action: ``(..., E, S) -> (..., E, A)``."""
     features = _trunk(params, "actor", obs, len(layout.hidden))
     return _linear(features, params["actor.mean.weight"], params["actor.mean.bias"])
 
 
 def values(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
-    """The vector critic, one value per objective: ``(..., E, S) -> (..., E, m)``."""
+    """Return the vector critic, one value per objective: ``(..., E, S) -> (..., E, m)``."""
     features = _trunk(params, "critic", obs, len(layout.hidden))
     return _linear(features, params["critic.head.weight"], params["critic.head.bias"])
 
 
 def log_prob(layout: PolicyLayout, params: Params, obs: torch.Tensor,
              actions: torch.Tensor) -> torch.Tensor:
-    """log π(a|s) of the diagonal Gaussian, summed over action dims: ``(..., E)``."""
+    """Return log π(a|s) of the diagonal Gaussian, summed over action dims: ``(..., E)``."""
     mean = action_mean(layout, params, obs)
     log_std = params["log_std"].unsqueeze(-2)
     z = (actions - mean) * torch.exp(-log_std)
@@ -117,7 +119,8 @@ def log_prob(layout: PolicyLayout, params: Params, obs: torch.Tensor,
 
 
 class DeterministicActor:
-    """The deterministic action (the Gaussian mean) of P policies, reproducible bit for bit.
+    """
+    The deterministic action (the Gaussian mean) of P policies, reproducible bit for bit.
 
     Built once per set of θ (evaluation: per grid chunk; the controller: per preference), it
     holds the actor's weights transposed for :func:`reproducible.linear`.  Rows never mix, so
@@ -134,7 +137,7 @@ class DeterministicActor:
                         np.ascontiguousarray(params[f"{name}.bias"])) for name in names]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """Normalized observations ``(P, S)`` -> actions ``(P, A)``."""
+        """Map normalized observations ``(P, S)`` to actions ``(P, A)``."""
         x = np.asarray(obs, dtype=np.float64)
         for weight_t, bias in self.layers[:-1]:
             x = reproducible.tanh(reproducible.linear(x, weight_t, bias))
@@ -144,7 +147,8 @@ class DeterministicActor:
 
 def initial_theta(layout: PolicyLayout, generator: torch.Generator | None = None,
                   dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """A freshly initialised policy: orthogonal weights, zero biases, log-std 0 (as the reference).
+    """
+    Return a fresh policy: orthogonal weights, zero biases, log-std 0 (as the reference).
 
     Gains: √2 for hidden layers and the critic head (the reference's MOMLPBase), 1 for the mean.
     """

@@ -1,4 +1,5 @@
-"""Preferences on the simplex: the evenly spaced grids of evaluation and of the sampler.
+"""
+Preferences on the simplex: the evenly spaced grids of evaluation and of the sampler.
 
 A grid with step 1/k has ``k+1`` points for two objectives and ``(k+1)(k+2)/2`` for three
 (paper §4.3; the reference evaluates 200 and 406 preferences: k = 199 and k = 27).
@@ -14,7 +15,7 @@ DEFAULT_EVALUATION_SIZE = {2: 200, 3: 406}
 
 
 def grid_size(obj_dim: int, k: int) -> int:
-    """The number of points of the step-1/k grid."""
+    """Return the number of points of the step-1/k grid."""
     if obj_dim == 2:
         return k + 1
     if obj_dim == 3:
@@ -23,7 +24,8 @@ def grid_size(obj_dim: int, k: int) -> int:
 
 
 def preference_grid(obj_dim: int, k: int) -> np.ndarray:
-    """The evenly spaced simplex grid with step 1/k, :func:`grid_size` points.
+    """
+    Return the evenly spaced simplex grid with step 1/k, :func:`grid_size` points.
 
     For two objectives the order is ``(i/k, 1 - i/k)``, i = 0..k, as in the reference.
     """
@@ -40,7 +42,7 @@ def default_num_prefs(obj_dim: int) -> int:
 
 
 def evaluation_preferences(obj_dim: int, num_prefs: int | None = None) -> np.ndarray:
-    """The grid with ``num_prefs`` points (default 200 / 406); m=3 needs a triangular number."""
+    """Return the grid of ``num_prefs`` points (default 200 / 406; m=3: a triangular number)."""
     num_prefs = num_prefs or default_num_prefs(obj_dim)
     if obj_dim == 2:
         if num_prefs < 2:
@@ -54,7 +56,7 @@ def evaluation_preferences(obj_dim: int, num_prefs: int | None = None) -> np.nda
 
 
 def covering_grid(obj_dim: int, count: int) -> np.ndarray:
-    """The coarsest grid with at least ``count`` points, corners included."""
+    """Return the coarsest grid with at least ``count`` points, corners included."""
     if count < 2:
         raise ValueError("--num-prefs must be at least 2")
     k = 1

@@ -1,4 +1,5 @@
-"""Float64 arithmetic whose bits do not depend on the CPU it runs on.
+"""
+Float64 arithmetic whose bits do not depend on the CPU it runs on.
 
 Why this exists: a shipped model's evaluation must give the same objective vectors on every
 machine, and the ROS controller must act exactly as the evaluation scored.  torch picks its
@@ -36,7 +37,8 @@ def fixed_order_sum(terms: np.ndarray) -> np.ndarray:
 
 
 def linear(x: np.ndarray, weight_t: np.ndarray, bias: np.ndarray) -> np.ndarray:
-    """``x @ weight_t + bias`` for ``x`` of shape ``(P, K)``, reproducibly.
+    """
+    ``x @ weight_t + bias`` for ``x`` of shape ``(P, K)``, reproducibly.
 
     ``weight_t`` is ``(K, N)`` (one weight for every row) or ``(K, P, N)`` (a weight per row,
     as for the policies of P preferences); ``bias`` broadcasts to ``(P, N)``.
@@ -55,7 +57,8 @@ def relu(x: np.ndarray) -> np.ndarray:
 
 @lru_cache(maxsize=1)
 def platform_record() -> dict[str, str]:
-    """What a result's bits could depend on: the CPU, the instruction set in use, the versions.
+    """
+    Return what a result's bits could depend on: the CPU, the instruction set in use, the versions.
 
     Recorded in every evaluation report, so a result can be traced to the machine behind it.
     """
@@ -87,7 +90,7 @@ def _cpu_model() -> str:
 
 
 def _numpy_simd() -> str:
-    """numpy's highest dispatched x86 feature group in use (e.g. X86_V4 = AVX-512)."""
+    """Return numpy's highest dispatched x86 feature group in use (e.g. X86_V4 = AVX-512)."""
     from numpy._core._multiarray_umath import __cpu_features__ as features
 
     groups = [name for name in ("X86_V2", "X86_V3", "X86_V4") if features.get(name)]

@@ -1,4 +1,5 @@
-"""Gymnasium registration of the seven problems and :func:`make_env` for any supported id.
+"""
+Gymnasium registration of the seven problems and :func:`make_env` for any supported id.
 
 The problems are registered as ``hypermorl_ros/MO-<Robot>-v<N>`` on import of
 ``hypermorl_ros``.  :func:`make_env` also accepts the bare PGMORL ids (``MO-Hopper-v2``) and any
@@ -33,7 +34,7 @@ def register_problems() -> None:
 
 
 def problem_for(env_id: str) -> Problem | None:
-    """The :class:`Problem` behind a project id (with or without namespace), else ``None``."""
+    """Return the :class:`Problem` behind a project id (namespace optional), else ``None``."""
     return PROBLEMS.get(env_id.removeprefix(f"{NAMESPACE}/"))
 
 
@@ -44,7 +45,8 @@ def canonical_env_id(env_id: str) -> str:
 
 
 def make_env(env_id: str, **kwargs) -> gymnasium.Env:
-    """Make one of the seven problems or an MO-Gymnasium env from its id.
+    """
+    Make one of the seven problems or an MO-Gymnasium env from its id.
 
     Raises ``ValueError`` with the list of known ids for an unknown one, and names the
     ``mo-gymnasium`` extra when an id needs it and it is missing.

@@ -1,4 +1,5 @@
-"""A gymnasium env for one PGMORL problem, following the MO-Gymnasium convention.
+"""
+A gymnasium env for one PGMORL problem, following the MO-Gymnasium convention.
 
 ``step()`` returns the reward *vector* (one entry per objective) and the env has a
 ``reward_space``.  The env is written on the ``mujoco`` bindings directly rather than on

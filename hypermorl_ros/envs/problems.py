@@ -1,4 +1,5 @@
-"""The seven multi-objective problems of the PGMORL benchmark, one :class:`Problem` each.
+"""
+The seven multi-objective problems of the PGMORL benchmark, one :class:`Problem` each.
 
 A problem is pure data plus small functions of ``(model, data)``: how the policy observes the
 robot, which objectives one control step earns, and when an episode terminates.  The gymnasium
@@ -24,7 +25,8 @@ Data = mujoco.MjData
 
 @dataclass(frozen=True)
 class Problem:
-    """One benchmark problem.
+    """
+    One benchmark problem.
 
     ``progress`` is the position whose finite difference over ``dt`` is the speed objective
     (``qpos[0]``, the Ant torso's x/y, or Humanoid's centre of mass); ``objectives`` receives its
@@ -86,7 +88,8 @@ def observe_ant(model: Model, data: Data) -> np.ndarray:
 
 
 def observe_humanoid(model: Model, data: Data) -> np.ndarray:
-    """Humanoid's 376 entries; ``cfrc_ext`` is written as zeros.
+    """
+    Humanoid's 376 entries; ``cfrc_ext`` is written as zeros.
 
     Under MuJoCo 2 / mujoco-py ``cfrc_ext`` was never computed, so the original benchmark (and
     the statistics of its pretrained models) always saw zeros there (gym issue #1541).
@@ -104,8 +107,10 @@ def observe_humanoid(model: Model, data: Data) -> np.ndarray:
 
 
 def derive_observed(model: Model, data: Data) -> None:
-    """Recompute, for the current qpos/qvel/ctrl, what Humanoid's observation and speed read:
-    body positions and inertias, body velocities and actuator forces.
+    """
+    Recompute what Humanoid's observation and speed read, for the current qpos/qvel/ctrl.
+
+    That is body positions and inertias, body velocities and actuator forces.
 
     The same bits as a full ``mj_forward`` (tested), at 6.7 µs instead of 16.7 µs: only the
     stages those quantities depend on run (no collision, no constraint solver).  The next

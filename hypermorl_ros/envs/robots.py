@@ -1,4 +1,5 @@
-"""MuJoCo models of the seven PGMORL problems, built from gymnasium's bundled assets.
+"""
+MuJoCo models of the seven PGMORL problems, built from gymnasium's bundled assets.
 
 PGMORL shipped its own XML files (MuJoCo 2, partly ``coordinate="global"``) that current
 MuJoCo refuses to load.  Gymnasium ships local-coordinate versions of the same robots, so each
@@ -45,7 +46,8 @@ def swimmer_spec() -> mujoco.MjSpec:
 
 
 def half_cheetah_spec() -> mujoco.MjSpec:
-    """HalfCheetah: only the floor is larger (80 instead of 40); physics is gym's.
+    """
+    HalfCheetah: only the floor is larger (80 instead of 40); physics is gym's.
 
     gym's file scales the robot to 14 kg with the compiler's ``settotalmass``, which MuJoCo 4
     deprecates; :func:`_compiled` applies the same scaling with ``mj_setTotalmass`` instead.
@@ -57,7 +59,8 @@ def half_cheetah_spec() -> mujoco.MjSpec:
 
 
 def walker2d_spec() -> mujoco.MjSpec:
-    """Walker2d: joint damping 3 (gym 0.1), geom density 1500 (gym 1000), right foot friction 0.9.
+    """
+    Walker2d: joint damping 3 (gym 0.1), geom density 1500 (gym 1000), right foot friction 0.9.
 
     Gymnasium's v5 model gives both feet friction 1.9; PGMORL (like gym 0.15) has 0.9 on the right.
     """
@@ -125,7 +128,8 @@ def _compiled(robot: str) -> mujoco.MjModel:
 
 
 def build_model(robot: str) -> mujoco.MjModel:
-    """A fresh :class:`mujoco.MjModel` of one robot (``swimmer``, ``hopper``, ...).
+    """
+    Return a fresh :class:`mujoco.MjModel` of one robot (``swimmer``, ``hopper``, ...).
 
     The compiled model is cached and copied, so envs that change a model never affect others.
     """

@@ -1,4 +1,5 @@
-"""Evaluating a learned Pareto set: the preference grid, deterministic rollouts, HV, sparsity.
+"""
+Evaluating a learned Pareto set: the preference grid, deterministic rollouts, HV, sparsity.
 
 The default protocol is PGMORL's, as the paper uses it (paper §4.3): for each preference of a
 fixed grid (200 for two objectives, 406 for three) generate θ(ω) and run one episode with the
@@ -47,7 +48,8 @@ class RolloutResult:
 def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
                           obs_mean: np.ndarray, obs_var: np.ndarray, seed: int = 0,
                           gamma: float = 1.0) -> RolloutResult:
-    """One deterministic episode per θ, all in lockstep in this process.
+    """
+    One deterministic episode per θ, all in lockstep in this process.
 
     ``obs_mean``/``obs_var`` are one set of statistics ``(S,)`` or one per θ ``(P, S)`` (an
     archive of separately trained policies); ``gamma`` < 1 discounts the returns.
@@ -82,8 +84,11 @@ def _chunks(n: int, size: int) -> list[np.ndarray]:
 
 
 def evaluation_pool(workers: int | None = None) -> ProcessPoolExecutor:
-    """A pool of rollout workers; spawned, not forked, since the parent may hold torch threads
-    or a live rclpy context."""
+    """
+    Return a pool of rollout workers.
+
+    Spawned, not forked, since the parent may hold torch threads or a live rclpy context.
+    """
     return ProcessPoolExecutor(workers or os.cpu_count() or 1, mp_context=get_context("spawn"))
 
 
@@ -91,7 +96,8 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
                     obs_var: np.ndarray, seed: int = 0, workers: int | None = None,
                     progress: bool = False, pool: ProcessPoolExecutor | None = None,
                     gamma: float = 1.0) -> RolloutResult:
-    """Roll out every θ, split over ``workers`` processes (default: one per core).
+    """
+    Roll out every θ, split over ``workers`` processes (default: one per core).
 
     Pass a ``pool`` from :func:`evaluation_pool` to reuse its processes across calls.
     """
@@ -147,7 +153,8 @@ PROTOCOLS = {
 
 def front_report(objectives: np.ndarray, preferences: np.ndarray | None,
                  protocol: Protocol, ref_point: Iterable[float] | None = None) -> dict:
-    """The metrics of one evaluated set: HV, sparsity, EU, non-dominated count.
+    """
+    Return the metrics of one evaluated set: HV, sparsity, EU, non-dominated count.
 
     EU is the expected utility over ``preferences`` (the evaluation grid): the mean over ω of
     the best ω·f the set offers.  Without preferences (an archive of policies) it uses the grid
@@ -177,7 +184,8 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
                    progress: bool = False, pool: ProcessPoolExecutor | None = None,
                    protocol: str = "pgmorl", ref_point: Iterable[float] | None = None,
                    gamma: float | None = None) -> dict:
-    """Evaluate a model on the preference grid; the report ``hypermorl-evaluate`` writes.
+    """
+    Evaluate a model on the preference grid; the report ``hypermorl-evaluate`` writes.
 
     ``gamma`` overrides the protocol's discount (morl-baselines protocol only).
     """

@@ -1,4 +1,5 @@
-"""Import a checkpoint of the reference Hyper-MORL implementation into the project's format.
+"""
+Import a checkpoint of the reference Hyper-MORL implementation into the project's format.
 
 A reference checkpoint is a folder with ``policy.pt`` (a float64 state_dict of the whole
 HyperPolicy: ``target_policy.*`` and ``hypernet.*``), ``normalization.pkl`` (its pickled
@@ -84,7 +85,7 @@ def read_normalization(path: Path) -> dict[str, dict[str, np.ndarray]]:
 
 
 def read_env_name(folder: Path) -> str | None:
-    """The ``--env-name`` argument from ``args.txt`` (a Python list literal), if present."""
+    """Return the ``--env-name`` argument from ``args.txt`` (a Python list literal), if present."""
     args_file = folder / "args.txt"
     if not args_file.is_file():
         return None
@@ -170,14 +171,14 @@ def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORL
 
 
 def load_model(path: str | Path, env_id: str | None = None) -> HyperMORLModel:
-    """A model file, or a reference checkpoint folder imported on the fly."""
+    """Return a model file, or a reference checkpoint folder imported on the fly."""
     if is_reference_checkpoint(path):
         return import_reference(path, env_id)
     return HyperMORLModel.load(path, env_id)
 
 
 def load_model_or_fail(path, env_id: str | None = None):
-    """A model file, run folder or reference checkpoint, or a one-line error and exit 2."""
+    """Return a model file, run folder or reference checkpoint, or a one-line error and exit 2."""
     try:
         return load_model(path, env_id)
     except ModelFileError as exc:

@@ -1,4 +1,5 @@
-"""The measures of a learned Pareto front (paper §4.3): hypervolume, sparsity, expected utility.
+"""
+The measures of a learned Pareto front (paper §4.3): hypervolume, sparsity, expected utility.
 
 All maximise; the hypervolume's reference point defaults to 0, as PGMORL and the paper use it.
 """
@@ -13,7 +14,7 @@ import numpy as np
 
 
 def pareto_front(points: np.ndarray) -> np.ndarray:
-    """The non-dominated subset (maximisation) of finite points, duplicates kept once."""
+    """Return the non-dominated subset (maximisation) of finite points, duplicates kept once."""
     points = np.asarray(points, dtype=np.float64)
     points = points[np.isfinite(points).all(axis=1)]
     if len(points) == 0:
@@ -23,7 +24,8 @@ def pareto_front(points: np.ndarray) -> np.ndarray:
 
 
 def hypervolume(points: np.ndarray, ref: Iterable[float] | None = None) -> float:
-    """Exact HV (moocore's) of maximised ``points`` w.r.t. ``ref`` (default 0).
+    """
+    Exact HV (moocore's) of maximised ``points`` w.r.t. ``ref`` (default 0).
 
     Points with any objective below the reference are discarded (they add no volume), as
     PGMORL does for ref 0.  An empty set has HV 0, with a warning.
@@ -37,7 +39,8 @@ def hypervolume(points: np.ndarray, ref: Iterable[float] | None = None) -> float
 
 
 def sparsity(points: np.ndarray, ref: Iterable[float] | None = None) -> float:
-    """PGMORL's sparsity of the non-dominated set above ``ref``: mean squared gap per objective.
+    """
+    Return PGMORL's sparsity of the non-dominated set above ``ref``.
 
     ``1/(|P|-1) Σ_j Σ_i (P̃_j(i) − P̃_j(i+1))²`` with P̃_j objective j of the set, sorted.
     """

@@ -1,4 +1,5 @@
-"""``controller``: a preference-conditioned effort controller served from a Hyper-MORL model.
+"""
+``controller``: a preference-conditioned effort controller served from a Hyper-MORL model.
 
 Subscribes to ``preference`` (std_msgs/Float64MultiArray), ``joint_states`` and, for robots
 with a free root, ``odom`` (paired with the joint state of the same stamp).  Every new joint
@@ -151,8 +152,8 @@ class Controller(Node):
             self._setting_parameter = False
 
     def advance_ramp(self, stamp: float) -> None:
-        """Move a ramp on to its preference at ``stamp`` (s), that of the state about to be
-        acted on.
+        """
+        Move a ramp on to its preference at ``stamp`` (s), the state about to be acted on.
 
         Stamps, not the node clock: under sim time the /clock and /joint_states messages
         arrive in either order, which would make a lockstep run ramp differently each time.

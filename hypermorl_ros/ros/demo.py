@@ -1,4 +1,5 @@
-"""``demo``: preference-conditioned control end to end, in one command.
+"""
+``demo``: preference-conditioned control end to end, in one command.
 
     hypermorl-demo [--problem MO-Hopper-v2 | --model PATH] [--num-prefs 5] [--ramp-time 0.5]
                    [--real-time] [--out hypermorl_demo] [--no-gif] [--seed 0]
@@ -214,7 +215,8 @@ class Conductor:
 
 def episode_qpos(recording_path: Path, model: HyperMORLModel,
                  episodes: list[Episode]) -> tuple[list[np.ndarray], list[int], int]:
-    """Each episode's qpos rows, rebuilt from the recorded joint states (and odometry).
+    """
+    Each episode's qpos rows, rebuilt from the recorded joint states (and odometry).
 
     Returns the rows, each episode's length in control steps (from its sim-time span) and how
     many joint-state messages the recording holds.
@@ -248,7 +250,7 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
 
 def format_table(names: list[str], episodes: list[Episode], predicted: np.ndarray,
                  lengths: list[int]) -> str:
-    """A Markdown table: preference, achieved and predicted objectives, relative gap."""
+    """Return a Markdown table: preference, achieved and predicted objectives, relative gap."""
     header = (["#", "preference"] + [f"{n} achieved" for n in names]
               + [f"{n} predicted" for n in names] + ["gap", "steps"])
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

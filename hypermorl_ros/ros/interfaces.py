@@ -1,4 +1,5 @@
-"""The ROS interface of the package in one place: names, QoS profiles, message helpers.
+"""
+The ROS interface of the package in one place: names, QoS profiles, message helpers.
 
 Topic, service and node names are relative, so ``--ros-args -r __ns:=/robot1`` moves a bridge
 and controller pair as a whole, and two robots share a domain in two namespaces.  They follow
@@ -56,8 +57,12 @@ Root = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 def odometry_message(root: Root, stamp: Time, child_frame: str) -> Odometry:
-    """REP-105 odometry of a free root: (position, quaternion xyzw, body-frame linear and
-    angular velocity), as :meth:`JointMap.odometry` gives them."""
+    """
+    Return REP-105 odometry of a free root.
+
+    ``root`` is (position, quaternion xyzw, body-frame linear and angular velocity), as
+    :meth:`JointMap.odometry` gives them.
+    """
     position, quat, linear, angular = root
     msg = Odometry()
     msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, "odom", child_frame
@@ -71,7 +76,7 @@ def odometry_message(root: Root, stamp: Time, child_frame: str) -> Odometry:
 
 
 def root_from_odometry(msg: Odometry) -> Root:
-    """The inverse of :func:`odometry_message`."""
+    """Return the inverse of :func:`odometry_message`."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
     return (np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]),

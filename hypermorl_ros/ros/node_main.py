@@ -13,7 +13,8 @@ from rclpy.node import Node
 
 def run_node(factory: Callable[..., Node], name: str, description: str,
              args: list[str] | None = None) -> int:
-    """Spin ``factory()`` until Ctrl-C or shutdown; a bad parameter is a one-line error.
+    """
+    Spin ``factory()`` until Ctrl-C or shutdown; a bad parameter is a one-line error.
 
     ``--ros-args ...`` (parameters, ``--params-file``, remaps) go to rclpy as usual.
     """

@@ -1,4 +1,5 @@
-"""``replay``: play an MCAP recording back onto ROS topics, or summarise it.
+"""
+``replay``: play an MCAP recording back onto ROS topics, or summarise it.
 
     replay FILE [--rate R] [--loop] [--topics T ...] [--clock] [--wait S]
     replay FILE --info

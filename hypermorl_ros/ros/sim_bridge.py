@@ -1,4 +1,5 @@
-"""``sim_bridge``: one of the seven problems in MuJoCo, behind ros2_control's topic conventions.
+"""
+``sim_bridge``: one of the seven problems in MuJoCo, behind ros2_control's topic conventions.
 
 Publishes ``joint_states`` (every named 1-DoF joint: position, velocity, applied actuator
 effort), ``odom`` (the free root body of Ant and Humanoid, REP-105), ``clock`` (sim time,
@@ -39,7 +40,7 @@ from hypermorl_ros.serving.joints import JointMap
 
 
 def objectives_message(values: np.ndarray, names: list[str]) -> Float64MultiArray:
-    """A reward vector with the objective names in its layout (one dimension, label = names)."""
+    """Return a reward vector message, the objective names as its one dimension's label."""
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=",".join(names), size=len(values),
                                           stride=len(values))]
@@ -126,8 +127,11 @@ class SimBridge(Node):
         self.publish_state()
 
     def advance(self, command: np.ndarray) -> None:
-        """One control step with ``command``; publishes its objectives and the new state
-        (``publish_state`` advances ``/clock``)."""
+        """
+        Run one control step with ``command``; publish its objectives and the new state.
+
+        (``publish_state`` advances the clock.)
+        """
         _, objectives, terminated, truncated, _ = self.env.step(command)
         self.sim_time_ns += self.dt_ns
         self.episode_return += objectives

@@ -1,4 +1,5 @@
-"""How a problem's MuJoCo state travels over ROS: joint states, odometry and effort commands.
+"""
+How a problem's MuJoCo state travels over ROS: joint states, odometry and effort commands.
 
 The sim bridge publishes every named 1-DoF joint (slide or hinge) on ``/joint_states`` with its
 position, velocity and the actuator effort applied to it, and the free root body of Ant and
@@ -80,7 +81,8 @@ class JointMap:
 
     def load(self, model: mujoco.MjModel, data: mujoco.MjData, names: list[str],
              positions, velocities, efforts, odometry=None, forward: bool = True) -> None:
-        """Write a joint-state message (and odometry) into ``data``; ``mj_forward`` if asked.
+        """
+        Write a joint-state message (and odometry) into ``data``; ``mj_forward`` if asked.
 
         Joints are matched by name, in any order; every joint of the model must be present
         and finite.  Efforts become the actuator controls (effort / gear), which is what the
@@ -129,8 +131,12 @@ class JointMap:
 
 
 def _rotation(quat_wxyz: np.ndarray) -> np.ndarray:
-    """The body-to-world rotation of a root quaternion, normalized first: a reset adds noise
-    to the quaternion itself, and an unnormalized one would not rotate back what it rotated."""
+    """
+    Return the body-to-world rotation of a root quaternion, normalized first.
+
+    A reset adds noise to the quaternion itself, and an unnormalized one would not rotate back
+    what it rotated.
+    """
     unit = np.array(quat_wxyz, dtype=np.float64)
     mujoco.mju_normalize4(unit)
     rotation = np.zeros(9)

@@ -1,4 +1,5 @@
-"""Serving a learned Pareto set: preference in, policy out, joint states in, efforts out.
+"""
+Serving a learned Pareto set: preference in, policy out, joint states in, efforts out.
 
 :class:`PolicyServer` is the controller without ROS: it validates preferences, generates
 θ(ω) once per preference (not per step), rebuilds the policy observation from joint states with
@@ -24,7 +25,7 @@ class PreferenceError(ValueError):
 
 
 def validate_preference(values, obj_dim: int) -> np.ndarray:
-    """A preference normalized to sum 1, or :class:`PreferenceError` saying what is wrong."""
+    """Return a preference normalized to sum 1, or raise :class:`PreferenceError` saying why."""
     try:
         w = np.asarray(values, dtype=np.float64).ravel()
     except (TypeError, ValueError):
@@ -67,7 +68,8 @@ class PolicyServer:
         return self.problem.observe(self.mj_model, self.mj_data)
 
     def act(self, names, positions, velocities, efforts, odometry=None) -> np.ndarray:
-        """Efforts for one joint state (the deterministic action), clamped as the env clamps.
+        """
+        Efforts for one joint state (the deterministic action), clamped as the env clamps.
 
         Raises :class:`StateError` for a state that cannot be used; never returns non-finite
         values (a non-finite policy output becomes zeros).

@@ -17,10 +17,10 @@ def shipped_model_path(problem: str) -> Path | None:
 
 
 def shipped_problems() -> list[str]:
-    """The problems this installation ships a model for, in name order."""
+    """Return the problems this installation ships a model for, in name order."""
     return sorted(path.parent.name for path in MODELS.glob(f"*/{MODEL_FILENAME}"))
 
 
 def default_model_path() -> Path | None:
-    """The model the controller and the demo load when given none (None if not installed)."""
+    """Return the model the controller and the demo load when given none (or None)."""
     return shipped_model_path(DEFAULT_PROBLEM)

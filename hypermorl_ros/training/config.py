@@ -1,4 +1,5 @@
-"""Every training option, loadable from YAML, with the paper's defaults.
+"""
+Every training option, loadable from YAML, with the paper's defaults.
 
 The Hyper-MORL settings are the paper's (§4.1 and Algorithm 1); the PPO settings are the
 reference implementation's.
@@ -164,7 +165,8 @@ def load_config(path: str | os.PathLike) -> TrainConfig:
 
 
 def default_config_path(env_id: str) -> Path | None:
-    """``config/train/<problem>.yaml`` for a benchmark problem, wherever the package lives.
+    """
+    ``config/train/<problem>.yaml`` for a benchmark problem, wherever the package lives.
 
     Looked up in the install prefix's share folder (pip, colcon) and next to the sources (an
     editable install or a checkout).

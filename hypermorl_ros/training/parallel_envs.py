@@ -1,4 +1,5 @@
-"""Many envs stepped in worker processes: one batch of actions in, one batch of results out.
+"""
+Many envs stepped in worker processes: one batch of actions in, one batch of results out.
 
 The trainer keeps every env of an iteration (K preferences x E envs) in one flat batch so that
 the policy forward is one batched call; the envs themselves are split over ``num_workers``
@@ -67,7 +68,8 @@ def _worker(conn: Connection, env_id: str, seeds: list[int]) -> None:
 
 
 class ParallelEnvs:
-    """``num_envs`` copies of one env, stepped in ``num_workers`` processes (0: one per core).
+    """
+    ``num_envs`` copies of one env, stepped in ``num_workers`` processes (0: one per core).
 
     Env i is seeded with ``seed + i`` (only Humanoid's reset noise uses it).
     """

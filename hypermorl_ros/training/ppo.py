@@ -1,4 +1,5 @@
-"""One PPO update of a parameter generator over K preferences (paper §3.3, Algorithm 1).
+"""
+One PPO update of a parameter generator over K preferences (paper §3.3, Algorithm 1).
 
 The generator maps preferences to policy parameter vectors: in the warm-up stage it is a single
 learnable θ shared by the one (equal) preference, in the Pareto-set-learning stage it is the
@@ -45,7 +46,8 @@ class Batch:
 
 def scalarized_batch(rollout: Rollout, returns: torch.Tensor, preferences: torch.Tensor,
                      obj_var: torch.Tensor) -> Batch:
-    """Linear scalarization in raw reward units, normalized jointly over the K preferences.
+    """
+    Linear scalarization in raw reward units, normalized jointly over the K preferences.
 
     Returns and values are in scaled units; multiplying by ``sqrt(obj_var + 1e-8)`` undoes the
     reward scaling so that ω weighs the objectives as the user means them.
@@ -75,7 +77,8 @@ class UpdateStats:
 def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, clip: float,
                value_coef: float, entropy_coef: float
                ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """Each preference's PPO loss ``(K,)`` on its own minibatch (tensors shaped (K, b, ...)).
+    """
+    Each preference's PPO loss ``(K,)`` on its own minibatch (tensors shaped (K, b, ...)).
 
     ``L = −mean(min(ρÂ, clip(ρ)Â)) + value_coef · 0.5·mean(max((V−R)², (V_clip−R)²))``, with the
     value loss averaged over samples and objectives, in scaled reward units.

@@ -1,4 +1,5 @@
-"""Collecting on-policy rollouts for K preferences at once, and their GAE returns.
+"""
+Collecting on-policy rollouts for K preferences at once, and their GAE returns.
 
 One :class:`RolloutCollector` owns the envs of every preference slot (K x E of them, stepped by
 :class:`ParallelEnvs`) and the normalization shared by all preferences: the running statistics
@@ -36,7 +37,8 @@ class Rollout:
 
 
 def compute_returns(rollout: Rollout, gamma: float, gae_lambda: float) -> torch.Tensor:
-    """Per-objective GAE returns ``(T, K, E, m)`` with the reference's time-limit handling.
+    """
+    Per-objective GAE returns ``(T, K, E, m)`` with the reference's time-limit handling.
 
     A step that ended in a time-limit truncation gets advantage 0 (its return is its own value):
     the reference's ``use_proper_time_limits`` rule, which neither bootstraps nor penalises it.

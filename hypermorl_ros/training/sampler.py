@@ -1,4 +1,5 @@
-"""The stratified preference sampler of Hyper-MORL's Pareto-set-learning stage (paper §3.3).
+"""
+The stratified preference sampler of Hyper-MORL's Pareto-set-learning stage (paper §3.3).
 
 Each iteration draws one preference per cell of the simplex grid with step 1/k, so the K
 preferences cover the whole simplex while still varying from one iteration to the next:
@@ -32,7 +33,7 @@ def _project_to_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
 
 
 def project_to_simplex_edge(x: np.ndarray) -> np.ndarray:
-    """The nearest point of the simplex's edges (segments between two vertices) to ``x``."""
+    """Return the nearest point of the simplex's edges (segments between two vertices) to ``x``."""
     vertices = np.eye(len(x))
     candidates = [_project_to_segment(x, vertices[i], vertices[j])
                   for i, j in itertools.combinations(range(len(x)), 2)]

@@ -1,4 +1,5 @@
-"""The Hyper-MORL training loop: warm-up, Bias-HyperInit, Pareto-set learning.
+"""
+The Hyper-MORL training loop: warm-up, Bias-HyperInit, Pareto-set learning.
 
 Paper §3.3, Algorithm 1.
 
@@ -81,7 +82,8 @@ def describe_env(env_id: str) -> EnvInfo:
 
 
 class Trainer:
-    """One training run writing into ``out_dir``.
+    """
+    One training run writing into ``out_dir``.
 
     ``on_iteration`` (optional) is called with each log row, e.g. to drive a progress bar.
     """
@@ -214,8 +216,12 @@ class Trainer:
                                 fused=True)
 
     def _warmup_lr(self, iteration: int) -> float:
-        """The reference sets lr after each update to lr0·(1 − (it−1)/W), so iteration it runs
-        with lr0·(1 − (it−2)/W) from the second iteration on."""
+        """
+        Return the learning rate of warm-up iteration ``iteration``, as the reference's.
+
+        The reference sets lr after each update to lr0·(1 − (it−1)/W), so iteration it runs
+        with lr0·(1 − (it−2)/W) from the second iteration on.
+        """
         return self.config.warmup_lr * (1.0 - max(iteration - 2, 0) / self.warmup_iterations)
 
     def _equal_preference(self) -> torch.Tensor:
@@ -249,7 +255,7 @@ class Trainer:
     # -- the model, evaluation and logs -----------------------------------------------------
 
     def model(self) -> HyperMORLModel:
-        """The current hypernet as a model file object (a warm-up policy has W = 0)."""
+        """Return the current hypernet as a model file object (a warm-up policy has W = 0)."""
         if isinstance(self.theta_net, Hypernet):
             hypernet = self.theta_net
         else:
@@ -266,8 +272,12 @@ class Trainer:
             training_config=self.config.to_dict())
 
     def _evaluation_due(self) -> bool:
-        """At PSL iteration 0, every eval_interval iterations and at the end, once each
-        (also after a resume that interrupted an evaluation)."""
+        """
+        Tell whether an HV evaluation is due now.
+
+        At PSL iteration 0, every eval_interval iterations and at the end, once each (also
+        after a resume that interrupted an evaluation).
+        """
         periodic = self.iteration % self.config.eval_interval == 0
         return ((periodic or self.iteration == self.psl_iterations)
                 and self.evaluated_at != self.iteration)
@@ -287,7 +297,7 @@ class Trainer:
         self._save_checkpoint()
 
     def _log_warmup_evaluation(self) -> None:
-        """A deterministic equal-preference episode, as the reference logs during warm-up."""
+        """Run a deterministic equal-preference episode, as the reference logs in the warm-up."""
         theta = self.theta_net(self._equal_preference()).detach().numpy()
         result = rollout_deterministic(self.env.env_id, self.layout, theta, self.obs_rms.mean,
                                        self.obs_rms.var, self.config.seed)
@@ -404,14 +414,18 @@ class Trainer:
 
 
 def _update_threads() -> int:
-    """Threads for the PPO update: up to 2, but never more than the cores this process may
-    run on (read each time, so ``taskset`` takes effect on a running trainer).  More threads
-    than cores makes torch's spinning OpenMP threads wait on each other, many times slower."""
+    """
+    Return the number of threads for the PPO update.
+
+    Up to 2, but never more than the cores this process may run on (read each time, so
+    ``taskset`` takes effect on a running trainer).  More threads than cores makes torch's
+    spinning OpenMP threads wait on each other, many times slower.
+    """
     return max(1, min(2, len(os.sched_getaffinity(0))))
 
 
 def _vector(values: np.ndarray) -> str:
-    """A vector as one CSV cell: space-separated numbers."""
+    """Return a vector as one CSV cell: space-separated numbers."""
     return " ".join(f"{x:.6g}" for x in values)
 
 

@@ -1,4 +1,5 @@
-"""A model before any training: the shape of a problem's real model, no skill.
+"""
+A model before any training: the shape of a problem's real model, no skill.
 
 Serving, recording and their benchmarks depend on a model's size and on θ changing with ω, not
 on what it learned: this gives them one, in the model file format, for any of the seven

@@ -1,4 +1,5 @@
-"""Reading MCAP recordings, including ones cut short by a crash (no summary, truncated tail).
+"""
+Reading MCAP recordings, including ones cut short by a crash (no summary, truncated tail).
 
 :func:`read_messages` walks the file's records in order with mcap's stream reader, so it needs
 neither the summary nor the footer; a truncated last chunk ends the iteration and is reported

@@ -1,4 +1,5 @@
-"""Full ``ros2msg`` message definitions and RIHS01 type hashes, as rosbag2 writes them to MCAP.
+"""
+Full ``ros2msg`` message definitions and RIHS01 type hashes, as rosbag2 writes them to MCAP.
 
 A definition is the type's ``.msg`` text followed, for every type it uses (recursively), by a
 line of 80 ``=``, ``MSG: pkg/Type`` and that type's text.  The texts and hashes come from the
@@ -90,7 +91,7 @@ def type_name_of(message_class) -> str:
 
 
 def message_class(type_name: str):
-    """The rclpy message class of ``pkg/msg/Type``."""
+    """Return the rclpy message class of ``pkg/msg/Type``."""
     import importlib
 
     package, name = _split(type_name)

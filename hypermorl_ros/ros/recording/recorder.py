@@ -1,4 +1,5 @@
-"""Recording serialized ROS messages to MCAP with rosbag2's layout.
+"""
+Recording serialized ROS messages to MCAP with rosbag2's layout.
 
 Layout (what ``ros2 bag record -s mcap`` writes): profile ``ros2``; one ``ros2msg`` schema per
 type holding the full definition; ``cdr`` channels whose metadata carries
@@ -70,7 +71,7 @@ def qos_yaml(qos: QoSProfile) -> str:
 
 
 def recording_path(target: str | os.PathLike) -> Path:
-    """A file path for ``record``: a ``.mcap`` path as given, a directory gets a stamped file."""
+    """Return the file for ``record``: a ``.mcap`` path as given, else a stamped file in it."""
     target = Path(target)
     if target.suffix == ".mcap":
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -140,7 +141,8 @@ class McapRecorder:
 
 
 class _SequenceGaps:
-    """Counts messages missing from one topic's stream(s) of publisher sequence numbers.
+    """
+    Counts messages missing from one topic's stream(s) of publisher sequence numbers.
 
     The message info names no publisher, so each message continues the stream it follows by
     one; otherwise the stream just below it (a gap), or a new one (a new publisher).

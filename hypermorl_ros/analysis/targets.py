@@ -1,0 +1,153 @@
+"""
+Target queries: which preference gives the behaviour a user asks for.
+
+A learned Pareto set answers "at least this speed, and then as much jump height as possible"
+by a search over preferences: the model is evaluated once on a dense grid (2,000 preferences
+for two objectives, 2,016 for three), the result is cached beside the model, and a query picks
+the grid point that satisfies every constraint and maximises the chosen objective.  When no
+point satisfies them all, the answer is "infeasible" with the point closest to feasible (the
+smallest constraint violation, each measured in units of its objective's range on the front).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hypermorl_ros.core.model_file import MODEL_FILENAME, atomic_write_bytes, file_sha256
+from hypermorl_ros.core.preferences import grid_size
+from hypermorl_ros.evaluation.evaluate import evaluate_model
+from hypermorl_ros.evaluation.importer import load_model
+
+# Two objectives: 2,000 points (k = 1999); three: the first grid with at least 2,000 (k = 62).
+DENSE_SIZE = {2: 2000, 3: grid_size(3, 62)}
+CACHE_NAME = "dense_front.json"
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """A bound on one objective: ``min <= value <= max`` (either may be None)."""
+
+    objective: str
+    min: float | None = None
+    max: float | None = None
+
+
+@dataclass(frozen=True)
+class TargetAnswer:
+    """The chosen grid point: its preference, the objectives the model achieves there."""
+
+    preference: list[float]
+    predicted: dict[str, float]
+    feasible: bool
+
+    def to_dict(self) -> dict:
+        return {"preference": self.preference, "predicted": self.predicted,
+                "feasible": self.feasible}
+
+
+def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
+                workers: int | None = None, progress: bool = False,
+                cache_dir: str | os.PathLike | None = None) -> dict:
+    """
+    Return the model's evaluation on the dense grid, from the cache when it is there.
+
+    The cache is ``dense_front.json`` beside the model file, or in ``cache_dir`` (default
+    ``~/.cache/hypermorl_ros``) when that folder cannot be written (a shipped model inside a
+    read-only install).  It is keyed by the model file's SHA-256, so a retrained model is
+    evaluated afresh.  ``num_prefs`` overrides the grid size (default :data:`DENSE_SIZE`).
+    """
+    path = Path(model_path)
+    model_file = path / MODEL_FILENAME if path.is_dir() else path
+    identity = file_sha256(model_file)
+    fallback = Path(cache_dir or Path.home() / ".cache" / "hypermorl_ros")
+    candidates = [model_file.parent / CACHE_NAME, fallback / f"{identity}.json"]
+    model = load_model(model_file)
+    size = num_prefs or DENSE_SIZE[model.obj_dim]
+    for candidate in candidates:
+        cached = _read_cache(candidate, identity, size)
+        if cached is not None:
+            return cached
+    report = evaluate_model(model, num_prefs=size, workers=workers, progress=progress)
+    report["model_sha256"] = identity
+    data = json.dumps(report).encode()
+    for candidate in candidates:
+        try:
+            candidate.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(candidate, data)
+            break
+        except OSError:
+            continue
+    return report
+
+
+def _read_cache(path: Path, identity: str, size: int) -> dict | None:
+    try:
+        report = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if report.get("model_sha256") != identity or report.get("num_prefs") != size:
+        return None
+    return report
+
+
+def parse_bound(text: str) -> tuple[str, float]:
+    """Parse ``name=value`` (the CLI's ``--min speed=3000``); raise ValueError saying why."""
+    name, sep, value = text.rpartition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not sep or not name.strip() or not math.isfinite(number):
+        raise ValueError(f"{text!r} is not NAME=NUMBER (e.g. speed=3000)")
+    return name.strip(), number
+
+
+def best_preference(front: dict, constraints: list[Constraint],
+                    maximize: str | None = None) -> TargetAnswer:
+    """
+    Answer a target query on an evaluated front (a ``hypermorl-evaluate`` report).
+
+    Feasible: of the points that satisfy every constraint, the one with the largest
+    ``maximize`` objective (without one, the first in grid order).  Infeasible: the point
+    with the smallest violation.
+    """
+    names = list(front["objective_names"])
+    objectives = np.asarray(front["objectives"], dtype=np.float64)
+    preferences = np.asarray(front["preferences"], dtype=np.float64)
+    index = {name: i for i, name in enumerate(names)}
+    for name in [c.objective for c in constraints] + ([maximize] if maximize else []):
+        if name not in index:
+            raise ValueError(f"unknown objective {name!r}; this model has "
+                             + ", ".join(repr(n) for n in names))
+    for c in constraints:
+        if c.min is None and c.max is None:
+            raise ValueError(f"constraint on {c.objective!r} has neither min nor max")
+        if c.min is not None and c.max is not None and c.min > c.max:
+            raise ValueError(f"constraint on {c.objective!r}: min {c.min:g} > max {c.max:g}")
+    scale = np.ptp(objectives, axis=0)
+    scale[scale == 0] = 1.0
+    violation = np.zeros(len(objectives))
+    for c in constraints:
+        column = objectives[:, index[c.objective]]
+        if c.min is not None:
+            violation += np.maximum(c.min - column, 0.0) / scale[index[c.objective]]
+        if c.max is not None:
+            violation += np.maximum(column - c.max, 0.0) / scale[index[c.objective]]
+    feasible = violation == 0
+    if feasible.any():
+        candidates = np.flatnonzero(feasible)
+        if maximize is not None:
+            best = candidates[np.argmax(objectives[candidates, index[maximize]])]
+        else:
+            best = candidates[0]
+    else:
+        best = int(np.argmin(violation))
+    return TargetAnswer([float(w) for w in preferences[best]],
+                        {name: float(objectives[best, i]) for i, name in enumerate(names)},
+                        bool(feasible.any()))

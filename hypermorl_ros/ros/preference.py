@@ -1,0 +1,98 @@
+"""
+``hypermorl-preference``: set a running controller's preference from the command line.
+
+    hypermorl-preference 0.8 0.2
+    hypermorl-preference 0.2 0.3 0.5 --ns /r1 --timeout 10
+
+Publishes the preference once on ``preference`` (in the namespace ``--ns``) and waits until
+the controller's latched ``controller/active_preference`` shows it (the preference
+normalized to sum 1).  Exits 0 then, or 1 with a one-line message when no controller
+confirms within ``--timeout`` seconds (none running in this ROS domain and namespace, or one
+that rejected the preference: its log says why).  For users without the ``ros2`` CLI:
+``ros2 topic pub --once preference std_msgs/msg/Float64MultiArray "{data: [0.8, 0.2]}"``
+does the same but cannot tell whether it took effect.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.ros.interfaces import ACTIVE_PREFERENCE, LATCHED_QOS, PREFERENCE, STATE_QOS
+from hypermorl_ros.serving.policy_server import PreferenceError, validate_preference
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hypermorl-preference", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("weights", nargs="+", help="the preference ω, one weight per objective")
+    parser.add_argument("--ns", default="", help="the controller's namespace (e.g. /r1)")
+    parser.add_argument("--timeout", type=float, default=10.0,
+                        help="seconds to wait for the controller to confirm")
+    return parser
+
+
+def set_preference(weights: np.ndarray, namespace: str, timeout: float) -> np.ndarray | None:
+    """Publish ``weights`` and return the active preference once it matches, else None."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("preference_cli", namespace=namespace or "/", context=context,
+                             start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    active: list[np.ndarray] = []
+    node.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE,
+                             lambda msg: active.append(np.array(msg.data)), LATCHED_QOS)
+    publisher = node.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
+    target = weights / weights.sum()
+    deadline = time.monotonic() + timeout
+    published = False
+    try:
+        while time.monotonic() < deadline:
+            if not published and publisher.get_subscription_count() > 0:
+                publisher.publish(Float64MultiArray(data=[float(w) for w in weights]))
+                published = True
+            executor.spin_once(timeout_sec=0.05)
+            if published and active and active[-1].shape == target.shape \
+                    and np.allclose(active[-1], target, rtol=0, atol=1e-12):
+                return active[-1]
+        return None
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    try:
+        weights = np.array([float(w) for w in args.weights])
+        validate_preference(weights, len(weights))
+    except ValueError as exc:  # PreferenceError included
+        reason = str(exc) if isinstance(exc, PreferenceError) else "not a list of numbers"
+        fail(f"invalid preference {' '.join(args.weights)}: {reason}")
+    try:
+        active = set_preference(weights, args.ns, args.timeout)
+    except KeyboardInterrupt:
+        return 130
+    if active is None:
+        where = f"namespace {args.ns}" if args.ns else "the root namespace"
+        print(f"error: no controller in {where} confirmed the preference within "
+              f"{args.timeout:g} s (is one running in this ROS_DOMAIN_ID, for "
+              f"{len(weights)} objectives?)", file=sys.stderr)
+        return 1
+    print("active preference: (" + ", ".join(f"{w:.4f}" for w in active) + ")")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
