@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
-from hypermorl_ros.evaluation.evaluate import evaluate_model
-from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.analysis.targets import CACHE_NAME, DENSE_SIZE
+from hypermorl_ros.core.model_file import HyperMORLModel, file_sha256
+from hypermorl_ros.evaluation.evaluate import evaluate_model, evaluate_thetas
 from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path, shipped_model_path,
                                    shipped_problems)
 
@@ -47,3 +49,18 @@ def test_shipped_model_reproduces_its_results(problem: str) -> None:
     assert {"cpu", "numpy_simd", "torch_cpu_capability", "mkl", "torch", "numpy",
             "mujoco"} <= set(published["platform"])
     assert model.training_config["total_steps"] >= 12_000_000
+
+
+@pytest.mark.parametrize("problem", SHIPPED)
+def test_shipped_dense_front_is_the_models(problem: str) -> None:
+    """The cached dense front ``hypermorl-query`` answers from is this model's, bit for bit."""
+    path = shipped_model_path(problem)
+    front = json.loads((path.parent / CACHE_NAME).read_text())
+    assert front["model_sha256"] == file_sha256(path)
+    model = HyperMORLModel.load(path)
+    assert front["num_prefs"] == DENSE_SIZE[model.obj_dim] == len(front["objectives"])
+    rows = np.linspace(0, front["num_prefs"] - 1, 5).astype(int)
+    prefs = np.array(front["preferences"])[rows]
+    result = evaluate_thetas(problem, model.layout, model.generate(prefs), model.obs_mean,
+                             model.obs_var, workers=1)
+    assert result.objectives.tolist() == [front["objectives"][i] for i in rows]
