@@ -1,4 +1,4 @@
-"""Target queries (``hypermorl-query``) and setting a live preference (``hypermorl-preference``)."""
+"""Target queries (``hypermorl-query``) and setting a live preference from the CLI."""
 
 from __future__ import annotations
 
