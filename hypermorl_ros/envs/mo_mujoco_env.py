@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from hypermorl_ros.envs.robots import build_model
-from hypermorl_ros.envs.problems import PROBLEMS, Problem, derive_observed
+from hypermorl_ros.envs.problems import PROBLEMS, Problem, begin_step, end_step, reset_state
 
 
 class MOMujocoEnv(gymnasium.Env):
@@ -52,26 +52,14 @@ class MOMujocoEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        mujoco.mj_resetData(self.model, self.data)
-        noise = self.problem.reset_noise
-        if noise > 0.0:
-            self.data.qpos[:] += self.np_random.uniform(-noise, noise, self.model.nq)
-            self.data.qvel[:] = self.np_random.uniform(-noise, noise, self.model.nv)
-        mujoco.mj_forward(self.model, self.data)
-        return self.problem.observe(self.model, self.data), {}
+        return reset_state(self.problem, self.model, self.data, self.np_random), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, bool, dict]:
-        action = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
-        if self.problem.clip_action:  # (minimum/maximum: faster than np.clip on 3-vectors)
-            action = np.minimum(np.maximum(action, self._ctrl_low), self._ctrl_high)
-        before = self.problem.progress(self.model, self.data)
-        self.data.ctrl[:] = action
+        action, before = begin_step(self.problem, self.model, self.data, action,
+                                    self._ctrl_low, self._ctrl_high)
         mujoco.mj_step(self.model, self.data, nstep=self.problem.frame_skip)
-        if self.problem.observe_needs_forward:  # derived quantities of this state, not the last
-            derive_observed(self.model, self.data)
-        objectives = self.problem.objectives(self.model, self.data, before, action, self.dt)
-        terminated = bool(self.problem.terminated(self.model, self.data))
-        obs = self.problem.observe(self.model, self.data)
+        obs, objectives, terminated = end_step(self.problem, self.model, self.data, before,
+                                               action, self.dt)
         return obs, objectives, terminated, False, {"obj": objectives}
 
     def render(self) -> np.ndarray | None:

@@ -124,6 +124,47 @@ def derive_observed(model: Model, data: Data) -> None:
     mujoco.mj_fwdActuation(model, data)
 
 
+# ---------------------------------------------------------------------------------------------
+# One control step, around the physics: what the env and the batched simulator both run.
+
+
+def reset_state(problem: Problem, model: Model, data: Data,
+                rng: np.random.Generator) -> np.ndarray:
+    """Start an episode in ``data`` (noise from ``rng``, Humanoid only); return its observation."""
+    mujoco.mj_resetData(model, data)
+    noise = problem.reset_noise
+    if noise > 0.0:
+        data.qpos[:] += rng.uniform(-noise, noise, model.nq)
+        data.qvel[:] = rng.uniform(-noise, noise, model.nv)
+    mujoco.mj_forward(model, data)
+    return problem.observe(model, data)
+
+
+def begin_step(problem: Problem, model: Model, data: Data, action: np.ndarray,
+               low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Apply ``action`` as the control; return (the action as applied, ``progress`` before).
+
+    The action is clamped to ``[low, high]`` where the problem clamps (all but Humanoid).
+    """
+    action = np.asarray(action, dtype=np.float64).reshape(low.shape)
+    if problem.clip_action:  # (minimum/maximum: faster than np.clip on 3-vectors)
+        action = np.minimum(np.maximum(action, low), high)
+    before = problem.progress(model, data)
+    data.ctrl[:] = action
+    return action, before
+
+
+def end_step(problem: Problem, model: Model, data: Data, before: np.ndarray,
+             action: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Return (observation, objective vector, terminated) once the physics has stepped."""
+    if problem.observe_needs_forward:  # derived quantities of this state, not the last
+        derive_observed(model, data)
+    objectives = problem.objectives(model, data, before, action, dt)
+    return (problem.observe(model, data), objectives,
+            bool(problem.terminated(model, data)))
+
+
 # The discount of the benchmark's returns (paper Table 2): PPO's γ, and the γ of the
 # MORL-Baselines evaluation protocol.
 DISCOUNT = 0.995

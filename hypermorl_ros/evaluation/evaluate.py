@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
-from hypermorl_ros.envs import make_env
+from hypermorl_ros.envs.batched import BatchedSimulator
 from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.evaluation.metrics import expected_utility, hypervolume, pareto_front, sparsity
 from hypermorl_ros.core.normalization import normalize_observation
@@ -55,8 +55,9 @@ def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
     archive of separately trained policies); ``gamma`` < 1 discounts the returns.
     """
     count = len(thetas)
-    envs = [make_env(env_id) for _ in range(count)]
-    obs = np.stack([env.reset(seed=seed)[0] for env in envs]).astype(np.float64)
+    # One thread: the evaluation's worker processes already use every core.
+    sim = BatchedSimulator(env_id, count, num_threads=1)
+    obs = np.stack([sim.reset(i, seed=seed) for i in range(count)])
     mean = np.broadcast_to(np.asarray(obs_mean, dtype=np.float64), obs.shape)
     var = np.broadcast_to(np.asarray(obs_var, dtype=np.float64), obs.shape)
     actor = DeterministicActor(layout, thetas)
@@ -67,15 +68,12 @@ def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
         # Every row is computed, finished episodes too: rows never mix, and one full-size
         # forward is cheaper than gathering the live rows' weights every step.
         actions = actor(normalize_observation(obs, mean, var))
-        for i in np.flatnonzero(alive):
-            o, reward, terminated, truncated, _ = envs[i].step(actions[i])
-            obs[i] = o
-            totals[i] += gamma ** lengths[i] * np.asarray(reward)
-            lengths[i] += 1
-            if terminated or truncated:
-                alive[i] = False
-    for env in envs:
-        env.close()
+        step_obs, rewards, terminated, truncated = sim.step(actions, alive)
+        obs[alive] = step_obs[alive]
+        totals[alive] += (gamma ** lengths[alive])[:, None] * rewards[alive]
+        lengths[alive] += 1
+        alive &= ~(terminated | truncated)
+    sim.close()
     return RolloutResult(totals, lengths)
 
 

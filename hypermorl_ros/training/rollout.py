@@ -80,8 +80,7 @@ class RolloutCollector:
         self.layout, self.num_steps = layout, num_steps
         self.num_slots, self.envs_per_slot = num_slots, envs_per_slot
         self.num_envs = num_slots * envs_per_slot
-        self.envs = ParallelEnvs(env_id, self.num_envs, layout.obs_dim, layout.obj_dim,
-                                 layout.act_dim, seed, num_workers)
+        self.envs = ParallelEnvs(env_id, self.num_envs, seed, num_workers)
         self.obs_rms = RunningMeanStd((layout.obs_dim,))
         self.rewards = RewardScaler(self.num_envs, layout.obj_dim, gamma, reward_clip)
         self._raw_obs = self.envs.reset()  # also waits until every worker is up

@@ -1,0 +1,94 @@
+"""
+Many copies of one problem, stepped together: the physics in C threads, the rest shared.
+
+The gym env spends most of a step outside MuJoCo (the wrapper chain, argument checks), and a
+list of envs steps one after the other.  :class:`BatchedSimulator` keeps one ``MjData`` per
+copy and runs each control step in three parts: the problem's :func:`begin_step` for every
+copy, ``mj_step`` for every copy in a pool of threads (MuJoCo releases the GIL while it
+steps, so the copies run on all cores), and the problem's :func:`end_step` for every copy.
+Those are the functions the gym env runs around its own ``mj_step``, on the same data, so a
+copy's trajectory is the env's bit for bit: observations, objectives, terminations, the time
+limit and resets included (``test/test_batched.py``, all seven problems).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import mujoco
+import numpy as np
+from gymnasium.utils import seeding
+
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs.problems import begin_step, end_step, reset_state
+from hypermorl_ros.envs.robots import build_model
+
+
+class BatchedSimulator:
+    """``num_envs`` copies of one benchmark problem behind one ``step`` (see the module)."""
+
+    def __init__(self, env_id: str, num_envs: int, num_threads: int | None = None):
+        problem = problem_for(env_id)
+        if problem is None:
+            raise ValueError(f"{env_id} is not one of the benchmark problems")
+        self.problem, self.num_envs = problem, num_envs
+        self.model = build_model(problem.robot)
+        self.datas = [mujoco.MjData(self.model) for _ in range(num_envs)]
+        self.dt = float(self.model.opt.timestep * problem.frame_skip)
+        self.low, self.high = self.model.actuator_ctrlrange.T.copy()
+        self.obs_dim = problem.observe(self.model, self.datas[0]).shape[0]
+        self.rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        self.episode_steps = np.zeros(num_envs, dtype=np.int64)
+        threads = num_threads or os.cpu_count() or 1
+        self._pool = ThreadPoolExecutor(threads) if threads > 1 and num_envs > 1 else None
+        self._slices = [s for s in np.array_split(np.arange(num_envs), threads) if len(s)]
+
+    def reset(self, index: int, seed: int | None = None) -> np.ndarray:
+        """Start a new episode in copy ``index``; ``seed`` reseeds it (as ``env.reset``)."""
+        if seed is not None:
+            self.rngs[index] = seeding.np_random(seed)[0]
+        self.episode_steps[index] = 0
+        return reset_state(self.problem, self.model, self.datas[index], self.rngs[index])
+
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Advance the copies where ``active`` (default all) by one control step.
+
+        Returns (observations, objectives, terminated, truncated) for all copies; inactive
+        rows are zero/False.  ``truncated`` is the time limit, as gymnasium's ``TimeLimit``.
+        """
+        indices = np.arange(self.num_envs) if active is None else np.flatnonzero(active)
+        applied = {}
+        for i in indices:
+            applied[i] = begin_step(self.problem, self.model, self.datas[i], actions[i],
+                                    self.low, self.high)
+        self._physics(indices)
+        obs = np.zeros((self.num_envs, self.obs_dim))
+        objectives = np.zeros((self.num_envs, self.problem.obj_dim))
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        for i in indices:
+            action, before = applied[i]
+            obs[i], objectives[i], terminated[i] = end_step(
+                self.problem, self.model, self.datas[i], before, action, self.dt)
+        self.episode_steps[indices] += 1
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        truncated[indices] = self.episode_steps[indices] >= self.problem.max_episode_steps
+        return obs, objectives, terminated, truncated
+
+    def _physics(self, indices: np.ndarray) -> None:
+        def run(part: np.ndarray) -> None:
+            for i in part:
+                mujoco.mj_step(self.model, self.datas[i], nstep=self.problem.frame_skip)
+
+        if self._pool is None or len(indices) < 2:
+            run(indices)
+            return
+        parts = [p for p in np.array_split(indices, len(self._slices)) if len(p)]
+        for future in [self._pool.submit(run, part) for part in parts]:
+            future.result()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
