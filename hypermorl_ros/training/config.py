@@ -45,7 +45,7 @@ class TrainConfig:
     num_steps: int = 2048
     """steps each env collects per iteration: 8,192 samples per preference (Humanoid 16,384)"""
     num_workers: int = 0
-    """env worker processes (0: one per core); changes speed, never results"""
+    """physics threads of the batched simulator (0: one per core); changes speed, not results"""
 
     # PPO, as the reference's multi-objective PPO (MOPG) runs it.
     gamma: float = DISCOUNT
