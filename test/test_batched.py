@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hypermorl_ros.envs import make_env
-from hypermorl_ros.envs.batched import BatchedSimulator
+from hypermorl_ros.envs.batched import BatchedSimulator, make_simulator
 from hypermorl_ros.envs.problems import PROBLEMS
 
 SEEDS = [0, 1, 2]
@@ -39,4 +39,19 @@ def test_trajectories_terminations_and_resets_equal_the_env(problem_id: str,
                 ends += 1
                 assert np.array_equal(sim.reset(i), env.reset()[0])  # the seeded stream goes on
     assert ends > 0
+    sim.close()
+
+
+def test_other_env_ids_get_gym_envs_behind_the_same_interface() -> None:
+    """MO-Gymnasium ids train and evaluate as before: gym envs, stepped one after the other."""
+    pytest.importorskip("mo_gymnasium")
+    sim = make_simulator("mo-hopper-v5", 2)
+    env = make_env("mo-hopper-v5")
+    assert np.array_equal(sim.reset(0, seed=3), env.reset(seed=3)[0])
+    sim.reset(1, seed=4)
+    actions = np.zeros((2, 3))
+    obs, objectives, terminated, truncated = sim.step(actions, np.array([True, False]))
+    o, r, *_ = env.step(actions[0])
+    assert np.array_equal(obs[0], o) and np.array_equal(objectives[0], r)
+    assert not obs[1].any() and objectives.shape == (2, sim.obj_dim)
     sim.close()

@@ -8,7 +8,9 @@ copy, ``mj_step`` for every copy in a pool of threads (MuJoCo releases the GIL w
 steps, so the copies run on all cores), and the problem's :func:`end_step` for every copy.
 Those are the functions the gym env runs around its own ``mj_step``, on the same data, so a
 copy's trajectory is the env's bit for bit: observations, objectives, terminations, the time
-limit and resets included (``test/test_batched.py``, all seven problems).
+limit and resets included (``test/test_batched.py``, all seven problems).  Any other env id
+(MO-Gymnasium's, say) gets :class:`SequentialEnvs`, the same interface over gym envs stepped
+one after the other; :func:`make_simulator` picks.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import mujoco
 import numpy as np
 from gymnasium.utils import seeding
 
-from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import begin_step, end_step, reset_state
 from hypermorl_ros.envs.robots import build_model
 
@@ -92,3 +94,42 @@ class BatchedSimulator:
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown()
+
+
+class SequentialEnvs:
+    """The :class:`BatchedSimulator` interface over gym envs, for ids outside the benchmark."""
+
+    def __init__(self, env_id: str, num_envs: int):
+        self.envs = [make_env(env_id) for _ in range(num_envs)]
+        self.num_envs = num_envs
+        space = self.envs[0].action_space
+        self.low, self.high = space.low.astype(np.float64), space.high.astype(np.float64)
+        self.obs_dim = self.envs[0].observation_space.shape[0]
+        self.obj_dim = self.envs[0].unwrapped.reward_space.shape[0]
+
+    def reset(self, index: int, seed: int | None = None) -> np.ndarray:
+        return np.asarray(self.envs[index].reset(seed=seed)[0], dtype=np.float64)
+
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        obs = np.zeros((self.num_envs, self.obs_dim))
+        objectives = np.zeros((self.num_envs, self.obj_dim))
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        indices = np.arange(self.num_envs) if active is None else np.flatnonzero(active)
+        for i in indices:
+            o, r, terminated[i], truncated[i], _ = self.envs[i].step(actions[i])
+            obs[i], objectives[i] = o, r
+        return obs, objectives, terminated, truncated
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+def make_simulator(env_id: str, num_envs: int,
+                   num_threads: int | None = None) -> BatchedSimulator | SequentialEnvs:
+    """Return a :class:`BatchedSimulator` for a benchmark problem, else :class:`SequentialEnvs`."""
+    if problem_for(env_id) is not None:
+        return BatchedSimulator(env_id, num_envs, num_threads)
+    return SequentialEnvs(env_id, num_envs)

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
-from hypermorl_ros.envs.batched import BatchedSimulator
+from hypermorl_ros.envs.batched import make_simulator
 from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.evaluation.metrics import expected_utility, hypervolume, pareto_front, sparsity
 from hypermorl_ros.core.normalization import normalize_observation
@@ -56,7 +56,7 @@ def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
     """
     count = len(thetas)
     # One thread: the evaluation's worker processes already use every core.
-    sim = BatchedSimulator(env_id, count, num_threads=1)
+    sim = make_simulator(env_id, count, num_threads=1)
     obs = np.stack([sim.reset(i, seed=seed) for i in range(count)])
     mean = np.broadcast_to(np.asarray(obs_mean, dtype=np.float64), obs.shape)
     var = np.broadcast_to(np.asarray(obs_var, dtype=np.float64), obs.shape)

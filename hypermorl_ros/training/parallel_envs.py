@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hypermorl_ros.envs.batched import BatchedSimulator
+from hypermorl_ros.envs.batched import make_simulator
 
 
 @dataclass
@@ -34,7 +34,7 @@ class ParallelEnvs:
     """``num_envs`` auto-resetting copies of one problem (``num_workers`` threads, 0: cores)."""
 
     def __init__(self, env_id: str, num_envs: int, seed: int, num_workers: int = 0):
-        self.sim = BatchedSimulator(env_id, num_envs, num_threads=num_workers or None)
+        self.sim = make_simulator(env_id, num_envs, num_threads=num_workers or None)
         self.num_envs, self.seed = num_envs, seed
 
     def reset(self) -> np.ndarray:
