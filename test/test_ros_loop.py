@@ -7,10 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.evaluation.importer import import_reference
+from hypermorl_ros.ros.interfaces import STATE_QOS, command_message, ns_from_time
 from reference_data import reference_path
 from ros_helpers import probe_node, start_node, stop_node
 
@@ -85,3 +87,30 @@ def test_humanoid_loop_equals_evaluation(tmp_path: Path, untrained_model_file) -
     print("loop", episodes[0], "evaluate", expected.objectives[0], expected.lengths[0])
     # The root's linear velocity crosses in the body frame (REP-105) and back: ~1e-15 a step.
     np.testing.assert_allclose(episodes[0], expected.objectives[0], rtol=1e-6)
+
+
+def test_lockstep_bridge_steps_only_on_the_answer_to_its_state(tmp_path: Path) -> None:
+    """A late answer to an earlier state (sent before a pause, or to a republished state)
+    must not move a lockstep simulation: that would apply last step's action now."""
+    bridge = start_node("sim-bridge", "problem:=MO-Swimmer-v2", "lockstep:=true",
+                        log=tmp_path / "bridge.log")
+    try:
+        with probe_node() as probe:
+            states = probe.collect(JointState, "/joint_states")
+            objectives = probe.collect(Float64MultiArray, "/objectives")
+            pub = probe.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                              STATE_QOS)
+            assert probe.spin_until(lambda: states and pub.get_subscription_count() > 0, 60)
+            stamp = ns_from_time(states[-1].header.stamp)
+            pub.publish(command_message(np.zeros(2), stamp - 1))  # answers an earlier state
+            probe.spin_for(1.0)
+            assert not objectives
+            pub.publish(command_message(np.zeros(2), stamp))
+            assert probe.spin_until(lambda: len(objectives) == 1, timeout=60)
+            pub.publish(command_message(np.zeros(2), stamp))  # the same answer once more
+            probe.spin_for(1.0)
+            assert len(objectives) == 1
+            pub.publish(Float64MultiArray(data=[0.0, 0.0]))  # a plain command still steps
+            assert probe.spin_until(lambda: len(objectives) == 2, timeout=60)
+    finally:
+        assert stop_node(bridge) == 0

@@ -46,7 +46,8 @@ from hypermorl_ros.core.model_file import ModelFileError, file_sha256
 from hypermorl_ros.shipped import default_model_path, shipped_model_path, shipped_problems
 from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER, JOINT_STATES,
                                           LATCHED_QOS, OBJECTIVES, ODOM, PREFERENCE, RECORDED_QOS,
-                                          STATE_QOS, ns_from_time, root_from_odometry)
+                                          STATE_QOS, command_message, ns_from_time,
+                                          root_from_odometry)
 from hypermorl_ros.serving.joints import StateError
 from hypermorl_ros.ros.node_main import run_node
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
@@ -226,7 +227,7 @@ class Controller(Node):
         except (StateError, ValueError, TypeError, IndexError) as exc:
             self.rejected_states += 1
             self.get_logger().warning(f"zero efforts: {exc}", throttle_duration_sec=1.0)
-        self.command_pub.publish(Float64MultiArray(data=efforts.tolist()))
+        self.command_pub.publish(command_message(efforts, stamp_ns))
         self.commands_sent += 1
         self.latencies.append(time.perf_counter() - received)
 

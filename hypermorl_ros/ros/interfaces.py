@@ -15,6 +15,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 BRIDGE, CONTROLLER = "sim_bridge", "controller"  # node names
 PREFERENCE = "preference"
@@ -51,6 +52,32 @@ def time_from_ns(nanoseconds: int) -> Time:
 
 def ns_from_time(stamp: Time) -> int:
     return stamp.sec * 10**9 + stamp.nanosec
+
+
+# A command answers one joint state: the controller names that state's stamp in the layout's
+# label, so a lockstep bridge steps on the answer to the state it sent, never on a late answer
+# to an earlier one (sent before a pause, or to a republished state).  Controllers that leave
+# the layout empty (any JointGroupEffortController client) are taken as they come.
+_ANSWERS = "answers_stamp_ns="
+
+
+def command_message(efforts: np.ndarray, stamp_ns: int) -> Float64MultiArray:
+    """Return efforts as a command that names the joint state (its stamp) it answers."""
+    size = len(efforts)
+    layout = MultiArrayLayout(dim=[MultiArrayDimension(label=f"{_ANSWERS}{stamp_ns}",
+                                                       size=size, stride=size)])
+    return Float64MultiArray(layout=layout, data=[float(x) for x in efforts])
+
+
+def answered_stamp(msg: Float64MultiArray) -> int | None:
+    """Return the stamp a command answers (ns), or None for a command that names none."""
+    for dim in msg.layout.dim:
+        if dim.label.startswith(_ANSWERS):
+            try:
+                return int(dim.label[len(_ANSWERS):])
+            except ValueError:
+                return None
+    return None
 
 
 Root = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]

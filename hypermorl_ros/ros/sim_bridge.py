@@ -34,7 +34,7 @@ from std_srvs.srv import SetBool, Trigger
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.ros.interfaces import (BRIDGE, CLOCK, CLOCK_IN_NAMESPACE, COMMANDS,
                                           JOINT_STATES, OBJECTIVES, ODOM, RECORDED_QOS, STATE_QOS,
-                                          odometry_message, time_from_ns)
+                                          answered_stamp, odometry_message, time_from_ns)
 from hypermorl_ros.ros.node_main import run_node
 from hypermorl_ros.serving.joints import JointMap
 
@@ -91,6 +91,7 @@ class SimBridge(Node):
         self.episode_return = np.zeros(self.problem.obj_dim)
         self.episodes = 0
         self.dropped_commands = 0
+        self.stale_commands = 0
 
         self.clock_pub = self.create_publisher(Clock, CLOCK, STATE_QOS)
         self.joint_pub = self.create_publisher(JointState, JOINT_STATES, RECORDED_QOS)
@@ -173,6 +174,10 @@ class SimBridge(Node):
                                       f"{self.dropped_commands})", throttle_duration_sec=2.0)
             return
         self.command, self.last_command_wall = values, time.monotonic()
+        answers = answered_stamp(msg)
+        if self.lockstep and answers is not None and answers != self.sim_time_ns:
+            self.stale_commands += 1  # a late answer to an earlier state: not this step's
+            return
         if self.lockstep and not self.paused:
             self.advance(values)
 
