@@ -90,8 +90,12 @@ def test_humanoid_loop_equals_evaluation(tmp_path: Path, untrained_model_file) -
 
 
 def test_lockstep_bridge_steps_only_on_the_answer_to_its_state(tmp_path: Path) -> None:
-    """A late answer to an earlier state (sent before a pause, or to a republished state)
-    must not move a lockstep simulation: that would apply last step's action now."""
+    """
+    Step a lockstep simulation only on the answer to the state it sent.
+
+    A late answer to an earlier state (sent before a pause, or to a republished state) must
+    not move it: that would apply last step's action now.
+    """
     bridge = start_node("sim-bridge", "problem:=MO-Swimmer-v2", "lockstep:=true",
                         log=tmp_path / "bridge.log")
     try:
