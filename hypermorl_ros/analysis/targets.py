@@ -67,13 +67,13 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
     identity = file_sha256(model_file)
     fallback = Path(cache_dir or Path.home() / ".cache" / "hypermorl_ros")
     candidates = [model_file.parent / CACHE_NAME, fallback / f"{identity}.json"]
-    model = load_model(model_file)
-    size = num_prefs or DENSE_SIZE[model.obj_dim]
     for candidate in candidates:
-        cached = _read_cache(candidate, identity, size)
+        cached = _read_cache(candidate, identity, num_prefs)
         if cached is not None:
             return cached
-    report = evaluate_model(model, num_prefs=size, workers=workers, progress=progress)
+    model = load_model(model_file)
+    report = evaluate_model(model, num_prefs=num_prefs or DENSE_SIZE[model.obj_dim],
+                            workers=workers, progress=progress)
     report["model_sha256"] = identity
     data = json.dumps(report).encode()
     for candidate in candidates:
@@ -86,10 +86,12 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
     return report
 
 
-def _read_cache(path: Path, identity: str, size: int) -> dict | None:
+def _read_cache(path: Path, identity: str, num_prefs: int | None) -> dict | None:
+    """Return the cached report if it is this model's, on the asked (or default) grid."""
     try:
         report = json.loads(path.read_text())
-    except (OSError, ValueError):
+        size = num_prefs or DENSE_SIZE[len(report["objective_names"])]
+    except (OSError, ValueError, KeyError, TypeError):
         return None
     if report.get("model_sha256") != identity or report.get("num_prefs") != size:
         return None

@@ -44,7 +44,7 @@ class BatchedSimulator:
         self.episode_steps = np.zeros(num_envs, dtype=np.int64)
         threads = num_threads or os.cpu_count() or 1
         self._pool = ThreadPoolExecutor(threads) if threads > 1 and num_envs > 1 else None
-        self._slices = [s for s in np.array_split(np.arange(num_envs), threads) if len(s)]
+        self._threads = min(threads, num_envs)
 
     def reset(self, index: int, seed: int | None = None) -> np.ndarray:
         """Start a new episode in copy ``index``; ``seed`` reseeds it (as ``env.reset``)."""
@@ -87,7 +87,7 @@ class BatchedSimulator:
         if self._pool is None or len(indices) < 2:
             run(indices)
             return
-        parts = [p for p in np.array_split(indices, len(self._slices)) if len(p)]
+        parts = [p for p in np.array_split(indices, self._threads) if len(p)]
         for future in [self._pool.submit(run, part) for part in parts]:
             future.result()
 

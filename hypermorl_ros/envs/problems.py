@@ -140,6 +140,14 @@ def reset_state(problem: Problem, model: Model, data: Data,
     return problem.observe(model, data)
 
 
+def limit_action(problem: Problem, action: np.ndarray, low: np.ndarray,
+                 high: np.ndarray) -> np.ndarray:
+    """Clamp ``action`` to ``[low, high]`` where the problem does (all but Humanoid)."""
+    if not problem.clip_action:  # Humanoid: MuJoCo's ctrlrange clamps the force, not the control
+        return action
+    return np.minimum(np.maximum(action, low), high)  # (faster than np.clip on 3-vectors)
+
+
 def begin_step(problem: Problem, model: Model, data: Data, action: np.ndarray,
                low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
@@ -147,9 +155,8 @@ def begin_step(problem: Problem, model: Model, data: Data, action: np.ndarray,
 
     The action is clamped to ``[low, high]`` where the problem clamps (all but Humanoid).
     """
-    action = np.asarray(action, dtype=np.float64).reshape(low.shape)
-    if problem.clip_action:  # (minimum/maximum: faster than np.clip on 3-vectors)
-        action = np.minimum(np.maximum(action, low), high)
+    action = limit_action(problem, np.asarray(action, dtype=np.float64).reshape(low.shape),
+                          low, high)
     before = problem.progress(model, data)
     data.ctrl[:] = action
     return action, before

@@ -91,7 +91,6 @@ class SimBridge(Node):
         self.episode_return = np.zeros(self.problem.obj_dim)
         self.episodes = 0
         self.dropped_commands = 0
-        self.stale_commands = 0
 
         self.clock_pub = self.create_publisher(Clock, CLOCK, STATE_QOS)
         self.joint_pub = self.create_publisher(JointState, JOINT_STATES, RECORDED_QOS)
@@ -176,8 +175,7 @@ class SimBridge(Node):
         self.command, self.last_command_wall = values, time.monotonic()
         answers = answered_stamp(msg)
         if self.lockstep and answers is not None and answers != self.sim_time_ns:
-            self.stale_commands += 1  # a late answer to an earlier state: not this step's
-            return
+            return  # a late answer to an earlier state: not this step's
         if self.lockstep and not self.paused:
             self.advance(values)
 

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs.problems import limit_action
 from hypermorl_ros.envs.robots import build_model
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.core.policy import DeterministicActor
@@ -78,8 +79,5 @@ class PolicyServer:
         action = self._actor(self.model.normalize(obs)[None])[0]
         if not np.isfinite(action).all():
             return np.zeros_like(action)
-        if not self.problem.clip_action:
-            # Humanoid: the benchmark leaves the clamp to the actuator (MuJoCo's ctrlrange) and
-            # scores energy on the control as sent, so the command goes out as the env takes it.
-            return action
-        return np.minimum(np.maximum(action, self.low), self.high)
+        # Clamped as the env clamps: Humanoid's env scores energy on the control as sent.
+        return limit_action(self.problem, action, self.low, self.high)

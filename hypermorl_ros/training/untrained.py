@@ -25,8 +25,9 @@ def untrained_model(problem_id: str, w_scale: float = 0.3, seed: int = 0) -> Hyp
     env = make_env(problem_id)
     layout = PolicyLayout(env.observation_space.shape[0], env.action_space.shape[0],
                           problem.obj_dim)
-    torch.manual_seed(seed)  # f_μ's default initialisation
-    hypernet = Hypernet(problem.obj_dim, layout.n)
+    with torch.random.fork_rng():  # f_μ's default initialisation, without touching the caller's
+        torch.manual_seed(seed)
+        hypernet = Hypernet(problem.obj_dim, layout.n)
     generator = torch.Generator().manual_seed(seed)
     with torch.no_grad():
         hypernet.b.copy_(initial_theta(layout, generator))
