@@ -6,10 +6,13 @@ import os
 import pickle
 from pathlib import Path
 
+import zipfile
+
 import numpy as np
 import pytest
 import torch
 
+from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
 
 
@@ -36,6 +39,10 @@ def test_round_trip(tmp_path: Path, hopper_model) -> None:
     # A folder holding model.pt loads too.
     assert HyperMORLModel.load(tmp_path).env_id == "MO-Hopper-v2"
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+    # Written atomically, yet with the mode open() gives (not the temp file's 0600).
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
 
 
 def test_missing_truncated_and_foreign_files(tmp_path: Path, hopper_model) -> None:
@@ -56,10 +63,70 @@ def test_wrong_env(tmp_path: Path, hopper_model) -> None:
 
 
 def _save_payload(model: HyperMORLModel, path: Path, edit) -> Path:
+    """Save an edited payload with a digest that matches it, so the other checks are reached."""
     payload = model.to_payload()
     edit(payload)
+    payload[DIGEST_KEY] = content_digest({k: v for k, v in payload.items() if k != DIGEST_KEY})
     torch.save(payload, path)
     return path
+
+
+def _member_spans(path: Path) -> dict[str, tuple[int, int]]:
+    """(start, end) byte offsets of each zip member's stored data in a torch.save file."""
+    spans = {}
+    data = path.read_bytes()
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            assert info.compress_type == zipfile.ZIP_STORED
+            header = info.header_offset
+            name_len = int.from_bytes(data[header + 26:header + 28], "little")
+            extra_len = int.from_bytes(data[header + 28:header + 30], "little")
+            start = header + 30 + name_len + extra_len
+            spans[info.filename] = (start, start + info.file_size)
+    return spans
+
+
+def test_every_corrupted_copy_is_refused(tmp_path: Path, hopper_model) -> None:
+    """
+    Refuse every copy with flipped bytes, in the tensor data, the metadata or anywhere.
+
+    torch.load checks no checksum of the archive's members, so before the content digest most
+    such copies loaded silently as other weights.
+    """
+    path = hopper_model.save(tmp_path / "model.pt")
+    data = path.read_bytes()
+    spans = _member_spans(path)
+    tensor_spans = [s for name, s in spans.items() if "/data/" in name and s[1] > s[0]]
+    pickle_span = next(s for name, s in spans.items() if name.endswith("data.pkl"))
+    rng = np.random.default_rng(0)
+
+    def flipped(regions: list[tuple[int, int]], flips: int) -> bytes:
+        copy = bytearray(data)
+        for _ in range(flips):
+            start, end = regions[rng.integers(len(regions))]
+            at = int(rng.integers(start, end))
+            copy[at] ^= int(rng.integers(1, 256))
+        return bytes(copy)
+
+    cases = ([("tensors", flipped(tensor_spans, 20)) for _ in range(12)]
+             + [("one tensor byte", flipped(tensor_spans, 1)) for _ in range(12)]
+             + [("metadata", flipped([pickle_span], 1)) for _ in range(12)]
+             + [("anywhere", flipped([(0, len(data))], 20)) for _ in range(12)])
+    for i, (where, corrupt) in enumerate(cases):
+        copy = tmp_path / f"corrupt_{i}.pt"
+        copy.write_bytes(corrupt)
+        message = _error(copy)
+        assert str(copy) in message, (where, message)
+    # The digest covers the metadata's values, not only the tensors.
+    renamed = hopper_model.to_payload()
+    renamed["metadata"]["env_id"] = "MO-Walker2d-v2"
+    torch.save(renamed, tmp_path / "renamed.pt")
+    assert "does not match the file's digest" in _error(tmp_path / "renamed.pt")
+    old = hopper_model.to_payload()
+    old["format_version"] = 1
+    del old[DIGEST_KEY]
+    torch.save(old, tmp_path / "v1.pt")
+    assert "format version 1 is not supported" in _error(tmp_path / "v1.pt")
 
 
 def test_unexpected_keys_shapes_and_values(tmp_path: Path, hopper_model) -> None:

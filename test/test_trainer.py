@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 import yaml
 
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
@@ -140,6 +142,18 @@ def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
     assert process.returncode == 0, err
     assert "--resume" in err
     assert (run / "checkpoint.pt").is_file()
+
+    # A checkpoint whose content no longer matches its digest is refused, on one line.
+    corrupt = tmp_path / "corrupt"
+    shutil.copytree(run, corrupt)
+    state = torch.load(corrupt / "checkpoint.pt", weights_only=True)
+    next(iter(state["theta_net"].values())).view(-1)[0] += 1e-9
+    torch.save(state, corrupt / "checkpoint.pt")
+    refused = _start(["--out", str(corrupt), "--resume"])
+    _, err = refused.communicate(timeout=120)
+    assert refused.returncode == 2 and "corrupt checkpoint" in err, err
+    assert len(err.strip().splitlines()) == 1, err
+
     resumed = _start(["--out", str(run), "--resume"])
     _, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err

@@ -5,13 +5,15 @@ Written by the trainer and the reference importer, read by evaluation and the RO
 A file is a ``torch.save`` of a plain dict, so it loads with ``torch.load(weights_only=True)``
 and no pickled code ever runs::
 
-    {"format": "hypermorl_ros/hypernet", "format_version": 1,
+    {"format": "hypermorl_ros/hypernet", "format_version": 2,
      "metadata": {...},          # plain str/int/float/list/dict values, validated on load
-     "tensors": {...}}           # hypernet weights and normalization statistics, float64
+     "tensors": {...},           # hypernet weights and normalization statistics, float64
+     "content_sha256": "..."}    # digest of format, metadata and tensors (core/digest.py)
 
-Every way a file can be wrong (missing, truncated, another format, unexpected keys, shapes that
-do not fit the layout, non-finite values, another env) raises :class:`ModelFileError` with a
-one-line message that says what is wrong.
+Every way a file can be wrong (missing, truncated, another format, a digest that does not match
+its content, unexpected keys, shapes that do not fit the layout, non-finite values, another
+env) raises :class:`ModelFileError` with a one-line message that says what is wrong.  Version 1
+files (no digest) are refused: nothing would tell a corrupt one from an intact one.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import io
 import os
 import platform
 import tempfile
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,12 +31,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.core.policy import PolicyLayout
 
 FORMAT = "hypermorl_ros/hypernet"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 MODEL_FILENAME = "model.pt"
 
 _METADATA_TYPES: dict[str, type | tuple[type, ...]] = {
@@ -113,8 +117,10 @@ class HyperMORLModel:
             "versions": versions,
             "training_config": self.training_config,
         }
-        return {"format": FORMAT, "format_version": FORMAT_VERSION, "metadata": metadata,
-                "tensors": tensors}
+        payload = {"format": FORMAT, "format_version": FORMAT_VERSION, "metadata": metadata,
+                   "tensors": tensors}
+        payload[DIGEST_KEY] = content_digest(payload)
+        return payload
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically (temp file + rename), so a crash never leaves a half-written file."""
@@ -136,7 +142,9 @@ class HyperMORLModel:
         if not path.is_file():
             raise ModelFileError(f"model file not found: {path}")
         try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
+            with warnings.catch_warnings():  # a corrupt pickle header warns before it fails
+                warnings.simplefilter("ignore")
+                payload = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as exc:  # torch raises several types for corrupt or foreign files
             raise ModelFileError(f"{path}: {_load_failure(exc)}") from None
         try:
@@ -151,10 +159,16 @@ class HyperMORLModel:
     def from_payload(cls, payload: Any) -> "HyperMORLModel":
         if not isinstance(payload, dict) or payload.get("format") != FORMAT:
             raise ModelFileError(f"not a {FORMAT} file (no 'format': {FORMAT!r} entry)")
-        _exact_keys("file", payload, {"format", "format_version", "metadata", "tensors"})
-        if payload["format_version"] != FORMAT_VERSION:
-            raise ModelFileError(f"format version {payload['format_version']!r} is not supported "
-                                 f"(this hypermorl_ros reads version {FORMAT_VERSION})")
+        if payload.get("format_version") != FORMAT_VERSION:
+            raise ModelFileError(f"format version {payload.get('format_version')!r} is not "
+                                 f"supported (this hypermorl_ros reads version {FORMAT_VERSION}"
+                                 ", whose files carry a content digest)")
+        _exact_keys("file", payload, {"format", "format_version", "metadata", "tensors",
+                                      DIGEST_KEY})
+        content = {k: v for k, v in payload.items() if k != DIGEST_KEY}
+        if payload[DIGEST_KEY] != content_digest(content):
+            raise ModelFileError("corrupt: the content does not match the file's digest "
+                                 f"({DIGEST_KEY})")
         meta, tensors = payload["metadata"], payload["tensors"]
         if not isinstance(meta, dict) or not isinstance(tensors, dict):
             raise ModelFileError("'metadata' and 'tensors' must be dicts")
@@ -212,9 +226,17 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temp file in the same folder, fsync and rename."""
+    """
+    Write ``data`` to ``path`` via a temp file in the same folder, fsync and rename.
+
+    The file gets the mode ``open()`` would give it (0644 under the usual umask), not the
+    temp file's private 0600.
+    """
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()

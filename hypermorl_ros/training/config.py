@@ -122,8 +122,12 @@ class TrainConfig:
         if psl < 1:
             need = int(self.num_preferences(obj_dim) * self.steps_per_iteration
                        / (1.0 - self.warmup_fraction)) + 1
-            raise ConfigError(f"a budget of {self.total_steps} env steps is too small for one "
-                              f"Pareto-set-learning iteration (needs at least {need})")
+            k, spi = self.num_preferences(obj_dim), self.steps_per_iteration
+            raise ConfigError(
+                f"a budget of {self.total_steps:,} env steps is too small for one "
+                f"Pareto-set-learning iteration: set at least {need:,} (runs train whole "
+                f"iterations, {spi:,} steps per warm-up iteration and {k} x {spi:,} = "
+                f"{k * spi:,} per PSL iteration, so fewer steps than the budget)")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

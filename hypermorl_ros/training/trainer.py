@@ -37,6 +37,7 @@ from hypermorl_ros.core.preferences import default_num_prefs
 from hypermorl_ros.evaluation.evaluate import (evaluate_model, evaluation_pool,
                                                rollout_deterministic)
 from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, atomic_write_bytes
 from hypermorl_ros.core.normalization import RunningMeanStd
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
@@ -356,8 +357,10 @@ class Trainer:
         }
 
     def _save_checkpoint(self) -> None:
+        state = self._checkpoint_state()
+        state[DIGEST_KEY] = content_digest(state)
         buffer = io.BytesIO()
-        torch.save(self._checkpoint_state(), buffer)
+        torch.save(state, buffer)
         self.out.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(self.out / CHECKPOINT, buffer.getvalue())
 
@@ -372,6 +375,11 @@ class Trainer:
                 from None
         if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
             raise ConfigError(f"{path}: not a hypermorl_ros checkpoint")
+        # (checkpoints written before digests have none; every newer one is checked)
+        digest = state.pop(DIGEST_KEY, None)
+        if digest is not None and digest != content_digest(state):
+            raise ConfigError(f"{path}: corrupt checkpoint (the content does not match its "
+                              f"digest); resume from a copy or start the run again")
         if state["config"] != self.config.to_dict():
             raise ConfigError(f"{path}: the run was started with another config; resume "
                               "without --config/--total-steps/--seed")
