@@ -5,8 +5,9 @@
     lockstep: false                # true: one control step per received command
     real_time_factor: 1.0          # real-time mode: simulate at this multiple of real time
     command_timeout: 0.5           # s without a command before efforts drop to zero
+    answer_wait: 0.25              # real time: s a due step waits for the answer to its state (0: never)
     command_topic: effort_controller/commands   # relative: follows the namespace
     seed: 0                        # reset seed (only Humanoid's reset noise uses it)
     start_paused: false            # true: wait for ~/pause false before stepping
     pause_at_episode_end: false    # true: hold after every episode (the next is reset)
-    republish_period: 0.5          # lockstep: re-publish the state when idle this long (s)
+    republish_period: 0.5          # while waiting for a command, re-publish the state after this long (s)

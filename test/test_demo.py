@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -88,7 +92,11 @@ def test_render_gifs_of_a_short_episode(tmp_path: Path) -> None:
         env.step(env.action_space.sample())
         rows.append(env.unwrapped.data.qpos.copy())
     env.close()
-    gifs, note = render_gifs("MO-Hopper-v2", {"hop": np.array(rows)}, tmp_path)
+    gifs, note = render_gifs("MO-Hopper-v2", {"hop": np.array(rows),
+                                              "fell": np.zeros((0, len(rows[0])))}, tmp_path)
+    # An episode with nothing recorded is named as such, not blamed on the renderer.
+    assert "no recorded states to draw for fell" in note
+    assert not (tmp_path / "fell.gif").exists()
     if not gifs:
         assert "libegl1" in note and "libosmesa6" in note
         pytest.skip(note)
@@ -99,3 +107,40 @@ def test_render_gifs_of_a_short_episode(tmp_path: Path) -> None:
     assert frames.shape == (len(range(0, 40, stride)), 240, 320, 3)
     assert frames[0].std() > 1.0 and not np.array_equal(frames[0], frames[-1])
     assert not (tmp_path / "episodes.npz").exists()
+
+
+@contextlib.contextmanager
+def cpu_load(processes: int):
+    """Keep ``processes`` cores busy at normal priority (stress-ng where installed)."""
+    if processes and shutil.which("stress-ng"):
+        command = [["stress-ng", "--cpu", str(processes), "--quiet"]]
+    else:
+        command = [[sys.executable, "-c", "while True: pass"]] * processes
+    busy = [subprocess.Popen(c, stdout=subprocess.DEVNULL, start_new_session=True)
+            for c in command]
+    try:
+        yield
+    finally:
+        for process in busy:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+
+
+@pytest.mark.parametrize("busy_cores", [0, 2], ids=["as is", "both cores busy"])
+def test_real_time_demo_keeps_every_hopper_episode(tmp_path: Path, busy_cores: int) -> None:
+    """
+    Run the default demo in real time: five full Hopper episodes, close to the prediction.
+
+    Before the bridge waited for the answer to each state, an idle machine lost episodes
+    after 83-117 steps and a loaded one after 9-89; the wall-clock rate must hold too.
+    """
+    with cpu_load(busy_cores):
+        result = demo("--real-time", "--no-gif", "--out", str(tmp_path), timeout=400)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads((tmp_path / "demo.json").read_text())
+    print(summary["real_time"]["line"])
+    assert summary["episode_lengths"] == [500] * 5, result.stdout
+    achieved, predicted = np.array(summary["achieved"]), np.array(summary["predicted"])
+    gaps = np.linalg.norm(achieved - predicted, axis=1) / np.linalg.norm(predicted, axis=1)
+    assert gaps.max() < 0.1, result.stdout
+    assert summary["real_time"]["factor"] > 0.8, summary["real_time"]["line"]

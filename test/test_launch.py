@@ -9,13 +9,13 @@ is declared.
 from __future__ import annotations
 
 import ast
-import re
+import importlib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch" / "demo.launch.py"
-NODE_SOURCES = {"sim_bridge": ROOT / "hypermorl_ros" / "ros" / "sim_bridge.py",
-                "controller": ROOT / "hypermorl_ros" / "ros" / "controller.py"}
+NODE_SOURCES = {"sim_bridge": "hypermorl_ros.ros.sim_bridge:SimBridge",
+                "controller": "hypermorl_ros.ros.controller:Controller"}
 BUILT_IN_PARAMETERS = {"use_sim_time"}
 
 
@@ -36,8 +36,10 @@ def _entry_points() -> dict:
     raise AssertionError("setup.py has no ENTRY_POINTS")
 
 
-def _declared(source: Path) -> set[str]:
-    return set(re.findall(r'declare_parameter\(\s*"(\w+)"', source.read_text()))
+def _declared(node_class: str) -> set[str]:
+    """The parameters a node declares: its PARAMETERS table (also what --help lists)."""
+    module, name = node_class.split(":")
+    return {p.name for p in getattr(importlib.import_module(module), name).PARAMETERS}
 
 
 def test_launch_file_names_real_executables_parameters_and_files() -> None:

@@ -55,6 +55,8 @@ def _record(tmp_path: Path, model: Path, count: int, stop_signal: int) -> tuple[
                                     and prefs.get_subscription_count() >= 2, timeout=60)
             prefs.publish(Float64MultiArray(data=[1.0, 0.0]))
             _publish_at_rate(probe, states, count // 2, rng)
+            for rejected in ([float("nan"), 1.0], [-0.5, 1.5]):  # start no segment
+                prefs.publish(Float64MultiArray(data=rejected))
             prefs.publish(Float64MultiArray(data=[0.0, 1.0]))
             _publish_at_rate(probe, states, count - count // 2, rng)
             probe.spin_for(1.0)  # deliveries drain; the flush timer hands chunks to the OS
@@ -73,7 +75,7 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
     counts = {topic: sum(m.topic == topic for m in recording.messages)
               for topic in recording.topics}
     assert counts["/joint_states"] == count          # nothing lost at 1 kHz
-    assert counts["/preference"] == 2
+    assert counts["/preference"] == 4                # two of them rejected
     assert counts["/effort_controller/commands"] > 0
     assert recording.metadata["hypermorl"]["env_id"] == "MO-Swimmer-v2"
     assert len(recording.metadata["hypermorl"]["model_sha256"]) == 64
@@ -97,10 +99,20 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
         messages = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
     assert len(messages) == len(recording.messages)
 
-    # replay --info summarises the two preference segments.
+    # replay --info: one segment per preference the controller served (the starting one
+    # labelled), none for the two it rejected, and the objectives by name.
     info = subprocess.run([str(BIN / "hypermorl-replay"), str(bag), "--info"],
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0 and "/joint_states" in info.stdout
+    lines = info.stdout.splitlines()
+    rows = [line.split()[:3] for line in lines[lines.index(next(
+        line for line in lines if line.startswith("preference segments"))) + 2:]]
+    assert rows == [["start", "[0.500,", "0.500]"], ["1", "[1.000,", "0.000]"],
+                    ["2", "[0.000,", "1.000]"]], info.stdout
+    assert "speed" in info.stdout and "energy efficiency" in info.stdout
+    # Every rejected preference is logged, not only the first of a second.
+    log = (tmp_path / "controller.log").read_text()
+    assert "rejected preference [nan, 1.0]" in log and "rejected preference [-0.5, 1.5]" in log
 
     # Replay republishes every recorded message.
     received: dict[str, int] = {}
@@ -120,7 +132,8 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
         probe.spin_for(0.5)
         out, err = replay.communicate()
     assert replay.returncode == 0, err
-    assert received == {t: c for t, c in counts.items() if c}, (out, err)
+    listened = {"/joint_states", "/preference", "/effort_controller/commands"}
+    assert received == {t: c for t, c in counts.items() if c and t in listened}, (out, err)
 
 
 def test_sigkill_leaves_a_readable_recording(tmp_path, untrained_model_file) -> None:
@@ -137,6 +150,37 @@ def test_sigkill_leaves_a_readable_recording(tmp_path, untrained_model_file) -> 
     info = subprocess.run([str(BIN / "hypermorl-replay"), str(bag), "--info"],
                           capture_output=True, text=True, timeout=60)
     assert info.returncode == 0 and "TRUNCATED" in info.stdout
+
+    # An indexed reader refuses the cut file; --recover writes a finalized copy it reads.
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with pytest.raises(Exception):
+        with AnyReader([bag], default_typestore=store) as reader:
+            list(reader.messages())
+    fixed = tmp_path / "recovered.mcap"
+    done = subprocess.run([str(BIN / "hypermorl-replay"), str(bag), "--recover", str(fixed)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and f"recovered {len(recording.messages)} messages" in done.stdout
+    with AnyReader([fixed], default_typestore=store) as reader:
+        recovered = [(c.topic, reader.deserialize(raw, c.msgtype))
+                     for c, _, raw in reader.messages()]
+    assert len(recovered) == len(recording.messages)
+    assert [m.position.tolist() for t, m in recovered if t == "/joint_states"] == [
+        list(deserialize_message(m.data, JointState).position) for m in states]
+    assert not read_recording(fixed).truncated
+
+
+def test_replay_refuses_a_file_that_is_not_mcap(tmp_path) -> None:
+    for name, content in (("notes.mcap", b"hello, not a recording\n"), ("empty.mcap", b"")):
+        (tmp_path / name).write_bytes(content)
+        for args in (["--info"], []):
+            done = subprocess.run([str(BIN / "hypermorl-replay"), str(tmp_path / name), *args],
+                                  capture_output=True, text=True, timeout=60)
+            assert done.returncode == 2, done.stdout + done.stderr
+            assert done.stderr.strip().splitlines() == [
+                f"error: {tmp_path / name} is not an MCAP recording (it does not start with "
+                "the MCAP magic bytes)"]
 
 
 def test_recording_without_an_ament_index_is_a_clear_error(monkeypatch) -> None:

@@ -45,8 +45,21 @@ def render_gifs(env_id: str, episodes: dict[str, np.ndarray], out_dir: str | Pat
     Write ``<name>.gif`` for each episode (``name -> (T, nq)`` qpos rows).
 
     Returns the GIFs written and a line saying which backend drew them, or why none could.
+    An episode without rows (nothing recorded) gets no GIF, and the line says so.
     """
-    out = Path(out_dir)
+    empty = [name for name, qpos in episodes.items() if len(qpos) == 0]
+    episodes = {name: qpos for name, qpos in episodes.items() if len(qpos)}
+    gifs, note = _render_with_a_backend(env_id, episodes, Path(out_dir), timeout) \
+        if episodes else ([], "")
+    if empty:
+        note = "; ".join(filter(None, [note, f"no recorded states to draw for "
+                                              f"{', '.join(empty)}"]))
+    return gifs, note
+
+
+def _render_with_a_backend(env_id: str, episodes: dict[str, np.ndarray], out: Path,
+                           timeout: float) -> tuple[list[Path], str]:
+    """Render in a fresh process per backend (EGL, then OSMesa) until one works."""
     out.mkdir(parents=True, exist_ok=True)
     spec = out / "episodes.npz"
     np.savez(spec, env_id=env_id, names=json.dumps(list(episodes)), **{

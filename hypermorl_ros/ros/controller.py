@@ -32,9 +32,9 @@ import time
 from collections import deque
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -43,38 +43,48 @@ from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.evaluation.importer import load_model
 from hypermorl_ros.core.model_file import ModelFileError, file_sha256
-from hypermorl_ros.shipped import default_model_path, shipped_model_path, shipped_problems
-from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER, JOINT_STATES,
-                                          LATCHED_QOS, OBJECTIVES, ODOM, PREFERENCE, RECORDED_QOS,
-                                          STATE_QOS, command_message, ns_from_time,
-                                          root_from_odometry)
-from hypermorl_ros.serving.joints import StateError
-from hypermorl_ros.ros.node_main import run_node
+from hypermorl_ros.shipped import (DEFAULT_PROBLEM, default_model_path, shipped_model_path,
+                                   shipped_problems)
+from hypermorl_ros.ros.interfaces import (CLOCK, CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER,
+                                          JOINT_STATES, LATCHED_QOS, LATEST_QOS, OBJECTIVES, ODOM,
+                                          PREFERENCE, RECORDED_QOS, STATE_QOS, command_message,
+                                          diagnostics, ns_from_time, root_from_odometry)
+from hypermorl_ros.serving.joints import StateError, problems_with_joints
+from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
+from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
 from hypermorl_ros.serving.policy_server import PolicyServer, PreferenceError, validate_preference
 
 
+class _Window:
+    """Joint states handled since the last status message, and why the last one failed."""
+
+    def __init__(self):
+        self.states = self.rejected = 0
+        self.reason = ""
+
+
 class Controller(Node):
+    PARAMETERS = [
+        NodeParameter("model", "", "model file, run folder or reference checkpoint folder "
+                      "(empty: the shipped model of `problem`)", read_only=True),
+        NodeParameter("problem", "", "with model empty: serve the shipped model of this "
+                      f"problem (empty: {DEFAULT_PROBLEM})", read_only=True),
+        NodeParameter("preference", None, "the active preference ω (normalized to sum 1)",
+                      shown_default="equal weights"),
+        NodeParameter("preference_ramp_time", 0.0, "seconds (of joint-state stamps) over "
+                      "which ω moves linearly to a new preference (0: jump)"),
+        NodeParameter("state_timeout", 0.5, "joint states older than this (s, node clock) "
+                      "give zero efforts"),
+        NodeParameter("record", "", "MCAP recording: a .mcap path, a directory (time-stamped "
+                      "file) or empty (off)", read_only=True),
+        NodeParameter("command_topic", COMMANDS, "where efforts are published",
+                      read_only=True),
+    ]
+
     def __init__(self, **kwargs):
         super().__init__(CONTROLLER, cli_args=CLOCK_IN_NAMESPACE, **kwargs)
-        describe = ParameterDescriptor
-        self.declare_parameter("model", "", describe(
-            description="model file, run folder or reference checkpoint folder "
-                        "(empty: the shipped default model)", read_only=True))
-        self.declare_parameter("preference_ramp_time", 0.0, describe(
-            description="seconds (of joint-state stamps) over which ω moves linearly to a new "
-                        "preference (0: jump)"))
-        self.declare_parameter("state_timeout", 0.5, describe(
-            description="joint states older than this (s, node clock) give zero efforts"))
-        self.declare_parameter("record", "", describe(
-            description="MCAP recording: a .mcap path, a directory (time-stamped file) or "
-                        "empty (off)", read_only=True))
-        self.declare_parameter("command_topic", COMMANDS, describe(
-            description="where efforts are published", read_only=True))
-
-        self.declare_parameter("problem", "", describe(
-            description="with model empty: serve the shipped model of this problem (empty: "
-                        "the default problem)", read_only=True))
+        declare_all(self, self.PARAMETERS, skip=("preference",))
         path = self.get_parameter("model").value or self._shipped_model()
         try:
             model = load_model(path)
@@ -83,11 +93,12 @@ class Controller(Node):
         self.server = PolicyServer(model)
         self.model_path = str(path)
         self.obj_dim = model.obj_dim
-        self.declare_parameter("preference", [1.0 / model.obj_dim] * model.obj_dim, describe(
-            description="the active preference ω (normalized to sum 1); default: equal"))
+        parameter = next(p for p in self.PARAMETERS if p.name == "preference")
+        parameter.declare(self, default=[1.0 / model.obj_dim] * model.obj_dim)
         self.rejected_preferences = 0
         self.rejected_states = 0
         self.commands_sent = 0
+        self.window = _Window()
         self.latencies: deque[float] = deque(maxlen=2000)
         self.odometry = None
         self.odometry_stamp: int | None = None  # None: no free root (or no odometry yet)
@@ -96,6 +107,7 @@ class Controller(Node):
         self.ramp: tuple[np.ndarray, np.ndarray, float | None, float] | None = None
         self._setting_parameter = False
         self.state_timeout = float(self.get_parameter("state_timeout").value)
+        self.log = RateLimitedLog(self.get_logger())
 
         command_topic = self.get_parameter("command_topic").value
         self.command_pub = self.create_publisher(Float64MultiArray, command_topic, RECORDED_QOS)
@@ -104,9 +116,10 @@ class Controller(Node):
         self.status_pub = self.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
         self.create_subscription(Float64MultiArray, PREFERENCE, self.on_preference,
                                  STATE_QOS)
-        self.create_subscription(JointState, JOINT_STATES, self.on_joint_state, STATE_QOS)
+        self.state_sub = self.create_subscription(JointState, JOINT_STATES,
+                                                  self.on_joint_state, LATEST_QOS)
         if self.server.joints.free_qpos_adr is not None:
-            self.create_subscription(Odometry, ODOM, self.on_odometry, STATE_QOS)
+            self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_status, clock=steady)
@@ -137,6 +150,7 @@ class Controller(Node):
                          mirror_parameter: bool = True) -> None:
         """Make ``target`` (validated) the active preference, ramping if configured."""
         ramp_time = float(self.get_parameter("preference_ramp_time").value)
+        self.active_target = target
         if ramp and ramp_time > 0:
             self.ramp = (self.server.preference.copy(), target, None, ramp_time)
         else:
@@ -177,8 +191,8 @@ class Controller(Node):
             target = validate_preference(msg.data, self.obj_dim)
         except PreferenceError as exc:
             self.rejected_preferences += 1
-            self.get_logger().warning(f"rejected preference {list(msg.data)[:8]}: {exc}; "
-                                      "keeping the last valid one", throttle_duration_sec=1.0)
+            self.log.warning(f"rejected preference {list(msg.data)[:8]}: {exc}; keeping "
+                             f"({', '.join(f'{w:.4f}' for w in self.active_target)})")
             return
         self.apply_preference(target)
 
@@ -191,6 +205,7 @@ class Controller(Node):
                     target = validate_preference(parameter.value, self.obj_dim)
                 except PreferenceError as exc:
                     self.rejected_preferences += 1
+                    self.log.warning(f"rejected parameter preference {parameter.value}: {exc}")
                     return SetParametersResult(successful=False, reason=str(exc))
                 self.apply_preference(target, mirror_parameter=False)
         return SetParametersResult(successful=True)
@@ -217,19 +232,65 @@ class Controller(Node):
             self.pending_state = msg
             return
         self.advance_ramp(stamp_ns * 1e-9)
+        self.window.states += 1
         efforts = np.zeros(len(self.server.low))
         try:
-            age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
-            if age > self.state_timeout:
-                raise StateError(f"joint state is {age:.3f} s old")
+            self.check_age(stamp_ns)
             efforts = self.server.act(msg.name, msg.position, msg.velocity, msg.effort,
                                       self.odometry)
         except (StateError, ValueError, TypeError, IndexError) as exc:
             self.rejected_states += 1
-            self.get_logger().warning(f"zero efforts: {exc}", throttle_duration_sec=1.0)
+            self.window.rejected += 1
+            self.window.reason = self.explain(msg, exc)
+            self.log.warning(f"zero efforts: {self.window.reason}")
         self.command_pub.publish(command_message(efforts, stamp_ns))
         self.commands_sent += 1
         self.latencies.append(time.perf_counter() - received)
+
+    def check_age(self, stamp_ns: int) -> None:
+        """
+        Raise :class:`StateError` for a state older than ``state_timeout`` by the node clock.
+
+        A state stamped far from this node's clock is most often sim time read on wall time
+        (the bridge stamps with its sim time): when a clock is published in the namespace,
+        the controller switches to it (``use_sim_time``) and goes on.
+        """
+        age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
+        if age <= self.state_timeout:
+            return
+        on_sim_time = self.get_parameter("use_sim_time").value
+        clock_topic = self.resolve_topic_name(CLOCK)
+        if not on_sim_time and self.count_publishers(clock_topic) > 0:
+            self.get_logger().info(
+                f"joint states are stamped {age:.0f} s behind wall time and {clock_topic} is "
+                "published: following that sim clock (use_sim_time true)")
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+            return
+        if on_sim_time:
+            hint = (f"this node runs on the sim time of {clock_topic}; is that the clock of "
+                    "the bridge that publishes the joint states?")
+        elif age > 3600:
+            hint = (f"its stamp looks like sim time, but nothing publishes {clock_topic}: "
+                    "publish the simulator's clock there, or set use_sim_time:=true")
+        else:
+            hint = "the publisher is late or stamps with another clock; raise state_timeout?"
+        raise StateError(f"joint state is {age:.3f} s old by this node's "
+                         f"{'sim' if on_sim_time else 'wall'} clock "
+                         f"(state_timeout {self.state_timeout:g} s): {hint}")
+
+    def explain(self, msg: JointState, exc: Exception) -> str:
+        """Say why a state was rejected, naming both problems when it is another robot's."""
+        missing = [n for n in self.server.joints.names if n not in set(msg.name)]
+        if not missing:
+            return str(exc)
+        model_problem = self.server.model.env_id.removeprefix("hypermorl_ros/")
+        others = problems_with_joints(msg.name)
+        source = (f"come from {' or '.join(others)}" if others
+                  else "name other joints")
+        return (f"the model is for {model_problem}, but the joint states on "
+                f"{self.state_sub.topic_name} {source} ({len(msg.name)} joints: "
+                f"{', '.join(list(msg.name)[:8])}); they lack {', '.join(missing)}: serve a "
+                f"model of the bridge's problem or run a {model_problem} bridge")
 
     # -- status and recording ---------------------------------------------------------------
 
@@ -241,6 +302,7 @@ class Controller(Node):
             "preference": " ".join(f"{x:.4f}" for x in self.server.preference),
             "latency_p50_ms": f"{np.percentile(latency, 50):.3f}",
             "latency_p99_ms": f"{np.percentile(latency, 99):.3f}",
+            "states_last_s": str(self.window.states),
             "commands_sent": str(self.commands_sent),
             "rejected_preferences": str(self.rejected_preferences),
             "rejected_states": str(self.rejected_states),
@@ -248,12 +310,26 @@ class Controller(Node):
         if self.recorder is not None:
             values["recording"] = f"{self.recorder.path} ({self.recorder.count} messages)"
             values["recording_lost"] = str(self.recorder.lost)
-        status = DiagnosticStatus(name="hypermorl_ros/controller", hardware_id="",
-                                  level=DiagnosticStatus.OK, message="serving",
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.status_pub.publish(msg)
+        level, message = self.health()
+        self.window = _Window()
+        self.status_pub.publish(diagnostics(self, "hypermorl_ros/controller", level, message,
+                                            values))
+
+    def health(self) -> tuple[bytes, str]:
+        """Return (diagnostic level, message) for the second since the last status."""
+        window = self.window
+        if window.rejected and window.rejected * 2 >= window.states:
+            return DiagnosticStatus.ERROR, (f"{window.rejected} of {window.states} joint states "
+                                            f"rejected (zero efforts): {window.reason}")
+        if self.recorder is not None and self.recorder.lost:
+            return DiagnosticStatus.WARN, f"recording lost {self.recorder.lost} messages"
+        if window.rejected:
+            return DiagnosticStatus.WARN, (f"{window.rejected} of {window.states} joint states "
+                                           f"rejected: {window.reason}")
+        if not window.states:
+            return DiagnosticStatus.WARN, (f"no joint states on {self.state_sub.topic_name} in "
+                                           "the last second (the bridge paused, or none runs)")
+        return DiagnosticStatus.OK, "serving"
 
     def start_recording(self, command_topic: str) -> TopicRecorder | None:
         target = self.get_parameter("record").value
@@ -261,6 +337,7 @@ class Controller(Node):
             return None
         identity = file_sha256(self.model_path) if os.path.isfile(self.model_path) else ""
         topics = [(PREFERENCE, Float64MultiArray, STATE_QOS),
+                  (self.active_pub.topic_name, Float64MultiArray, LATCHED_QOS),
                   (JOINT_STATES, JointState, RECORDED_QOS),
                   (OBJECTIVES, Float64MultiArray, RECORDED_QOS),
                   (command_topic, Float64MultiArray, RECORDED_QOS)]

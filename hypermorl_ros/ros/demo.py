@@ -43,6 +43,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import SetBool
 
 from hypermorl_ros.core.command_line import fail, strip_ros_args
@@ -56,9 +57,10 @@ from hypermorl_ros.shipped import DEFAULT_PROBLEM, shipped_model_path, shipped_p
 from hypermorl_ros.analysis.plots import demo_figure, save
 from hypermorl_ros.analysis.rendering import render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
-from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CLOCK, EPISODE_RETURN, JOINT_STATES,
-                                          LATCHED_QOS, ODOM, PAUSE, PREFERENCE, STATE_QOS,
-                                          ns_from_time, root_from_odometry)
+from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOCK,
+                                          EPISODE_RETURN, JOINT_STATES, LATCHED_QOS, ODOM, PAUSE,
+                                          PREFERENCE, STATE_QOS, ns_from_time,
+                                          root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap
 
 STARTUP_TIMEOUT_S = 90.0
@@ -97,6 +99,7 @@ class Episode:
     achieved: np.ndarray
     start_ns: int   # sim time of the episode's first state
     end_ns: int     # sim time when it ended (the next episode's first state)
+    wall_s: float   # wall time from the un-pause to the episode's return
 
 
 class NodeProcesses:
@@ -156,7 +159,13 @@ class Conductor:
         self.node.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE, self._on_active,
                                       LATCHED_QOS)
         self.node.create_subscription(Clock, CLOCK, self._on_clock, STATE_QOS)
+        self.bridge_status: list[dict[str, str]] = []
+        self.node.create_subscription(DiagnosticArray, BRIDGE_STATUS, self._on_bridge_status,
+                                      STATE_QOS)
         self.pause_client = self.node.create_client(SetBool, PAUSE)
+
+    def _on_bridge_status(self, msg: DiagnosticArray) -> None:
+        self.bridge_status.append({kv.key: kv.value for kv in msg.status[0].values})
 
     def _on_active(self, msg) -> None:
         self.active = np.array(msg.data)
@@ -202,10 +211,18 @@ class Conductor:
             self.processes.check_alive()
             self.executor.spin_once(timeout_sec=0.02)
         start_ns, count = self.clock_ns, len(self.returns)
+        unpaused = time.monotonic()
         self.set_paused(False)
         self.spin_until(lambda: len(self.returns) > count, timeout, "the episode to end")
+        wall = time.monotonic() - unpaused
         self.spin_for(0.2)  # the bridge is paused again; let its last /clock arrive
-        return Episode(preference, self.returns[count], start_ns, self.clock_ns)
+        return Episode(preference, self.returns[count], start_ns, self.clock_ns, wall)
+
+    def final_bridge_status(self) -> dict[str, str]:
+        """The bridge's counters after the last episode (its next 1 Hz status)."""
+        seen = len(self.bridge_status)
+        self.spin_until(lambda: len(self.bridge_status) > seen, 5.0, "the bridge's status")
+        return self.bridge_status[-1]
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -246,6 +263,24 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
         rows.append(np.array(qpos).reshape(-1, sim.model.nq))
     env.close()
     return rows, lengths, sum(1 for m in recording.messages if m.topic == f"/{JOINT_STATES}")
+
+
+def real_time_summary(episodes: list[Episode], lengths: list[int],
+                      bridge: dict[str, str]) -> dict:
+    """How closely the real-time episodes kept to the wall clock, and what the bridge waited."""
+    sim_s = sum(e.end_ns - e.start_ns for e in episodes) * 1e-9
+    wall_s = sum(e.wall_s for e in episodes)
+    steps = sum(lengths)
+    line = (f"real time: {sim_s:.2f} s simulated in {wall_s:.2f} s of episodes "
+            f"(x{sim_s / wall_s:.3f}, at most {bridge['max_behind_schedule_ms']} ms behind); "
+            f"{bridge['waited_steps']} of {steps} steps waited over a control period for the "
+            f"command that answers their state (longest {bridge['max_wait_ms']} ms), "
+            f"{bridge['late_commands']} applied a late one")
+    return {"sim_s": sim_s, "wall_s": wall_s, "factor": sim_s / wall_s,
+            "waited_steps": int(bridge["waited_steps"]),
+            "max_wait_ms": float(bridge["max_wait_ms"]),
+            "max_behind_schedule_ms": float(bridge["max_behind_schedule_ms"]),
+            "late_commands": int(bridge["late_commands"]), "line": line}
 
 
 def format_table(names: list[str], episodes: list[Episode], predicted: np.ndarray,
@@ -329,6 +364,7 @@ def main(argv: list[str] | None = None) -> int:
                   + ", ".join(f"{n} {v:.1f}"
                               for n, v in zip(model.objective_names, episode.achieved)),
                   flush=True)
+        bridge = conductor.final_bridge_status()
     except (RuntimeError, TimeoutError) as exc:
         fail(f"{exc} (node logs in {out})")
     except KeyboardInterrupt:  # Ctrl-C: the nodes are stopped below, the recording closed
@@ -349,6 +385,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{problem.env_id}: objectives achieved in the ROS loop vs predicted by the "
           f"model's evaluation (first {args.ramp_time:g} s of each episode ramp from the "
           f"previous preference)\n\n{table}\n")
+    timing = real_time_summary(episodes, lengths, bridge) \
+        if args.real_time else None
+    if timing:
+        print(timing["line"])
 
     results_path = path.parent / "results.json" if path.is_file() else path / "results.json"
     front = json.loads(results_path.read_text()) if results_path.is_file() else None
@@ -366,6 +406,7 @@ def main(argv: list[str] | None = None) -> int:
         "predicted": predicted.tolist(), "episode_lengths": lengths,
         "recording": str(recording), "recorded_joint_states": recorded_states,
         "loop_wall_time_s": loop_s, "gifs": [str(g) for g in gifs],
+        "real_time": timing, "bridge_status": bridge,
     }
     (out / "demo.json").write_text(json.dumps(summary, indent=1))
     print(f"recording: {recording} ({recorded_states} joint states); plot: {picture[0]}; "

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
@@ -26,12 +27,17 @@ COMMANDS = "effort_controller/commands"
 CLOCK = "clock"
 EPISODE_RETURN = f"{BRIDGE}/episode_return"
 PAUSE = f"{BRIDGE}/pause"
+BRIDGE_STATUS = f"{BRIDGE}/status"
 ACTIVE_PREFERENCE = f"{CONTROLLER}/active_preference"
 STATUS = f"{CONTROLLER}/status"
 CLOCK_IN_NAMESPACE = ["--ros-args", "-r", f"/clock:={CLOCK}"]
 
 # Reliable, volatile, depth 10: SystemDefaultsQoS, as ros2_control uses for states and commands.
 STATE_QOS = QoSProfile(depth=10)
+# Control inputs (the controller's joint states and odometry, the bridge's commands): only the
+# newest one matters.  A node that fell behind acts on the newest, not on a queue of stale ones
+# (measured: a controller stalled for 0.2 s answered the next ten states 100 ms late each).
+LATEST_QOS = QoSProfile(depth=1)
 # Publishers of topics the controller records: a reliable writer resends only what its history
 # still holds, so one second at 1 kHz lets a recorder that was descheduled catch up.
 RECORDED_QOS = QoSProfile(depth=1000)
@@ -78,6 +84,16 @@ def answered_stamp(msg: Float64MultiArray) -> int | None:
             except ValueError:
                 return None
     return None
+
+
+def diagnostics(node, name: str, level: bytes, message: str,
+                values: dict[str, str]) -> DiagnosticArray:
+    """Return one node's ``~/status``: a DiagnosticArray with one status, stamped now."""
+    status = DiagnosticStatus(name=name, hardware_id="", level=level, message=message,
+                              values=[KeyValue(key=k, value=v) for k, v in values.items()])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
 
 
 Root = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]

@@ -3,12 +3,42 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
+import time
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
+from hypermorl_ros.ros.parameters import parameter_help
+
+
+class RateLimitedLog:
+    """
+    Warnings that are all logged unless they flood: at most ``per_second``, then a count.
+
+    rclpy's ``throttle_duration_sec`` drops every repeat within the period, so a second
+    rejected message right after a first was never logged at all.
+    """
+
+    def __init__(self, logger, per_second: int = 5):
+        self.logger, self.per_second = logger, per_second
+        self.window_start, self.logged, self.suppressed = 0.0, 0, 0
+
+    def warning(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self.window_start >= 1.0:
+            self.window_start, self.logged = now, 0
+        if self.logged >= self.per_second:
+            self.suppressed += 1
+            return
+        if self.suppressed:
+            text += f" ({self.suppressed} more like it not logged)"
+            self.suppressed = 0
+        self.logged += 1
+        self.logger.warning(text)
 
 
 def run_node(factory: Callable[..., Node], name: str, description: str,
@@ -17,18 +47,23 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
     Spin ``factory()`` until Ctrl-C or shutdown; a bad parameter is a one-line error.
 
     ``--ros-args ...`` (parameters, ``--params-file``, remaps) go to rclpy as usual.
+    ``--help`` lists the parameters of ``factory.PARAMETERS``.
     """
     argv = sys.argv if args is None else [name, *args]
     parser = argparse.ArgumentParser(
         prog=name, description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog=f"ROS parameters: {name} --ros-args -p name:=value "
-               "(or --params-file config/<node>.yaml)")
+        epilog=parameter_help(factory.PARAMETERS))
     parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    sys.setswitchinterval(0.0005)
     rclpy.init(args=argv)
     node = None
     try:
         node = factory()
+        # Everything the start-up allocated (torch, MuJoCo, rclpy) moves out of the garbage
+        # collector's sight: a full collection over it paused a control loop for ~50 ms.
+        gc.collect()
+        gc.freeze()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -3,12 +3,16 @@
 
     replay FILE [--rate R] [--loop] [--topics T ...] [--clock] [--wait S]
     replay FILE --info
+    replay FILE --recover OUT.mcap
 
 Messages are republished as recorded (raw CDR bytes) with their recorded timing, scaled by
 ``--rate``, like ``ros2 bag play``; ``--clock`` also publishes ``/clock`` from the recording's
-time.  ``--info`` prints the topics, types, counts and duration, and for every preference
-segment (from one ``/preference`` message to the next) the summed ``/objectives``.  A
-recording cut short by a crash replays what it holds and says it was truncated.
+time.  ``--info`` prints the topics, types, counts and duration, and for every preference the
+controller served (from one ``controller/active_preference`` to the next: rejected requests
+start no segment) the steps and the summed objectives, by name.  A recording cut short by a
+crash replays what it holds and says it was truncated; ``--recover`` writes what it holds as a
+finalized, indexed MCAP that every reader opens (``ros2 bag reindex`` does the same for
+rosbag2).  A file that is not MCAP is a one-line error.
 """
 
 from __future__ import annotations
@@ -16,35 +20,71 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from hypermorl_ros.ros.interfaces import (CLOCK, OBJECTIVES, PREFERENCE, STATE_QOS, is_topic,
-                                          time_from_ns)
-from hypermorl_ros.ros.recording.bag import Recording, read_recording
+from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CLOCK, OBJECTIVES, PREFERENCE,
+                                          STATE_QOS, is_topic, time_from_ns)
+from hypermorl_ros.ros.recording.bag import (Recording, RecordingError, read_recording,
+                                             write_recovered)
 
 
-def preference_segments(recording: Recording) -> list[tuple[list[float] | None, np.ndarray, int]]:
-    """(preference, summed objectives, number of steps) per preference segment."""
+@dataclass
+class Segment:
+    label: str                  # "start" for the preference the recording began with
+    preference: list[float] | None
+    objectives: np.ndarray | None = None
+    steps: int = 0
+
+
+def objective_names(recording: Recording) -> list[str]:
+    """The objectives' names: the controller's metadata, else the objectives' layout label."""
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
 
-    segments: list[tuple[list[float] | None, np.ndarray, int]] = []
-    preference, total, steps = None, None, 0
+    names = recording.metadata.get("hypermorl", {}).get("objective_names", "")
+    if names:
+        return names.split(",")
     for message in recording.messages:
-        if is_topic(message.topic, PREFERENCE):
-            if total is not None:
-                segments.append((preference, total, steps))
+        if is_topic(message.topic, OBJECTIVES):
+            dims = deserialize_message(message.data, Float64MultiArray).layout.dim
+            return dims[0].label.split(",") if dims and dims[0].label else []
+    return []
+
+
+def preference_segments(recording: Recording) -> tuple[str, list[Segment]]:
+    """
+    Return (the topic segments follow, one segment per served preference).
+
+    Segments follow the controller's latched active preference, which changes only when a
+    preference was accepted; recordings without it fall back to the requests on
+    ``preference`` (each one, accepted or not).
+    """
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    active = [t for t in recording.topics if is_topic(t, ACTIVE_PREFERENCE)]
+    source = active[0] if active else next(
+        (t for t in recording.topics if is_topic(t, PREFERENCE)), "")
+    segments: list[Segment] = []
+    for message in recording.messages:
+        if message.topic == source:
             preference = list(deserialize_message(message.data, Float64MultiArray).data)
-            total, steps = None, 0
+            if segments and segments[-1].preference == preference:
+                continue  # a latched repeat (a reconnecting recorder) is no new segment
+            segments.append(Segment("start" if not segments else str(len(segments)),
+                                    preference))
         elif is_topic(message.topic, OBJECTIVES):
+            if not segments:
+                segments.append(Segment("(before any)", None))
             values = np.array(deserialize_message(message.data, Float64MultiArray).data)
-            total = values if total is None else total + values
-            steps += 1
-    if total is not None:
-        segments.append((preference, total, steps))
-    return segments
+            current = segments[-1]
+            current.objectives = values if current.objectives is None \
+                else current.objectives + values
+            current.steps += 1
+    return source, segments
 
 
 def print_info(recording: Recording) -> None:
@@ -55,19 +95,28 @@ def print_info(recording: Recording) -> None:
     duration = (messages[-1].log_time - messages[0].log_time) * 1e-9 if messages else 0.0
     print(f"file:      {recording.path}")
     print(f"profile:   {recording.profile or '(none)'}"
-          + ("   TRUNCATED: the recording was cut short" if recording.truncated else ""))
+          + ("   TRUNCATED: the recording was cut short (--recover OUT writes a finalized "
+             "copy)" if recording.truncated else ""))
     print(f"duration:  {duration:.3f} s    messages: {len(messages)}")
     for name, values in recording.metadata.items():
         print(f"metadata {name}: " + ", ".join(f"{k}={v}" for k, v in values.items()))
     for topic, type_name in sorted(recording.topics.items()):
         print(f"  {topic:<32} {type_name:<36} {counts.get(topic, 0):>8}")
-    segments = preference_segments(recording)
-    if segments:
-        print("preference segments (summed /objectives):")
-        for preference, total, steps in segments:
-            label = "(none)" if preference is None else "[" + ", ".join(
-                f"{x:.3f}" for x in preference) + "]"
-            print(f"  {label:<24} {steps:>7} steps  " + "  ".join(f"{x:.3f}" for x in total))
+    source, segments = preference_segments(recording)
+    if not segments:
+        return
+    names = objective_names(recording)
+    width = len(segments[0].objectives) if segments[0].objectives is not None else len(names)
+    names = names if len(names) == width else [f"objective {i}" for i in range(width)]
+    print(f"preference segments (from {source}; objectives summed over each):")
+    header = f"  {'segment':<8} {'preference':<24} {'steps':>7}"
+    print(header + "".join(f"  {n:>18}" for n in names))
+    for segment in segments:
+        label = "(none)" if segment.preference is None else "[" + ", ".join(
+            f"{x:.3f}" for x in segment.preference) + "]"
+        totals = segment.objectives if segment.objectives is not None else []
+        print(f"  {segment.label:<8} {label:<24} {segment.steps:>7}"
+              + "".join(f"  {x:>18.3f}" for x in totals))
 
 
 def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float) -> int:
@@ -128,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--topics", nargs="+", help="only these topics")
     parser.add_argument("--clock", action="store_true", help="also publish /clock")
     parser.add_argument("--info", action="store_true", help="summarise instead of playing")
+    parser.add_argument("--recover", metavar="OUT",
+                        help="write what the file holds as a finalized, indexed MCAP")
     parser.add_argument("--wait", type=float, default=2.0,
                         help="seconds to wait for subscribers on every recorded topic")
     args = parser.parse_args(rclpy.utilities.remove_ros_args(["replay", *argv])[1:])
@@ -138,7 +189,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.rate <= 0:
         print("error: --rate must be > 0", file=sys.stderr)
         return 2
-    recording = read_recording(path, set(args.topics) if args.topics else None)
+    try:
+        recording = read_recording(path, set(args.topics) if args.topics else None)
+    except RecordingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.recover:
+        out = Path(args.recover)
+        if out.resolve() == path.resolve():
+            print("error: --recover needs a new file, not the recording itself",
+                  file=sys.stderr)
+            return 2
+        written = write_recovered(recording, out)
+        state = "truncated" if recording.truncated else "complete"
+        print(f"recovered {written} messages from {path} ({state}) into {out}")
+        return 0
     if args.info:
         print_info(recording)
         return 0

@@ -5,16 +5,27 @@ Publishes ``joint_states`` (every named 1-DoF joint: position, velocity, applied
 effort), ``odom`` (the free root body of Ant and Humanoid, REP-105), ``clock`` (sim time,
 continuous across episodes) and ``objectives`` (the reward vector of each control step), all
 stamped with sim time; at the end of an episode also ``~/episode_return`` (the summed
-objectives).  The services ``~/reset`` and ``~/pause`` restart the episode and hold the
-simulation; with ``pause_at_episode_end`` every episode ends paused, the next one already
-reset.  Subscribes to ``effort_controller/commands`` (std_msgs/Float64MultiArray, one value per
-actuator, in the order of :attr:`JointMap.command_joints`).  Every name is relative
-(``--ros-args -r __ns:=/robot1`` moves them all; see ``ros/interfaces.py``).
+objectives).  ``~/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz) says whether it keeps real
+time, how many steps used a late command and why commands were dropped.  The services
+``~/reset`` and ``~/pause`` restart the episode and hold the simulation; with
+``pause_at_episode_end`` every episode ends paused, the next one already reset.  Subscribes to
+``effort_controller/commands`` (std_msgs/Float64MultiArray, one value per actuator, in the
+order of :attr:`JointMap.command_joints`).  Every name is relative (``--ros-args -r
+__ns:=/robot1`` moves them all; see ``ros/interfaces.py``).
 
-Two modes: ``real_time_factor`` > 0 steps the simulation at that multiple of real time, holding
-the latest command (zero efforts once none came for ``command_timeout`` seconds); ``lockstep``
-steps one control period per received command, as fast as the controller answers.  The physics
-is the training env itself (:class:`MOMujocoEnv`), so episodes end and reset exactly as there.
+Two modes.  Real time (``real_time_factor`` > 0) steps the physics on a fixed wall-clock
+schedule, one control period per step.  Each step applies the command that answers the state
+it starts from; one that has not come when the step is due is waited for up to
+``answer_wait`` seconds, then the step applies the latest command, held as an actuator holds
+it, and counts as late (zero efforts once none came for ``command_timeout``).  The wait stands
+in for the real-time kernel a robot's controller runs on: without it the scheduling stalls of
+a shared machine (tens of ms, measured here) act on the robot as control delay, and a hopper
+falls within 100 steps.  The schedule is absolute, so steps that waited are
+caught up and the average rate holds; ``~/status`` reports the real-time factor achieved and
+the late steps.  Each episode's first step waits until a controller answers the episode's
+first state.  ``lockstep`` steps once per command that answers the current state, as fast as
+the controller answers.  The physics is the training env itself
+(:class:`MOMujocoEnv`), so episodes end and reset exactly as there.
 """
 
 from __future__ import annotations
@@ -23,8 +34,9 @@ import sys
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as NodeClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -32,11 +44,20 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
 from hypermorl_ros.envs import make_env, problem_for
+from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.ros.interfaces import (BRIDGE, CLOCK, CLOCK_IN_NAMESPACE, COMMANDS,
-                                          JOINT_STATES, OBJECTIVES, ODOM, RECORDED_QOS, STATE_QOS,
-                                          answered_stamp, odometry_message, time_from_ns)
-from hypermorl_ros.ros.node_main import run_node
-from hypermorl_ros.serving.joints import JointMap
+                                          JOINT_STATES, LATEST_QOS, OBJECTIVES, ODOM,
+                                          RECORDED_QOS, STATE_QOS, answered_stamp, diagnostics,
+                                          odometry_message, time_from_ns)
+from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
+from hypermorl_ros.ros.parameters import NodeParameter, declare_all
+from hypermorl_ros.serving.joints import JointMap, problems_with_actuators
+
+# Behind schedule by more than this, the bridge gives the time up (and reports it) instead of
+# stepping as fast as it can to catch up.
+MAX_LAG_S = 0.5
+# A timer callback this much early still counts as on time (the executor's wake-up is coarse).
+TICK_TOLERANCE_S = 0.0005
 
 
 def objectives_message(values: np.ndarray, names: list[str]) -> Float64MultiArray:
@@ -48,36 +69,57 @@ def objectives_message(values: np.ndarray, names: list[str]) -> Float64MultiArra
     return msg
 
 
+class _Window:
+    """What happened since the last status message."""
+
+    def __init__(self, sim_time_ns: int):
+        self.started = time.monotonic()
+        self.sim_start_ns = sim_time_ns
+        self.interrupted = False  # paused or waiting for a controller at some point
+        self.steps = self.late = self.zero = 0
+        self.commands = self.dropped = 0
+        self.lost_s = 0.0
+
+
 class SimBridge(Node):
+    PARAMETERS = [
+        NodeParameter("problem", "MO-Hopper-v2", "benchmark problem to simulate, e.g. "
+                      "MO-Swimmer-v2", read_only=True),
+        NodeParameter("real_time_factor", 1.0, "real-time mode: simulate at this multiple of "
+                      "real time (> 0)", read_only=True),
+        NodeParameter("lockstep", False, "step one control period per command that answers "
+                      "the current state, instead of on a wall-clock schedule", read_only=True),
+        NodeParameter("command_timeout", 0.5, "real-time mode: seconds without a command "
+                      "before efforts drop to 0"),
+        NodeParameter("answer_wait", 0.25, "real-time mode: seconds a due step waits for the "
+                      "command that answers its state before it applies the held one (0: never "
+                      "wait, as a hardware loop)", read_only=True),
+        NodeParameter("seed", 0, "reset seed (only Humanoid's reset noise uses it)",
+                      read_only=True),
+        NodeParameter("command_topic", COMMANDS, "Float64MultiArray effort commands, one per "
+                      "actuator", read_only=True),
+        NodeParameter("start_paused", False, "start paused; ~/pause (std_srvs/SetBool) false "
+                      "starts stepping", read_only=True),
+        NodeParameter("pause_at_episode_end", False, "pause after each episode (the next one "
+                      "is already reset), so a driver can change the preference between "
+                      "episodes"),
+        NodeParameter("republish_period", 0.5, "while waiting for a command, publish the "
+                      "current state again after this many seconds without one, so a "
+                      "controller that starts late gets going"),
+    ]
+
     def __init__(self, **kwargs):
         super().__init__(BRIDGE, cli_args=CLOCK_IN_NAMESPACE, **kwargs)
-        describe = ParameterDescriptor
-        self.declare_parameter("problem", "MO-Hopper-v2", describe(
-            description="benchmark problem to simulate, e.g. MO-Hopper-v2", read_only=True))
-        self.declare_parameter("real_time_factor", 1.0, describe(
-            description="real-time mode: simulate at this multiple of real time (> 0)"))
-        self.declare_parameter("lockstep", False, describe(
-            description="step one control period per received command instead of a timer"))
-        self.declare_parameter("command_timeout", 0.5, describe(
-            description="real-time mode: seconds without a command before efforts drop to 0"))
-        self.declare_parameter("seed", 0, describe(
-            description="reset seed (only Humanoid's reset noise uses it)", read_only=True))
-        self.declare_parameter("command_topic", COMMANDS, describe(
-            description="Float64MultiArray effort commands, one per actuator", read_only=True))
-        self.declare_parameter("start_paused", False, describe(
-            description="start paused; ~/pause (std_srvs/SetBool) false starts stepping",
-            read_only=True))
-        self.declare_parameter("pause_at_episode_end", False, describe(
-            description="pause after each episode (the next one is already reset), so a "
-                        "driver can change the preference between episodes"))
-        self.declare_parameter("republish_period", 0.5, describe(
-            description="lockstep: re-publish the state after this many idle seconds, so a "
-                        "controller that starts late gets going"))
-
+        declare_all(self, self.PARAMETERS)
         problem_id = self.get_parameter("problem").value
         self.problem = problem_for(problem_id)
         if self.problem is None:
-            raise ValueError(f"unknown problem {problem_id!r}")
+            raise ValueError(f"unknown problem {problem_id!r}; the problems are "
+                             f"{', '.join(PROBLEMS)}")
+        self.lockstep = bool(self.get_parameter("lockstep").value)
+        self.rate = float(self.get_parameter("real_time_factor").value)
+        if not self.lockstep and self.rate <= 0:
+            raise ValueError("real_time_factor must be > 0 (or set lockstep: true)")
         self.env = make_env(self.problem.env_id)
         self.sim = self.env.unwrapped
         self.joints = JointMap.from_model(self.sim.model)
@@ -86,11 +128,27 @@ class SimBridge(Node):
         self.sim_time_ns = 0
         self.paused = bool(self.get_parameter("start_paused").value)
         self.command = np.zeros(self.sim.model.nu)
+        self.command_answers: int | None = None   # the stamp the held command answers
         self.last_command_wall = -np.inf
         self.last_publish_wall = time.monotonic()
+        # Real time: the wall-clock time the next step is due; None until a controller has
+        # answered the episode's first state.
+        self.period = self.sim.dt / self.rate if not self.lockstep else 0.0
+        self.wait_s = float(self.get_parameter("answer_wait").value)
+        self.next_due: float | None = None
+        self.awaiting_answer = not self.lockstep
+        self.awaiting_since = time.monotonic()
         self.episode_return = np.zeros(self.problem.obj_dim)
-        self.episodes = 0
-        self.dropped_commands = 0
+        self.episodes = self.steps = 0
+        self.late_commands = self.dropped_commands = 0
+        self.lost_time_s = 0.0
+        # steps that waited over a period for their command, the longest wait, and how far
+        # the steps fell behind the schedule
+        self.waited_steps, self.max_wait_s, self.held_back = 0, 0.0, False
+        self.max_behind_s = 0.0
+        self.drop_reason = ""
+        self.window = _Window(0)
+        self.log = RateLimitedLog(self.get_logger())
 
         self.clock_pub = self.create_publisher(Clock, CLOCK, STATE_QOS)
         self.joint_pub = self.create_publisher(JointState, JOINT_STATES, RECORDED_QOS)
@@ -99,21 +157,18 @@ class SimBridge(Node):
         self.objectives_pub = self.create_publisher(Float64MultiArray, OBJECTIVES, RECORDED_QOS)
         self.episode_pub = self.create_publisher(Float64MultiArray, "~/episode_return",
                                                  STATE_QOS)
+        self.status_pub = self.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
         self.create_subscription(Float64MultiArray, self.get_parameter("command_topic").value,
-                                 self.on_command, STATE_QOS)
+                                 self.on_command, LATEST_QOS)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(SetBool, "~/pause", self.on_pause)
-
-        self.lockstep = bool(self.get_parameter("lockstep").value)
-        if self.lockstep:
-            self.create_timer(0.05, self.republish_if_idle)
-        else:
-            rate = float(self.get_parameter("real_time_factor").value)
-            if rate <= 0:
-                raise ValueError("real_time_factor must be > 0 (or set lockstep: true)")
-            self.create_timer(self.sim.dt / rate, self.on_timer)
+        steady = NodeClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self.publish_status, clock=steady)
+        self.create_timer(0.05, self.republish_if_idle, clock=steady)
+        self.tick = (None if self.lockstep
+                     else self.create_timer(self.period, self.step_if_due, clock=steady))
         self.reset_episode()
-        mode = "lockstep" if self.lockstep else f"real time x{rate:g}"
+        mode = "lockstep" if self.lockstep else f"real time x{self.rate:g}"
         self.get_logger().info(
             f"{self.problem.env_id} ({mode}, dt {self.sim.dt:g} s); commands on "
             f"{self.get_parameter('command_topic').value} in order "
@@ -124,25 +179,31 @@ class SimBridge(Node):
     def reset_episode(self) -> None:
         self.env.reset(seed=self.seed + self.episodes)
         self.episode_return[:] = 0.0
+        self.await_answer()
         self.publish_state()
 
-    def advance(self, command: np.ndarray) -> None:
-        """
-        Run one control step with ``command``; publish its objectives and the new state.
+    def await_answer(self) -> None:
+        """Real time: hold the next step until a command answers the state about to be sent."""
+        if not self.lockstep:
+            self.awaiting_answer, self.awaiting_since = True, time.monotonic()
+            self.next_due, self.held_back = None, False
+            self.window.interrupted = True
 
-        (``publish_state`` advances the clock.)
-        """
+    def advance(self, command: np.ndarray) -> None:
+        """Run one control step with ``command``; publish its objectives and the new state."""
         _, objectives, terminated, truncated, _ = self.env.step(command)
         self.sim_time_ns += self.dt_ns
+        self.steps += 1
+        self.window.steps += 1
         self.episode_return += objectives
         self.objectives_pub.publish(objectives_message(objectives, self.problem.objective_names))
         if terminated or truncated:
             self.episode_pub.publish(objectives_message(self.episode_return,
                                                         self.problem.objective_names))
             self.episodes += 1
-            self.reset_episode()
             if self.get_parameter("pause_at_episode_end").value:
                 self.paused = True
+            self.reset_episode()
         else:
             self.publish_state()
 
@@ -161,35 +222,98 @@ class SimBridge(Node):
         self.joint_pub.publish(msg)
         self.last_publish_wall = time.monotonic()
 
+    def republish_if_idle(self) -> None:
+        """Publish the current state again when none went out for ``republish_period``."""
+        period = float(self.get_parameter("republish_period").value)
+        waiting = self.lockstep or self.paused or self.awaiting_answer
+        if waiting and time.monotonic() - self.last_publish_wall > period:
+            self.publish_state()
+
+    # -- real time --------------------------------------------------------------------------
+
+    def start_schedule(self) -> None:
+        """Make the next step due one control period from now, the tick timer in phase."""
+        self.next_due = time.monotonic() + self.period
+        self.tick.reset()
+
+    def step_if_due(self) -> None:
+        """
+        Real time: take the next step if it is due, and its command has come or waited enough.
+
+        Called by the tick timer (one control period, in phase with the schedule) and on every
+        command, so a step that waited goes as soon as its answer comes.  One step per call:
+        the next one waits for the answer to the state this one publishes.
+        """
+        if self.paused or self.awaiting_answer or self.next_due is None:
+            return
+        now = time.monotonic()
+        if now < self.next_due - TICK_TOLERANCE_S:
+            return
+        if now - self.next_due > MAX_LAG_S:  # cannot keep up: give the time up, say so
+            self.lost_time_s += now - self.next_due
+            self.window.lost_s += now - self.next_due
+            self.start_schedule()
+            self.next_due = now
+        answered = self.command_answers is None or self.command_answers == self.sim_time_ns
+        # The answer gets answer_wait from when it was due or, when the bridge runs behind
+        # its schedule, from when the state went out.
+        waited = now - max(self.next_due, self.last_publish_wall)
+        if not answered and waited < self.wait_s - TICK_TOLERANCE_S:
+            self.held_back = True  # the answer may still come: on_command or the next tick
+            return
+        if self.held_back:
+            self.held_back = False
+            if waited > self.period:
+                self.waited_steps += 1
+            self.max_wait_s = max(self.max_wait_s, waited)
+        self.max_behind_s = max(self.max_behind_s, now - self.next_due)
+        self.next_due += self.period
+        timeout = float(self.get_parameter("command_timeout").value)
+        if now - self.last_command_wall > timeout:
+            self.window.zero += 1
+            self.advance(np.zeros_like(self.command))
+            return
+        if not answered:
+            self.late_commands += 1
+            self.window.late += 1
+        self.advance(self.command)
+
     # -- callbacks --------------------------------------------------------------------------
 
     def on_command(self, msg: Float64MultiArray) -> None:
         values = np.asarray(msg.data, dtype=np.float64)
+        self.window.commands += 1
         if values.shape != (self.sim.model.nu,) or not np.isfinite(values).all():
-            self.dropped_commands += 1
-            why = (f"{values.size} values, expected {self.sim.model.nu}"
-                   if values.shape != (self.sim.model.nu,) else "non-finite values")
-            self.get_logger().warning(f"dropped a command: {why} (dropped so far: "
-                                      f"{self.dropped_commands})", throttle_duration_sec=2.0)
+            self.drop_command(values)
             return
-        self.command, self.last_command_wall = values, time.monotonic()
         answers = answered_stamp(msg)
-        if self.lockstep and answers is not None and answers != self.sim_time_ns:
-            return  # a late answer to an earlier state: not this step's
-        if self.lockstep and not self.paused:
-            self.advance(values)
-
-    def on_timer(self) -> None:
-        if self.paused:
+        self.command, self.command_answers = values, answers
+        self.last_command_wall = time.monotonic()
+        answers_now = answers is None or answers == self.sim_time_ns
+        if self.paused or not answers_now:
             return
-        timeout = float(self.get_parameter("command_timeout").value)
-        stale = time.monotonic() - self.last_command_wall > timeout
-        self.advance(np.zeros_like(self.command) if stale else self.command)
+        if self.lockstep:
+            self.advance(values)
+        elif self.awaiting_answer:  # the episode starts: its first step is one period away
+            self.awaiting_answer = False
+            self.start_schedule()
+        else:
+            self.step_if_due()
 
-    def republish_if_idle(self) -> None:
-        period = float(self.get_parameter("republish_period").value)
-        if not self.paused and time.monotonic() - self.last_publish_wall > period:
-            self.publish_state()
+    def drop_command(self, values: np.ndarray) -> None:
+        self.dropped_commands += 1
+        self.window.dropped += 1
+        nu = self.sim.model.nu
+        if values.shape == (nu,):
+            self.drop_reason = "a command holds non-finite values"
+        else:
+            others = problems_with_actuators(values.size)
+            guess = (f": is the controller serving a model of another problem "
+                     f"({values.size} actuators: {', '.join(others)})?" if others else "")
+            self.drop_reason = (f"commands have {values.size} values, {self.problem.env_id} "
+                                f"takes {nu} [{', '.join(self.joints.command_joints)}]{guess}")
+        self.log.warning(f"dropped a command: {self.drop_reason} (dropped so far: "
+                         f"{self.dropped_commands})")
 
     def on_reset(self, request: Trigger.Request, response: Trigger.Response):
         self.episodes += 1
@@ -198,9 +322,67 @@ class SimBridge(Node):
         return response
 
     def on_pause(self, request: SetBool.Request, response: SetBool.Response):
-        self.paused = bool(request.data)
+        was_paused, self.paused = self.paused, bool(request.data)
+        self.window.interrupted = True
+        if was_paused and not self.paused:
+            self.await_answer()
+            self.publish_state()  # the controller answers it with its current preference
         response.success, response.message = True, "paused" if self.paused else "running"
         return response
+
+    # -- status -----------------------------------------------------------------------------
+
+    def publish_status(self) -> None:
+        level, message = self.health()
+        window, now = self.window, time.monotonic()
+        wall = max(now - window.started, 1e-9)
+        sim = (self.sim_time_ns - window.sim_start_ns) * 1e-9
+        values = {
+            "problem": self.problem.env_id,
+            "mode": "lockstep" if self.lockstep else f"real time x{self.rate:g}",
+            "state": ("paused" if self.paused else "waiting for a controller"
+                      if self.awaiting_answer else "running"),
+            "sim_time_s": f"{self.sim_time_ns * 1e-9:.3f}",
+            "real_time_factor": f"{sim / wall:.3f}",
+            "episodes": str(self.episodes), "steps": str(self.steps),
+            "late_commands": str(self.late_commands),
+            "waited_steps": str(self.waited_steps),
+            "max_wait_ms": f"{self.max_wait_s * 1e3:.1f}",
+            "max_behind_schedule_ms": f"{self.max_behind_s * 1e3:.1f}",
+            "dropped_commands": str(self.dropped_commands),
+            "lost_time_s": f"{self.lost_time_s:.3f}",
+        }
+        self.window = _Window(self.sim_time_ns)
+        self.window.interrupted = self.paused or self.awaiting_answer
+        self.status_pub.publish(diagnostics(self, "hypermorl_ros/sim_bridge", level, message,
+                                            values))
+
+    def health(self) -> tuple[bytes, str]:
+        """Return (diagnostic level, message) for the window since the last status."""
+        window, now = self.window, time.monotonic()
+        if window.dropped and window.dropped * 2 >= window.commands:
+            return DiagnosticStatus.ERROR, f"dropping commands: {self.drop_reason}"
+        if self.paused:
+            return DiagnosticStatus.OK, "paused"
+        if self.awaiting_answer and now - self.awaiting_since > 1.0:
+            return DiagnosticStatus.WARN, (
+                f"waiting for a controller: no command answered the episode's first state "
+                f"for {now - self.awaiting_since:.0f} s")
+        if self.lockstep:
+            return DiagnosticStatus.OK, "lockstep"
+        wall = now - window.started
+        expected = wall * self.rate / self.sim.dt
+        if window.lost_s > 0 or (not window.interrupted and wall > 0.5
+                                 and window.steps < 0.9 * expected):
+            return DiagnosticStatus.WARN, (f"cannot keep real time: {window.steps} steps in "
+                                           f"{wall:.2f} s, {expected:.0f} due")
+        if window.zero:
+            return DiagnosticStatus.WARN, (f"{window.zero} steps with zero efforts: no "
+                                           "command came within command_timeout")
+        if window.late * 10 > window.steps:
+            return DiagnosticStatus.WARN, (f"{window.late} of {window.steps} steps used a "
+                                           "late command (it answered an earlier state)")
+        return DiagnosticStatus.OK, f"real time x{self.rate:g}"
 
 
 def main(args: list[str] | None = None) -> int:

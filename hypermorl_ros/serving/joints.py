@@ -12,10 +12,13 @@ actuator, in :attr:`JointMap.command_joints` order, in the actuator's control un
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import mujoco
 import numpy as np
+
+from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs.robots import build_model
 
 
 class StateError(ValueError):
@@ -142,3 +145,22 @@ def _rotation(quat_wxyz: np.ndarray) -> np.ndarray:
     rotation = np.zeros(9)
     mujoco.mju_quat2Mat(rotation, unit)
     return rotation.reshape(3, 3)
+
+
+@lru_cache(maxsize=1)
+def _problem_joint_maps() -> dict[str, JointMap]:
+    return {env_id: JointMap.from_model(build_model(problem.robot))
+            for env_id, problem in PROBLEMS.items()}
+
+
+def problems_with_joints(names) -> list[str]:
+    """Return the problems whose robot has exactly these named joints (to name a mismatch)."""
+    wanted = set(names)
+    return [env_id for env_id, joints in _problem_joint_maps().items()
+            if set(joints.names) == wanted]
+
+
+def problems_with_actuators(count: int) -> list[str]:
+    """Return the problems whose robot takes ``count`` effort commands (to name a mismatch)."""
+    return [env_id for env_id, joints in _problem_joint_maps().items()
+            if len(joints.command_joints) == count]

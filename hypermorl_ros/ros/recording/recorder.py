@@ -32,7 +32,7 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from hypermorl_ros.ros.interfaces import RECORD_QOS
 
@@ -182,8 +182,12 @@ class TopicRecorder:
         self._subscriptions = []
         self._gaps: dict[str, _SequenceGaps] = {}
         for topic, msg_type, offered_qos in topics:
+            qos = RECORD_QOS
+            if offered_qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                # a latched topic: its last message, published before the recorder, counts
+                qos = QoSProfile(depth=RECORD_QOS.depth, durability=offered_qos.durability)
             subscription = self.node.create_subscription(msg_type, topic, _never_called,
-                                                         RECORD_QOS, raw=True)
+                                                         qos, raw=True)
             resolved = subscription.topic_name
             self.file.add_topic(resolved, type_name_of(msg_type), offered_qos)
             self._subscriptions.append((resolved, subscription))
