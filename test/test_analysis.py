@@ -101,6 +101,31 @@ def test_results_table_groups_seeds_and_adds_the_paper(tmp_path: Path) -> None:
         load_results(tmp_path / "partial.json")
 
 
+def test_results_table_never_pools_a_model_twice_or_two_grids(tmp_path: Path) -> None:
+    """
+    Count one run per model, and keep grid sizes apart.
+
+    Before, an 11-preference check and the 200-preference result of the same model were
+    pooled as "2 runs, mean ± std".
+    """
+    shipped = {**fake_results("MO-Swimmer-v2", 300.0), "num_prefs": 200, "model_sha256": "a" * 64}
+    quick = {**fake_results("MO-Swimmer-v2", 100.0), "num_prefs": 11, "model_sha256": "a" * 64}
+    other = {**fake_results("MO-Swimmer-v2", 200.0), "num_prefs": 11, "model_sha256": "b" * 64}
+    paths = []
+    for name, entry in (("shipped", shipped), ("quick", quick), ("other", other)):
+        paths.append(tmp_path / f"{name}.json")
+        paths[-1].write_text(json.dumps(entry))
+    result = run("hypermorl-report", "table", *map(str, paths), "--no-paper")
+    assert result.returncode == 0, result.stderr
+    rows = result.stdout.strip().splitlines()[2:]
+    assert len(rows) == 2, result.stdout
+    assert "| pgmorl | 3.000e+02 | 1 |" in rows[0]           # the shipped one, alone
+    assert "| pgmorl, 11 prefs | 2.000e+02 | 1 |" in rows[1]  # another model, another grid
+    assert result.stderr.strip().splitlines() == [
+        f"dropped {paths[1]} (11 preferences): the same model as {paths[0]} (200 preferences, "
+        "sha256 aaaaaaaaaaaa)"]
+
+
 @pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
 def test_evaluate_plots_and_tsne_of_a_shipped_model(tmp_path: Path) -> None:
     result = run("hypermorl-evaluate", "--model", str(shipped_model_path("MO-Swimmer-v2")),

@@ -46,5 +46,6 @@ def test_rollout_prints_every_problem() -> None:
     result = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Hopper-v3")
     assert result.returncode == 0, result.stderr
     assert "MO-Swimmer-v2" in result.stdout and "MO-Hopper-v3" in result.stdout
-    bad = run("hypermorl-rollout", "--env", "MO-Nope-v1")
+    bad = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Nope-v1")
     assert bad.returncode == 2 and "unknown env id" in bad.stderr
+    assert bad.stdout == ""  # no table header before the error

@@ -156,8 +156,8 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path, untrained_mode
     finally:
         assert stop_node(controller) == 0
 
-    # The controller keeps the latest messages (queue depth 10), so it sees a share of the
-    # 10,000 sent; every one it saw was rejected with a reason.
+    # The controller acts on the newest joint state (and queues ten preferences), so it sees
+    # a share of the 10,000 sent; every one it saw was rejected with a reason.
     values = {kv.key: kv.value for kv in status[-1].status[0].values}
     assert int(values["rejected_preferences"]) >= 200
     assert int(values["rejected_states"]) >= 200
@@ -212,3 +212,60 @@ def test_preference_ramp_moves_linearly(tmp_path: Path, untrained_model_file) ->
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def _statuses(probe, topic: str) -> list[DiagnosticArray]:
+    return probe.collect(DiagnosticArray, topic)
+
+
+def test_a_mismatched_pair_is_named_by_both_nodes(tmp_path: Path) -> None:
+    """
+    A Hopper model against a Swimmer bridge: both ``~/status`` say ERROR and name both.
+
+    Before, the controller repeated "joint state lacks joint(s) rootx, ..." and the bridge
+    "dropped a command: 3 values, expected 2", while both reported OK.
+    """
+    bridge = start_node("sim-bridge", "problem:=MO-Swimmer-v2", log=tmp_path / "bridge.log")
+    controller = start_node("controller", "problem:=MO-Hopper-v2", "use_sim_time:=true",
+                            log=tmp_path / "controller.log")
+    try:
+        with probe_node() as probe:
+            bridge_status = _statuses(probe, "/sim_bridge/status")
+            controller_status = _statuses(probe, "/controller/status")
+
+            def errors(statuses):
+                return [s.status[0] for s in statuses if s.status[0].level == b"\x02"]
+            assert probe.spin_until(lambda: errors(bridge_status) and errors(controller_status),
+                                    timeout=90), (bridge_status[-1:], controller_status[-1:])
+            said = errors(controller_status)[-1].message
+            assert "the model is for MO-Hopper-v2" in said and "come from MO-Swimmer-v2" in said
+            said = errors(bridge_status)[-1].message
+            assert "commands have 3 values, MO-Swimmer-v2 takes 2" in said
+            assert "MO-Hopper-v2" in said
+    finally:
+        assert stop_node(controller) == 0 and stop_node(bridge) == 0
+
+
+def test_stale_states_without_a_clock_say_why(tmp_path: Path, untrained_model_file) -> None:
+    """Sim-time stamps and no clock published: zero efforts, a WARN/ERROR naming the fix."""
+    controller = start_node("controller", f"model:={untrained_model_file()}",
+                            log=tmp_path / "controller.log")
+    try:
+        with probe_node() as probe:
+            status = _statuses(probe, "/controller/status")
+            states = probe.node.create_publisher(JointState, "/joint_states",
+                                                 QoSProfile(depth=10))
+            assert probe.spin_until(lambda: states.get_subscription_count() > 0, timeout=60)
+            rng = np.random.default_rng(1)
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not any(
+                    s.status[0].level == b"\x02" for s in status):
+                msg = valid_state(rng)
+                msg.header.stamp = Time(sec=12, nanosec=0)  # sim time, far from wall time
+                states.publish(msg)
+                probe.spin_for(0.02)
+            error = next(s.status[0] for s in status if s.status[0].level == b"\x02")
+            assert "joint state is" in error.message and "old by this node's wall clock" in \
+                error.message and "use_sim_time:=true" in error.message, error.message
+    finally:
+        assert stop_node(controller) == 0

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hypermorl_ros.core.preferences import default_num_prefs
+
 # problem -> method -> (HV mean, HV std) over 9 runs, reference point 0.
 PAPER_HV: dict[str, dict[str, tuple[float, float]]] = {
     "MO-Swimmer-v2": {"Hyper-MORL": (2.883e4, 4.360e3), "PG-MORL": (2.60e4, 0.71e4),
@@ -61,6 +63,7 @@ def load_results(path: str | Path) -> dict:
     missing = [key for key in ("env_id", "hv") if key not in results]
     if missing:
         raise ValueError(f"{file}: not a hypermorl-evaluate report (no {', '.join(missing)})")
+    results["source"] = str(path)
     return results
 
 
@@ -81,11 +84,46 @@ def _duration(seconds: float | None) -> str:
     return f"{seconds / 3600:.2f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
 
 
+def distinct_runs(results: list[dict]) -> tuple[list[dict], list[str]]:
+    """
+    Keep one evaluation per model and protocol; return (kept, one line per dropped one).
+
+    Two reports of the same model file (same ``model_sha256``) are one run, not two: the one
+    on the larger preference grid stays (the paper's 200 / 406 over a quick check's 11).
+    """
+    def key(entry: dict) -> tuple[str, str]:
+        return entry["model_sha256"], protocol_of(entry)
+
+    best: dict[tuple[str, str], dict] = {}
+    for entry in results:
+        if entry.get("model_sha256") and (key(entry) not in best or entry.get("num_prefs", 0)
+                                          > best[key(entry)].get("num_prefs", 0)):
+            best[key(entry)] = entry
+    kept = [e for e in results if not e.get("model_sha256") or best[key(e)] is e]
+    dropped = [f"dropped {e.get('source', '?')} ({e.get('num_prefs')} preferences): the same "
+               f"model as {best[key(e)].get('source', '?')} ({best[key(e)].get('num_prefs')} "
+               f"preferences, sha256 {e['model_sha256'][:12]})"
+               for e in results if not any(e is k for k in kept)]
+    return kept, dropped
+
+
+def _protocol_cell(entry: dict) -> str:
+    """The protocol, with the grid size where it is not the evaluation's default."""
+    protocol = protocol_of(entry)
+    size, obj_dim = entry.get("num_prefs"), len(entry.get("objective_names") or ()) or 2
+    return protocol if size in (None, default_num_prefs(obj_dim)) else \
+        f"{protocol}, {size} prefs"
+
+
 def results_table(results: list[dict], paper_rows: bool = True) -> str:
-    """Markdown: one row per (problem, method, protocol), mean ± std (ddof 0) over runs."""
+    """
+    Markdown: one row per (problem, method, protocol, grid), mean ± std (ddof 0) over runs.
+
+    Pass the results through :func:`distinct_runs` first, so no model counts twice.
+    """
     groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
     for entry in results:
-        key = (entry["env_id"], entry.get("method", "Hyper-MORL"), protocol_of(entry))
+        key = (entry["env_id"], entry.get("method", "Hyper-MORL"), _protocol_cell(entry))
         groups[key].append(entry)
     header = ("| problem | method | protocol | HV mean ± std | runs | env steps | wall time |\n"
               "|---|---|---|---|---|---|---|")

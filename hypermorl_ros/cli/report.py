@@ -51,12 +51,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     from hypermorl_ros.analysis import plots
-    from hypermorl_ros.analysis.report import load_results, results_table
+    from hypermorl_ros.analysis.report import distinct_runs, load_results, results_table
 
     try:
         if args.command == "table":
-            table = results_table([load_results(path) for path in args.results],
-                                  paper_rows=not args.no_paper)
+            runs, dropped = distinct_runs([load_results(path) for path in args.results])
+            for line in dropped:
+                print(line, file=sys.stderr)
+            table = results_table(runs, paper_rows=not args.no_paper)
             print(table)
             if args.out:
                 Path(args.out).write_text(table + "\n")

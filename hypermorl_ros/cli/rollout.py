@@ -40,17 +40,18 @@ def main(argv: list[str] | None = None) -> int:
                         action="append", help="env id (repeatable; default: all seven)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    env_ids = args.env or list(PROBLEMS)
-    print(f"{'problem':<20} {'S':>4} {'A':>3} {'m':>2} {'steps':>6} {'steps/s':>8}  objectives")
-    for env_id in env_ids:
+    dims = {}
+    for env_id in args.env or list(PROBLEMS):  # every id is checked before the table starts
         try:
             env = make_env(env_id)
         except ValueError as exc:
             fail(str(exc))
-        dims = env.observation_space.shape[0], env.action_space.shape[0]
+        dims[env_id] = env.observation_space.shape[0], env.action_space.shape[0]
         env.close()
+    print(f"{'problem':<20} {'S':>4} {'A':>3} {'m':>2} {'steps':>6} {'steps/s':>8}  objectives")
+    for env_id, (obs_dim, act_dim) in dims.items():
         objectives, steps, rate = rollout_random(env_id, args.seed)
-        print(f"{env_id:<20} {dims[0]:>4} {dims[1]:>3} {objectives.size:>2} {steps:>6} "
+        print(f"{env_id:<20} {obs_dim:>4} {act_dim:>3} {objectives.size:>2} {steps:>6} "
               f"{rate:>8.0f}  {np.array2string(objectives, precision=2)}")
     return 0
 
