@@ -37,7 +37,7 @@ def _entry_points() -> dict:
 
 
 def _declared(node_class: str) -> set[str]:
-    """The parameters a node declares: its PARAMETERS table (also what --help lists)."""
+    """Return the parameters a node declares: its PARAMETERS table (what --help lists)."""
     module, name = node_class.split(":")
     return {p.name for p in getattr(importlib.import_module(module), name).PARAMETERS}
 
@@ -88,3 +88,21 @@ def test_parameter_files_set_only_declared_parameters() -> None:
 
 def test_setup_installs_the_launch_file() -> None:
     assert 'glob("launch/*.launch.py")' in (ROOT / "setup.py").read_text()
+
+
+def test_node_help_lists_every_parameter_with_its_default() -> None:
+    import subprocess
+    import sys
+
+    for executable, node_class in NODE_SOURCES.items():
+        script = Path(sys.executable).parent / f"hypermorl-{executable.replace('_', '-')}"
+        done = subprocess.run([str(script), "--help"], capture_output=True, text=True,
+                              timeout=60)
+        assert done.returncode == 0, done.stderr
+        module, name = node_class.split(":")
+        for parameter in getattr(importlib.import_module(module), name).PARAMETERS:
+            epilog = done.stdout[done.stdout.index("ROS parameters"):]
+            line = next((line for line in epilog.splitlines()
+                         if line.split()[:1] == [parameter.name]), "")
+            assert parameter.description[:30] in line and "(default " in line, (parameter, line)
+        assert "use_sim_time" in done.stdout

@@ -49,11 +49,12 @@ def render_gifs(env_id: str, episodes: dict[str, np.ndarray], out_dir: str | Pat
     """
     empty = [name for name, qpos in episodes.items() if len(qpos) == 0]
     episodes = {name: qpos for name, qpos in episodes.items() if len(qpos)}
-    gifs, note = _render_with_a_backend(env_id, episodes, Path(out_dir), timeout) \
-        if episodes else ([], "")
+    gifs, note = ([], "")
+    if episodes:
+        gifs, note = _render_with_a_backend(env_id, episodes, Path(out_dir), timeout)
     if empty:
-        note = "; ".join(filter(None, [note, f"no recorded states to draw for "
-                                              f"{', '.join(empty)}"]))
+        missing = f"no recorded states to draw for {', '.join(empty)}"
+        note = f"{note}; {missing}" if note else missing
     return gifs, note
 
 

@@ -108,7 +108,7 @@ def distinct_runs(results: list[dict]) -> tuple[list[dict], list[str]]:
 
 
 def _protocol_cell(entry: dict) -> str:
-    """The protocol, with the grid size where it is not the evaluation's default."""
+    """Return the protocol, with the grid size where it is not the evaluation's default."""
     protocol = protocol_of(entry)
     size, obj_dim = entry.get("num_prefs"), len(entry.get("objective_names") or ()) or 2
     return protocol if size in (None, default_num_prefs(obj_dim)) else \

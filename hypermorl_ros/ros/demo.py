@@ -219,7 +219,7 @@ class Conductor:
         return Episode(preference, self.returns[count], start_ns, self.clock_ns, wall)
 
     def final_bridge_status(self) -> dict[str, str]:
-        """The bridge's counters after the last episode (its next 1 Hz status)."""
+        """Return the bridge's counters after the last episode (its next 1 Hz status)."""
         seen = len(self.bridge_status)
         self.spin_until(lambda: len(self.bridge_status) > seen, 5.0, "the bridge's status")
         return self.bridge_status[-1]

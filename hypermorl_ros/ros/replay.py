@@ -40,7 +40,7 @@ class Segment:
 
 
 def objective_names(recording: Recording) -> list[str]:
-    """The objectives' names: the controller's metadata, else the objectives' layout label."""
+    """Return the objective names: the controller's metadata, else the objectives' label."""
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
 
