@@ -116,6 +116,7 @@ def _start_small_run(tmp_path: Path, rows: int) -> tuple[subprocess.Popen, Path]
 
 
 def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
+    """Kill a run mid-warm-up, resume it: the model is the uninterrupted run's, bit for bit."""
     process, run = _start_small_run(tmp_path, rows=3)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
@@ -125,6 +126,11 @@ def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
     assert resumed.returncode == 0, err
     assert "done:" in out
     _check_completed(run)
+
+    whole = _start(["--config", str(tmp_path / "small.yaml"), "--out", str(tmp_path / "whole")])
+    _, err = whole.communicate(timeout=300)
+    assert whole.returncode == 0, err
+    assert (run / "model.pt").read_bytes() == (tmp_path / "whole" / "model.pt").read_bytes()
 
     # The model it wrote evaluates with hypermorl-evaluate.
     results = tmp_path / "results.json"
@@ -162,7 +168,9 @@ def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("args,message", [
     (["--env", "MO-Nope-v1", "--total-steps", "100000"], "unknown env id"),
-    (["--env", "MO-Swimmer-v2", "--total-steps", "1000"], "too small for one"),
+    (["--env", "MO-Swimmer-v2", "--total-steps", "1000"],
+     "set at least 57,826 (runs train whole iterations, 8,192 steps per warm-up iteration "
+     "and 6 x 8,192 = 49,152 per PSL iteration, so fewer steps than the budget)"),
     (["--env", "MO-Swimmer-v2", "--resume"], "nothing to resume"),
 ])
 def test_bad_input_is_one_line_before_any_work(tmp_path: Path, args, message) -> None:

@@ -79,6 +79,34 @@ class BatchedSimulator:
         truncated[indices] = self.episode_steps[indices] >= self.problem.max_episode_steps
         return obs, objectives, terminated, truncated
 
+    def get_state(self) -> dict:
+        """
+        Return everything the copies carry from step to step, for an exact resume.
+
+        The full physics state of each copy (``mj_getState``: time, positions, velocities,
+        activations, the solver's warm start, ...), its reset RNG and its episode step count;
+        :meth:`set_state` continues bit for bit from there.
+        """
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        size = mujoco.mj_stateSize(self.model, spec)
+        physics = np.zeros((self.num_envs, size))
+        for i, data in enumerate(self.datas):
+            mujoco.mj_getState(self.model, data, physics[i], spec)
+        return {"physics": physics, "episode_steps": self.episode_steps.copy(),
+                "rngs": [rng.bit_generator.state for rng in self.rngs]}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a :meth:`get_state` of a simulator of the same problem and size."""
+        physics = np.asarray(state["physics"], dtype=np.float64)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        if physics.shape != (self.num_envs, mujoco.mj_stateSize(self.model, spec)):
+            raise ValueError(f"a simulator state of shape {physics.shape} does not fit "
+                             f"{self.num_envs} copies of {self.problem.env_id}")
+        for i, data in enumerate(self.datas):
+            mujoco.mj_setState(self.model, data, physics[i], spec)
+            self.rngs[i].bit_generator.state = state["rngs"][i]
+        self.episode_steps[:] = np.asarray(state["episode_steps"])
+
     def _physics(self, indices: np.ndarray) -> None:
         def run(part: np.ndarray) -> None:
             for i in part:
@@ -109,6 +137,10 @@ class SequentialEnvs:
 
     def reset(self, index: int, seed: int | None = None) -> np.ndarray:
         return np.asarray(self.envs[index].reset(seed=seed)[0], dtype=np.float64)
+
+    def get_state(self) -> None:
+        """Gym envs expose no state to save: a resume starts their episodes afresh."""
+        return None
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

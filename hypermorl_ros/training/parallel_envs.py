@@ -47,5 +47,11 @@ class ParallelEnvs:
             obs[i] = self.sim.reset(i)
         return StepResult(obs, rewards, terminated, truncated)
 
+    def get_state(self) -> dict | None:
+        return self.sim.get_state()
+
+    def set_state(self, state: dict) -> None:
+        self.sim.set_state(state)
+
     def close(self) -> None:
         self.sim.close()

@@ -129,5 +129,24 @@ class RolloutCollector:
         return Rollout(obs_buf[:T], act_buf, logp_buf, value_buf.contiguous(), reward_buf, masks,
                        bad_masks, raw_sums)
 
+    def get_state(self) -> dict | None:
+        """
+        Return what the collector carries between iterations (None: its envs cannot say).
+
+        The envs' states, the last raw observations and the discounted returns of the reward
+        scaling; the running statistics themselves are the trainer's to save.
+        """
+        envs = self.envs.get_state()
+        if envs is None:
+            return None
+        return {"num_slots": self.num_slots, "envs": envs,
+                "raw_obs": torch.as_tensor(self._raw_obs),
+                "discounted": torch.as_tensor(self.rewards.discounted)}
+
+    def set_state(self, state: dict) -> None:
+        self.envs.set_state(state["envs"])
+        self._raw_obs = state["raw_obs"].numpy().copy()
+        self.rewards.discounted = state["discounted"].numpy().copy()
+
     def close(self) -> None:
         self.envs.close()

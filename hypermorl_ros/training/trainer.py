@@ -13,8 +13,11 @@ Read :meth:`Trainer.run` first; it is the whole algorithm:
    generated policies, and updates the hypernet with the average of their PPO losses.
 
 Every iteration ends with a checkpoint (atomically written), so a run killed at any moment,
-even with SIGKILL, continues from its last completed iteration with ``resume=True``.  The envs'
-episodes are not part of a checkpoint: a resumed run starts fresh episodes.
+even with SIGKILL, continues from its last completed iteration with ``resume=True``.  The
+checkpoint holds everything the run carries: the θ network and Adam, the normalizers, every RNG
+and the envs mid-episode (their physics states, reset RNGs and step counts), so a resumed run
+ends with the model an uninterrupted run of the same seed writes, bit for bit, on the same
+machine.
 """
 
 from __future__ import annotations
@@ -354,6 +357,9 @@ class Trainer:
             "obj_rms": _rms_state(self.obj_rms),
             "torch_rng": self.torch_rng.get_state(),
             "numpy_rng": self.np_rng.bit_generator.state,
+            # The envs mid-episode, so that a resumed run continues exactly as if never
+            # stopped (None before the first rollout, or for envs that cannot save a state).
+            "collector": _tensors(self._collector.get_state()) if self._collector else None,
         }
 
     def _save_checkpoint(self) -> None:
@@ -396,6 +402,9 @@ class Trainer:
         self.obs_rms, self.obj_rms = _rms_from(state["obs_rms"]), _rms_from(state["obj_rms"])
         self.torch_rng.set_state(state["torch_rng"])
         self.np_rng.bit_generator.state = state["numpy_rng"]
+        collector = state.get("collector")  # (checkpoints from before exact resume: none)
+        if collector is not None and self.stage != "done":
+            self._rollout_collector(collector["num_slots"]).set_state(collector)
         self._truncate_log()
 
     def _truncate_log(self) -> None:
@@ -435,6 +444,15 @@ def _update_threads() -> int:
 def _vector(values: np.ndarray) -> str:
     """Return a vector as one CSV cell: space-separated numbers."""
     return " ".join(f"{x:.6g}" for x in values)
+
+
+def _tensors(state: dict | None) -> dict | None:
+    """Return a collector state with its arrays as tensors (what a weights-only load reads)."""
+    if state is None:
+        return None
+    envs = state["envs"]
+    return {**state, "envs": {**envs, "physics": torch.as_tensor(envs["physics"]),
+                              "episode_steps": torch.as_tensor(envs["episode_steps"])}}
 
 
 def _rms_state(rms: RunningMeanStd) -> dict[str, Any]:
