@@ -1,13 +1,17 @@
 """
-Trainer throughput against raw env stepping, measured in the same run.
+Trainer throughput against raw env stepping, measured in the same run, with its time split.
 
-    python bench/train_throughput.py [--env MO-Hopper-v2 ...] [--iterations 3]
+    python bench/train_throughput.py [--env MO-Hopper-v2 ...] [--iterations 2]
 
 (a) raw single-env stepping of the problem with random actions (no policy, no learning);
-(b) the trainer's end-to-end env steps/s in the Pareto-set-learning stage: K preferences x
-    4 envs x 2048 steps of rollout plus the full PPO update (10 epochs x 32 minibatches), with
-    evaluation excluded, over ``--iterations`` PSL iterations after a first warm-up iteration.
-The ratio b/a says how much the parallel, batched trainer gains over stepping one env.
+(b) the trainer's end-to-end env steps/s in each stage, the paper's settings: the warm-up (one
+    policy x 4 envs x 2048 steps per iteration) and Pareto-set learning (K preferences x 4
+    envs x 2048 steps), each iteration's rollout plus its full PPO update (10 epochs x 32
+    minibatches), evaluation excluded, over ``--iterations`` iterations of each stage after
+    its first.
+The ratio b/a says how much the batched trainer gains over stepping one env, and the split
+says where an iteration's time goes: stepping the envs, the policy (actions, values and
+log-probabilities), the PPO update, and the rest of the rollout (normalization, buffers).
 """
 
 from __future__ import annotations
@@ -24,21 +28,34 @@ from hypermorl_ros.training.config import default_config_path, load_config
 from hypermorl_ros.training.trainer import Trainer
 
 
-def trainer_steps_per_second(env_id: str, iterations: int) -> tuple[float, int]:
-    """PSL steps/s over ``iterations`` iterations (the first one, with its start-up, excluded)."""
+def trainer_stages(env_id: str, iterations: int) -> dict[str, dict[str, float]]:
+    """
+    Per stage: env steps/s and seconds per iteration in each part, first iterations excluded.
+
+    The run has ``iterations + 1`` iterations of each stage: the warm-up fraction is set to
+    1 / (1 + K), so that both stages get the same count.
+    """
     config = load_config(default_config_path(env_id))
-    obj_dim = PROBLEMS[env_id].obj_dim
-    per_iteration = config.num_preferences(obj_dim) * config.steps_per_iteration
-    config = config.replace(warmup_fraction=0.0, total_steps=per_iteration * (iterations + 1),
-                            eval_num_prefs=3 if obj_dim == 3 else 2, eval_interval=10**6)
+    k = config.num_preferences(PROBLEMS[env_id].obj_dim)
+    spi = config.steps_per_iteration
+    config = config.replace(warmup_fraction=1.0 / (1 + k),
+                            total_steps=(iterations + 1) * spi * (1 + k) + 1 + k,
+                            eval_num_prefs=3 if k > 6 else 2, eval_interval=10**6)
     with tempfile.TemporaryDirectory() as out:
         Trainer(config, out).run()
         with open(Path(out) / "log.csv") as handle:
-            rows = [r for r in csv.DictReader(handle) if r["stage"] == "psl" and r["rollout_s"]]
-    rows = rows[1:]
-    steps = per_iteration * len(rows)
-    seconds = sum(float(r["rollout_s"]) + float(r["update_s"]) for r in rows)
-    return steps / seconds, config.num_envs * config.num_preferences(obj_dim)
+            rows = [r for r in csv.DictReader(handle) if r["rollout_s"]]
+    stages = {}
+    for stage, per_iteration in (("warmup", spi), ("psl", k * spi)):
+        measured = [r for r in rows if r["stage"] == stage][1:]
+        parts = {name: sum(float(r[f"{name}_s"]) for r in measured) / len(measured)
+                 for name in ("rollout", "step", "policy", "update")}
+        total = parts["rollout"] + parts["update"]
+        stages[stage] = {"steps_per_s": per_iteration / total,
+                         "step": parts["step"], "policy": parts["policy"],
+                         "update": parts["update"],
+                         "other": parts["rollout"] - parts["step"] - parts["policy"]}
+    return stages
 
 
 def main() -> None:
@@ -48,13 +65,14 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=2)
     parser.add_argument("--raw-steps", type=int, default=20000)
     args = parser.parse_args()
-    print(f"{'problem':<20} {'(a) raw steps/s':>16} {'(b) trainer steps/s':>20} {'envs':>5} "
-          f"{'b/a':>6}")
+    print(f"{'problem':<20} {'stage':<7} {'(a) raw/s':>10} {'(b) trainer/s':>14} {'b/a':>5}"
+          f"   seconds per iteration: stepping / policy / update / other")
     for env_id in args.env or list(PROBLEMS):
         raw = steps_per_second(make_env(env_id), args.raw_steps)
-        trainer, envs = trainer_steps_per_second(env_id, args.iterations)
-        print(f"{env_id:<20} {raw:>16.0f} {trainer:>20.0f} {envs:>5} {trainer / raw:>6.2f}",
-              flush=True)
+        for stage, m in trainer_stages(env_id, args.iterations).items():
+            print(f"{env_id:<20} {stage:<7} {raw:>10.0f} {m['steps_per_s']:>14.0f} "
+                  f"{m['steps_per_s'] / raw:>5.2f}   {m['step']:.2f} / {m['policy']:.2f} / "
+                  f"{m['update']:.2f} / {m['other']:.2f}", flush=True)
 
 
 if __name__ == "__main__":

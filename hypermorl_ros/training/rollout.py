@@ -12,6 +12,7 @@ The envs keep running across iterations, as the reference's collectors do.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,8 @@ class Rollout:
     masks: torch.Tensor        # (T + 1, K, E): 0 where the previous step ended the episode
     bad_masks: torch.Tensor    # (T + 1, K, E): 0 where the previous step hit the time limit
     raw_reward_sums: np.ndarray  # (K, m) raw rewards summed over the rollout, for logging
+    step_s: float = 0.0        # wall time in the envs (physics, rewards, resets)
+    policy_s: float = 0.0      # wall time in the policy: actions, values, log-probabilities
 
 
 def compute_returns(rollout: Rollout, gamma: float, gae_lambda: float) -> torch.Tensor:
@@ -109,10 +112,15 @@ class RolloutCollector:
         raw_sums = np.zeros((K, m))
 
         obs_buf[0] = torch.as_tensor(self._observe(self._raw_obs)).reshape(K, E, S)
+        step_s = policy_s = 0.0
         for t in range(T):
+            started = time.perf_counter()
             actions = action_mean(self.layout, params, obs_buf[t]) + std * noise[t]
             act_buf[t] = actions
+            stepping = time.perf_counter()
             result = self.envs.step(actions.reshape(K * E, A).numpy())
+            policy_s += stepping - started
+            step_s += time.perf_counter() - stepping
             done = result.terminated | result.truncated
             reward_buf[t] = torch.as_tensor(self.rewards(result.rewards, done)).reshape(K, E, m)
             masks[t + 1] = torch.as_tensor(~done).reshape(K, E)
@@ -123,11 +131,13 @@ class RolloutCollector:
 
         # Values do not influence the actions, so they are computed once for the whole rollout
         # (including the bootstrap row), in one batched forward per preference.
+        started = time.perf_counter()
         flat = obs_buf.transpose(0, 1).reshape(K, (T + 1) * E, S)
         value_buf = values(self.layout, params, flat).reshape(K, T + 1, E, m).transpose(0, 1)
         logp_buf = -0.5 * noise.square().sum(-1) - log_norm              # log π(a|s), exactly
+        policy_s += time.perf_counter() - started
         return Rollout(obs_buf[:T], act_buf, logp_buf, value_buf.contiguous(), reward_buf, masks,
-                       bad_masks, raw_sums)
+                       bad_masks, raw_sums, step_s, policy_s)
 
     def get_state(self) -> dict | None:
         """

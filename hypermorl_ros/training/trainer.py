@@ -53,7 +53,7 @@ CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_FORMAT = "hypermorl_ros/checkpoint"
 LOG_FIELDS = ["stage", "iteration", "env_steps", "wall_time_s", "lr", "policy_loss",
               "value_loss", "approx_kl", "clip_fraction", "rollout_s", "update_s",
-              "steps_per_s", "mean_reward", "hv", "eval_objectives"]
+              "step_s", "policy_s", "steps_per_s", "mean_reward", "hv", "eval_objectives"]
 STAGES = ("warmup", "psl", "done")
 
 
@@ -191,6 +191,7 @@ class Trainer:
         self._log({"lr": lr, "policy_loss": stats.policy_loss, "value_loss": stats.value_loss,
                    "approx_kl": stats.approx_kl, "clip_fraction": stats.clip_fraction,
                    "rollout_s": rollout_s, "update_s": update_s,
+                   "step_s": rollout.step_s, "policy_s": rollout.policy_s,
                    "steps_per_s": steps / (rollout_s + update_s),
                    "mean_reward": _vector(rollout.raw_reward_sums.sum(0) / steps)})
         self._save_checkpoint()
