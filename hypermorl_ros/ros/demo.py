@@ -364,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
                   + ", ".join(f"{n} {v:.1f}"
                               for n, v in zip(model.objective_names, episode.achieved)),
                   flush=True)
-        bridge = conductor.final_bridge_status()
+        bridge = conductor.final_bridge_status() if args.real_time else None
     except (RuntimeError, TimeoutError) as exc:
         fail(f"{exc} (node logs in {out})")
     except KeyboardInterrupt:  # Ctrl-C: the nodes are stopped below, the recording closed

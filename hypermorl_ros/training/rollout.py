@@ -149,6 +149,9 @@ class RolloutCollector:
         envs = self.envs.get_state()
         if envs is None:
             return None
+        # Arrays as tensors: what a weights-only torch.load reads back.
+        envs = {**envs, "physics": torch.as_tensor(envs["physics"]),
+                "episode_steps": torch.as_tensor(envs["episode_steps"])}
         return {"num_slots": self.num_slots, "envs": envs,
                 "raw_obs": torch.as_tensor(self._raw_obs),
                 "discounted": torch.as_tensor(self.rewards.discounted)}

@@ -360,7 +360,7 @@ class Trainer:
             "numpy_rng": self.np_rng.bit_generator.state,
             # The envs mid-episode, so that a resumed run continues exactly as if never
             # stopped (None before the first rollout, or for envs that cannot save a state).
-            "collector": _tensors(self._collector.get_state()) if self._collector else None,
+            "collector": self._collector.get_state() if self._collector else None,
         }
 
     def _save_checkpoint(self) -> None:
@@ -445,15 +445,6 @@ def _update_threads() -> int:
 def _vector(values: np.ndarray) -> str:
     """Return a vector as one CSV cell: space-separated numbers."""
     return " ".join(f"{x:.6g}" for x in values)
-
-
-def _tensors(state: dict | None) -> dict | None:
-    """Return a collector state with its arrays as tensors (what a weights-only load reads)."""
-    if state is None:
-        return None
-    envs = state["envs"]
-    return {**state, "envs": {**envs, "physics": torch.as_tensor(envs["physics"]),
-                              "episode_steps": torch.as_tensor(envs["episode_steps"])}}
 
 
 def _rms_state(rms: RunningMeanStd) -> dict[str, Any]:
