@@ -9,6 +9,7 @@ import pytest
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
 
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.evaluation.importer import import_reference
@@ -67,13 +68,22 @@ def test_humanoid_loop_equals_evaluation(tmp_path: Path, untrained_model_file) -
     """
     model_path = untrained_model_file("MO-Humanoid-v2")
     bridge = start_node("sim-bridge", "problem:=MO-Humanoid-v2", "lockstep:=true",
-                        "pause_at_episode_end:=true", log=tmp_path / "bridge.log")
+                        "start_paused:=true", "pause_at_episode_end:=true",
+                        log=tmp_path / "bridge.log")
     controller = start_node("controller", f"model:={model_path}", "use_sim_time:=true",
                             log=tmp_path / "controller.log")
     try:
         with probe_node() as probe:
             episodes = probe.collect(Float64MultiArray, "/sim_bridge/episode_return",
                                      lambda msg: np.array(msg.data))
+            # An untrained humanoid falls within a second: run its one episode only once
+            # this probe hears the bridge, or its return can go out before discovery.
+            pause = probe.node.create_client(SetBool, "/sim_bridge/pause")
+            assert probe.spin_until(lambda: pause.service_is_ready() and probe.node
+                                    .count_publishers("/sim_bridge/episode_return") > 0,
+                                    timeout=90)
+            probe.spin_for(1.0)
+            pause.call_async(SetBool.Request(data=False))
             assert probe.spin_until(lambda: len(episodes) >= 1, timeout=120), \
                 (tmp_path / "controller.log").read_text()
     finally:
