@@ -27,8 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -53,7 +51,7 @@ from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.core.preferences import covering_grid, preference_grid
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.shipped import DEFAULT_PROBLEM, shipped_model_path, shipped_problems
+from hypermorl_ros.shipped import DEFAULT_PROBLEM, resolve_model
 from hypermorl_ros.analysis.plots import demo_figure, save
 from hypermorl_ros.analysis.rendering import render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
@@ -62,6 +60,7 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOC
                                           PREFERENCE, STATE_QOS, ns_from_time,
                                           root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap
+from hypermorl_ros.ros.processes import NodeProcesses
 
 STARTUP_TIMEOUT_S = 90.0
 
@@ -73,26 +72,6 @@ def sweep_preferences(obj_dim: int, count: int) -> np.ndarray:
     return covering_grid(obj_dim, count)
 
 
-def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
-    """(model path, a line saying where it came from); unknown or missing ones exit clearly."""
-    if model:
-        return Path(model), f"model {model}"
-    if problem is not None and problem_for(problem) is None:
-        fail(f"unknown problem {problem!r}; the problems are {', '.join(PROBLEMS)}")
-    if problem is None:
-        problem, origin = DEFAULT_PROBLEM, "the default model"
-    else:
-        problem = problem_for(problem).env_id
-        origin = f"the shipped {problem} model"
-    path = shipped_model_path(problem)
-    if path is None:
-        fail(f"no shipped model for {problem} "
-             f"(shipped: {', '.join(shipped_problems()) or 'none'}); "
-             f"train one with hypermorl-train --env {problem} --out runs/{problem} and pass "
-             "--model runs/" + problem)
-    return path, origin
-
-
 @dataclass
 class Episode:
     preference: np.ndarray
@@ -100,42 +79,6 @@ class Episode:
     start_ns: int   # sim time of the episode's first state
     end_ns: int     # sim time when it ended (the next episode's first state)
     wall_s: float   # wall time from the un-pause to the episode's return
-
-
-class NodeProcesses:
-    """The sim bridge and controller processes, with their logs; stopped with Ctrl-C's signal."""
-
-    def __init__(self, out: Path):
-        self.out, self.processes, self.logs = out, {}, []
-
-    def start(self, name: str, module: str, parameters: dict[str, object]) -> None:
-        args = [sys.executable, "-m", module, "--ros-args"]
-        for key, value in parameters.items():
-            args += ["-p", f"{key}:={value}"]
-        self.logs.append(open(self.out / f"{name}.log", "w"))
-        self.processes[name] = subprocess.Popen(args, stdout=self.logs[-1],
-                                                stderr=subprocess.STDOUT,
-                                                start_new_session=True)
-
-    def check_alive(self) -> None:
-        for name, process in self.processes.items():
-            if process.poll() is not None:
-                tail = (self.out / f"{name}.log").read_text().strip().splitlines()[-3:]
-                raise RuntimeError(f"{name} exited with status {process.returncode}: "
-                                   + " | ".join(tail))
-
-    def stop(self) -> None:
-        for process in self.processes.values():
-            if process.poll() is None:
-                os.killpg(process.pid, signal.SIGINT)
-        for process in self.processes.values():
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
-        for log in self.logs:
-            log.close()
 
 
 class Conductor:

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hypermorl_ros.core.command_line import fail
 from hypermorl_ros.core.model_file import MODEL_FILENAME
-from hypermorl_ros.envs import NAMESPACE
+from hypermorl_ros.envs import NAMESPACE, problem_for
+from hypermorl_ros.envs.problems import PROBLEMS
 
 DEFAULT_PROBLEM = "MO-Hopper-v2"
 MODELS = Path(__file__).resolve().parent
@@ -24,3 +26,23 @@ def shipped_problems() -> list[str]:
 def default_model_path() -> Path | None:
     """Return the model the controller and the demo load when given none (or None)."""
     return shipped_model_path(DEFAULT_PROBLEM)
+
+
+def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
+    """(model path, a line saying where it came from); unknown or missing ones exit clearly."""
+    if model:
+        return Path(model), f"model {model}"
+    if problem is not None and problem_for(problem) is None:
+        fail(f"unknown problem {problem!r}; the problems are {', '.join(PROBLEMS)}")
+    if problem is None:
+        problem, origin = DEFAULT_PROBLEM, "the default model"
+    else:
+        problem = problem_for(problem).env_id
+        origin = f"the shipped {problem} model"
+    path = shipped_model_path(problem)
+    if path is None:
+        fail(f"no shipped model for {problem} "
+             f"(shipped: {', '.join(shipped_problems()) or 'none'}); "
+             f"train one with hypermorl-train --env {problem} --out runs/{problem} and pass "
+             "--model runs/" + problem)
+    return path, origin

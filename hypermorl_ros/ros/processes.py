@@ -1,0 +1,51 @@
+"""
+The sim bridge and controller as child processes of a command that drives them (demo, explorer).
+
+Each node runs in its own process group with its log in a file, so a Ctrl-C of the command
+reaches the nodes through :meth:`NodeProcesses.stop` (SIGINT, the nodes' clean shutdown) and a
+node that dies is reported with the last lines of its log.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+
+class NodeProcesses:
+    """The sim bridge and controller processes, with their logs; stopped with Ctrl-C's signal."""
+
+    def __init__(self, out: Path):
+        self.out, self.processes, self.logs = out, {}, []
+
+    def start(self, name: str, module: str, parameters: dict[str, object]) -> None:
+        args = [sys.executable, "-m", module, "--ros-args"]
+        for key, value in parameters.items():
+            args += ["-p", f"{key}:={value}"]
+        self.logs.append(open(self.out / f"{name}.log", "w"))
+        self.processes[name] = subprocess.Popen(args, stdout=self.logs[-1],
+                                                stderr=subprocess.STDOUT,
+                                                start_new_session=True)
+
+    def check_alive(self) -> None:
+        for name, process in self.processes.items():
+            if process.poll() is not None:
+                tail = (self.out / f"{name}.log").read_text().strip().splitlines()[-3:]
+                raise RuntimeError(f"{name} exited with status {process.returncode}: "
+                                   + " | ".join(tail))
+
+    def stop(self) -> None:
+        for process in self.processes.values():
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGINT)
+        for process in self.processes.values():
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+        for log in self.logs:
+            log.close()
