@@ -7,6 +7,7 @@ These must be set before anything initialises rclpy, and are inherited by the su
 
 import dataclasses
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -49,3 +50,27 @@ def hopper_model():
         untrained_model("MO-Hopper-v2", w_scale=0.01), obs_mean=np.arange(11) * 0.1,
         obs_var=np.ones(11) * 2.0, obs_count=123.0, obj_var=np.array([3.0, 4.0]),
         obj_count=77.0, training_config={"seed": 3, "ppo": {"clip": 0.2}})
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Headless Debian chromium through its chromedriver (installed by quickstart.sh test)."""
+    webdriver = pytest.importorskip("selenium.webdriver")
+    from selenium.webdriver.chrome.service import Service
+
+    from explorer_helpers import CHROMEDRIVER, CHROMIUM
+
+    missing = [path for path in (CHROMIUM, CHROMEDRIVER) if not shutil.which(path)]
+    if missing:
+        pytest.skip(f"{', '.join(missing)} not installed (apt-get install chromium "
+                    "chromium-driver; quickstart.sh test does it as root)")
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--window-size=1400,860"):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver.set_script_timeout(30)
+    yield driver
+    driver.quit()

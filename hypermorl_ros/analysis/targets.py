@@ -62,15 +62,10 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
     read-only install).  It is keyed by the model file's SHA-256, so a retrained model is
     evaluated afresh.  ``num_prefs`` overrides the grid size (default :data:`DENSE_SIZE`).
     """
-    path = Path(model_path)
-    model_file = path / MODEL_FILENAME if path.is_dir() else path
-    identity = file_sha256(model_file)
-    fallback = Path(cache_dir or Path.home() / ".cache" / "hypermorl_ros")
-    candidates = [model_file.parent / CACHE_NAME, fallback / f"{identity}.json"]
-    for candidate in candidates:
-        cached = _read_cache(candidate, identity, num_prefs)
-        if cached is not None:
-            return cached
+    cached = cached_dense_front(model_path, num_prefs, cache_dir)
+    if cached is not None:
+        return cached
+    model_file, identity, candidates = _cache_places(model_path, cache_dir)
     model = load_model(model_file)
     report = evaluate_model(model, num_prefs=num_prefs or DENSE_SIZE[model.obj_dim],
                             workers=workers, progress=progress)
@@ -84,6 +79,26 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
         except OSError:
             continue
     return report
+
+
+def cached_dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
+                       cache_dir: str | os.PathLike | None = None) -> dict | None:
+    """Return the cached dense front of this model file and grid size, or None."""
+    _, identity, candidates = _cache_places(model_path, cache_dir)
+    for candidate in candidates:
+        cached = _read_cache(candidate, identity, num_prefs)
+        if cached is not None:
+            return cached
+    return None
+
+
+def _cache_places(model_path, cache_dir) -> tuple[Path, str, list[Path]]:
+    """(model file, its SHA-256, where its cache may be: beside it, then the user cache)."""
+    path = Path(model_path)
+    model_file = path / MODEL_FILENAME if path.is_dir() else path
+    identity = file_sha256(model_file)
+    fallback = Path(cache_dir or Path.home() / ".cache" / "hypermorl_ros")
+    return model_file, identity, [model_file.parent / CACHE_NAME, fallback / f"{identity}.json"]
 
 
 def _read_cache(path: Path, identity: str, num_prefs: int | None) -> dict | None:
@@ -153,3 +168,17 @@ def best_preference(front: dict, constraints: list[Constraint],
     return TargetAnswer([float(w) for w in preferences[best]],
                         {name: float(objectives[best, i]) for i, name in enumerate(names)},
                         bool(feasible.any()))
+
+
+def predicted_at(front: dict, preference) -> dict[str, float]:
+    """
+    Return the objectives the model achieves at ``preference``: its nearest grid point.
+
+    On the dense grid neighbouring preferences are 0.0005 apart (two objectives), so this is
+    the model's own prediction to that resolution, not an interpolation.
+    """
+    preferences = np.asarray(front["preferences"], dtype=np.float64)
+    objectives = np.asarray(front["objectives"], dtype=np.float64)
+    nearest = int(np.argmin(np.linalg.norm(preferences - np.asarray(preference), axis=1)))
+    return {name: float(objectives[nearest, i])
+            for i, name in enumerate(front["objective_names"])}

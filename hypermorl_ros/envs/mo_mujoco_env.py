@@ -27,7 +27,7 @@ class MOMujocoEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(self, problem: str, render_mode: str | None = None,
-                 width: int = 480, height: int = 480):
+                 width: int = 480, height: int = 480, shadows: bool = True):
         self.problem: Problem = PROBLEMS[problem]
         self.model = build_model(self.problem.robot)
         self.data = mujoco.MjData(self.model)
@@ -47,6 +47,9 @@ class MOMujocoEnv(gymnasium.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
         self._render_size = (height, width)
+        # Shadows and reflections cost five times the rest of a frame in software GL
+        # (bench/live_frames.py): a live view at 10+ frames a second goes without them.
+        self._shadows = shadows
         self._renderer: mujoco.Renderer | None = None
 
     def reset(self, *, seed: int | None = None,
@@ -68,6 +71,9 @@ class MOMujocoEnv(gymnasium.Env):
         if self._renderer is None:
             height, width = self._render_size
             self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+            flags = self._renderer.scene.flags
+            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = \
+                self._shadows
         camera = "track" if self.model.ncam > 0 else -1
         self._renderer.update_scene(self.data, camera=camera)
         return self._renderer.render()

@@ -21,8 +21,11 @@ class NodeProcesses:
     def __init__(self, out: Path):
         self.out, self.processes, self.logs = out, {}, []
 
-    def start(self, name: str, module: str, parameters: dict[str, object]) -> None:
+    def start(self, name: str, module: str, parameters: dict[str, object],
+              namespace: str = "") -> None:
         args = [sys.executable, "-m", module, "--ros-args"]
+        if namespace:
+            args += ["-r", f"__ns:={namespace}"]
         for key, value in parameters.items():
             args += ["-p", f"{key}:={value}"]
         self.logs.append(open(self.out / f"{name}.log", "w"))

@@ -1,0 +1,188 @@
+"""
+``hypermorl-explorer``: steer a live robot across its Pareto front from a web page.
+
+    hypermorl-explorer [--problem ID | --model M] [--attach] [--ns /r1]
+                       [--host 127.0.0.1] [--port 8765] [--real-time]
+
+Starts ``sim_bridge`` and ``controller`` for the model (or, with ``--attach``, joins a pair
+already running in this ROS domain and namespace) and serves a page at
+``http://127.0.0.1:8765/``: the model's front with the point it predicts for the active
+preference and the points finished episodes achieved, a preference slider (a triangle for three
+objectives) that publishes ``preference``, the running episode's objectives, the robot drawn by
+MuJoCo at 15 frames a second, and target queries ("speed at least 3000, then the most jump
+height").  The same JSON API serves scripts: see :mod:`hypermorl_ros.ros.explorer.web`.
+
+It listens on loopback only unless ``--host`` names another address: whoever reaches the page
+steers the robot.  Ctrl-C stops the page and the nodes it started.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import signal
+import socket
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+from hypermorl_ros.core.command_line import fail
+from hypermorl_ros.core.model_file import MODEL_FILENAME, file_sha256
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.evaluation.importer import load_model_or_fail
+from hypermorl_ros.shipped import DEFAULT_PROBLEM, resolve_model
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hypermorl-explorer", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--env", "--problem", dest="env",
+                        help=f"a shipped model's problem (default {DEFAULT_PROBLEM})")
+    source.add_argument("--model", help="a model file or run folder instead of a shipped one")
+    parser.add_argument("--attach", action="store_true",
+                        help="join a sim_bridge and controller already running (start none)")
+    parser.add_argument("--ns", default="", help="the robot's namespace (e.g. /r1)")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to listen on (default loopback; another host must be "
+                             "named explicitly)")
+    parser.add_argument("--port", type=port_number, default=8765,
+                        help="port (0: any free one)")
+    parser.add_argument("--real-time", action="store_true",
+                        help="simulate at wall-clock speed (default: lockstep, as fast as the "
+                             "loop goes)")
+    parser.add_argument("--num-prefs", type=int, default=None,
+                        help="dense grid size for target queries (default 2,000 / 2,016)")
+    parser.add_argument("--seed", type=int, default=0, help="the bridge's reset seed")
+    return parser
+
+
+def port_number(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (0-65535)")
+    return port
+
+
+def listen(host: str, port: int) -> socket.socket:
+    """Bind the server's socket first, so a busy port fails before any node starts."""
+    try:
+        return socket.create_server((host, port), reuse_port=False)
+    except OSError as exc:
+        fail(f"cannot listen on {host}:{port}: {exc.strerror or exc}")
+
+
+def start_nodes(processes, args, model_path: Path, env_id: str) -> None:
+    processes.start("sim_bridge", "hypermorl_ros.ros.sim_bridge", {
+        "problem": env_id, "lockstep": str(not args.real_time).lower(),
+        "real_time_factor": 1.0, "start_paused": "false", "pause_at_episode_end": "false",
+        "seed": args.seed}, namespace=args.ns)
+    processes.start("controller", "hypermorl_ros.ros.controller", {
+        "model": str(model_path), "use_sim_time": "true"}, namespace=args.ns)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import rclpy.utilities
+
+    argv = sys.argv if argv is None else ["hypermorl-explorer", *argv]
+    args = build_parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    try:
+        from hypermorl_ros.ros.explorer.web import build_app  # noqa: F401  (aiohttp, plotly)
+        import plotly  # noqa: F401
+    except ImportError as exc:
+        fail(f"the explorer needs aiohttp and plotly ({exc.name} is missing): "
+             "pip install 'hypermorl_ros[explorer]'")
+    path, origin = resolve_model(args.env, args.model)
+    model_file = path / MODEL_FILENAME if path.is_dir() else path
+    if not model_file.is_file():
+        fail(f"{path} holds no {MODEL_FILENAME} (the authors' checkpoints: convert one with "
+             "hypermorl-import first)")
+    model = load_model_or_fail(model_file)
+    if problem_for(model.env_id) is None:
+        fail(f"{path} is a model for {model.env_id}, which the sim bridge does not simulate")
+    if args.host not in LOOPBACK:
+        print(f"warning: listening on {args.host}: anyone who reaches it can steer the robot",
+              file=sys.stderr)
+    server_socket = listen(args.host, args.port)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    try:
+        return asyncio.run(_run(args, argv, model_file, origin, model, server_socket))
+    except RuntimeError as exc:
+        fail(str(exc))
+
+
+async def _run(args, argv: list[str], path: Path, origin: str, model,
+               server_socket: socket.socket) -> int:
+    import rclpy
+    from aiohttp import web
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from hypermorl_ros.ros.explorer.front import FrontStore
+    from hypermorl_ros.ros.explorer.watcher import RobotView, Watcher
+    from hypermorl_ros.ros.explorer.web import Explorer, build_app
+    from hypermorl_ros.ros.processes import NodeProcesses
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    processes = NodeProcesses(Path(tempfile.mkdtemp(prefix="hypermorl-explorer-")))
+    if not args.attach:
+        start_nodes(processes, args, path, model.env_id)
+    context = Context()
+    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    watcher = Watcher(model, args.ns, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(watcher)
+    spinner = threading.Thread(target=executor.spin, name="ros", daemon=True)
+    spinner.start()
+    view = RobotView(watcher, model.env_id)
+    explorer = Explorer(model, path, file_sha256(path), origin, args.real_time, args.attach,
+                        FrontStore(model, path, args.num_prefs), watcher, view)
+    runner = web.AppRunner(build_app(explorer), handle_signals=False, access_log=None)
+    await runner.setup()
+    site = web.SockSite(runner, server_socket)
+    await site.start()
+    host, port = server_socket.getsockname()[:2]
+    nodes = ("joining the nodes in this domain" if args.attach
+             else f"started sim_bridge and controller (logs in {processes.out})")
+    print(f"hypermorl-explorer: {model.env_id} with {origin}, {nodes}; "
+          f"open http://{host}:{port}/", flush=True)
+    failure = None
+    try:
+        while not stop.is_set():
+            try:
+                processes.check_alive()
+            except RuntimeError as exc:
+                failure = str(exc)
+                break
+            try:
+                await asyncio.wait_for(stop.wait(), 1.0)
+            except asyncio.TimeoutError:
+                pass
+    finally:
+        await runner.cleanup()
+        explorer.front.close()
+        view.stop()
+        executor.shutdown()
+        watcher.destroy_node()
+        rclpy.try_shutdown(context=context)
+        processes.stop()
+    if failure:
+        raise RuntimeError(f"{failure} (node logs in {processes.out})")
+    print("hypermorl-explorer: stopped", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

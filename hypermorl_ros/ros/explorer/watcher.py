@@ -1,0 +1,256 @@
+"""
+What the explorer knows about the running robot, and the robot's picture.
+
+:class:`Watcher` is a ROS node beside the ``sim_bridge`` and ``controller`` pair, in their
+namespace (relative names, so ``--ns`` or ``__ns`` moves it with them).  Its callbacks run in
+the executor's thread; the web server reads :meth:`Watcher.snapshot` from another, so every
+field they share is behind one lock.  :class:`RobotView` turns the newest joint state into a
+JPEG at a fixed rate in its own thread, drawn by a :class:`LiveRenderer` child process.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from dataclasses import asdict, dataclass
+
+import mujoco
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from hypermorl_ros.analysis.rendering import LiveRenderer
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs.robots import build_model
+from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOCK,
+                                          EPISODE_RETURN, JOINT_STATES, LATCHED_QOS, LATEST_QOS,
+                                          OBJECTIVES, ODOM, PREFERENCE, STATE_QOS, STATUS,
+                                          ns_from_time, root_from_odometry)
+from hypermorl_ros.serving.joints import JointMap, StateError, problems_with_joints
+
+EPISODES_KEPT = 100
+SEEN_WITHIN_S = 3.0   # a node counts as running while its messages are this recent
+LEVELS = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
+          DiagnosticStatus.ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
+
+
+@dataclass
+class FinishedEpisode:
+    """One episode's return, with the preference the controller held when it ended."""
+
+    preference: list[float] | None
+    objectives: list[float]
+    end_sim_time: float
+    mixed: bool   # the preference changed during the episode
+
+
+class Watcher(Node):
+    """Publishes preferences and keeps the newest of everything the pair publishes."""
+
+    def __init__(self, model: HyperMORLModel, namespace: str = "", **kwargs):
+        super().__init__("explorer", namespace=namespace or "/", **kwargs)
+        self.names = list(model.objective_names)
+        self.problem = problem_for(model.env_id)
+        self.mj_model = build_model(self.problem.robot)
+        self.mj_data = mujoco.MjData(self.mj_model)
+        self.joints = JointMap.from_model(self.mj_model)
+        self.lock = threading.Lock()
+        self.active: np.ndarray | None = None
+        self.requested: np.ndarray | None = None
+        self.running = np.zeros(len(self.names))
+        self.running_steps = 0
+        self.mixed = False
+        self.episodes: deque[FinishedEpisode] = deque(maxlen=EPISODES_KEPT)
+        self.sim_time_ns: int | None = None
+        self.joint_state: JointState | None = None
+        self.odometry = None
+        self.joint_problem: str | None = None    # why the joint states cannot be drawn
+        self.status: dict[str, dict] = {}
+        self.seen: dict[str, float] = {}
+
+        self.preference_pub = self.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
+        self.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE, self.on_active,
+                                 LATCHED_QOS)
+        self.create_subscription(JointState, JOINT_STATES, self.on_joint_state, LATEST_QOS)
+        if self.joints.free_qpos_adr is not None:
+            self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS)
+        # Every step's objectives count towards the running episode: a deep queue.
+        self.create_subscription(Float64MultiArray, OBJECTIVES, self.on_objectives,
+                                 QoSProfile(depth=200))
+        self.create_subscription(Float64MultiArray, EPISODE_RETURN, self.on_episode_return,
+                                 STATE_QOS)
+        self.create_subscription(Clock, CLOCK, self.on_clock, STATE_QOS)
+        for topic, node in ((BRIDGE_STATUS, "sim_bridge"), (STATUS, "controller")):
+            self.create_subscription(DiagnosticArray, topic,
+                                     lambda msg, node=node: self.on_status(node, msg), STATE_QOS)
+
+    # -- the page asks ----------------------------------------------------------------------
+
+    def request_preference(self, preference: np.ndarray) -> None:
+        """Publish an already validated preference; the controller ramps to it."""
+        with self.lock:
+            self.requested = preference
+        self.preference_pub.publish(Float64MultiArray(data=[float(w) for w in preference]))
+
+    def snapshot(self) -> dict:
+        """Return the state the page shows (``GET /api/state``), as JSON-ready values."""
+        now = time.monotonic()
+        with self.lock:
+            last = self.episodes[-1] if self.episodes else None
+            return {
+                "preference": _listed(self.active),
+                "requested": _listed(self.requested),
+                "sim_time": None if self.sim_time_ns is None else self.sim_time_ns * 1e-9,
+                "running": {"steps": self.running_steps,
+                            "objectives": dict(zip(self.names, self.running.tolist())),
+                            "mixed": self.mixed},
+                "last_episode": None if last is None else self._episode(last),
+                "episodes": [self._episode(e) for e in self.episodes],
+                "nodes": {node: {"running": now - self.seen.get(node, -1e9) < SEEN_WITHIN_S,
+                                 **self.status.get(node, {})}
+                          for node in ("sim_bridge", "controller")},
+                "joint_states": self.joint_problem,
+            }
+
+    def _episode(self, episode: FinishedEpisode) -> dict:
+        return {**asdict(episode), "objectives": dict(zip(self.names, episode.objectives))}
+
+    def latest_pose(self) -> tuple[int, np.ndarray] | None:
+        """Return (stamp ns, qpos) of the newest joint state, or None when it cannot be drawn."""
+        with self.lock:
+            state, odometry = self.joint_state, self.odometry
+        if state is None:
+            return None
+        try:
+            self.joints.load(self.mj_model, self.mj_data, list(state.name), state.position,
+                             state.velocity, state.effort, odometry, forward=False)
+        except StateError as exc:
+            names = problems_with_joints(state.name)
+            with self.lock:
+                self.joint_problem = (f"the joint states come from {', '.join(names)}, the "
+                                      f"model is for {self.problem.env_id}") if names else str(exc)
+            return None
+        with self.lock:
+            self.joint_problem = None
+        return ns_from_time(state.header.stamp), self.mj_data.qpos.copy()
+
+    # -- callbacks (the executor's thread) --------------------------------------------------
+
+    def on_active(self, msg: Float64MultiArray) -> None:
+        with self.lock:
+            self.seen["controller"] = time.monotonic()
+            if self.active is not None and self.running_steps:
+                self.mixed = True
+            self.active = np.array(msg.data)
+
+    def on_joint_state(self, msg: JointState) -> None:
+        with self.lock:
+            self.joint_state = msg
+
+    def on_odometry(self, msg: Odometry) -> None:
+        with self.lock:
+            self.odometry = root_from_odometry(msg)
+
+    def on_objectives(self, msg: Float64MultiArray) -> None:
+        if len(msg.data) != len(self.names):
+            return  # another problem's bridge: the joint-state check names it
+        with self.lock:
+            self.running += np.asarray(msg.data)
+            self.running_steps += 1
+
+    def on_episode_return(self, msg: Float64MultiArray) -> None:
+        if len(msg.data) != len(self.names):
+            return
+        with self.lock:
+            self.episodes.append(FinishedEpisode(
+                _listed(self.active), [float(v) for v in msg.data],
+                (self.sim_time_ns or 0) * 1e-9, self.mixed))
+            self.running[:] = 0.0
+            self.running_steps, self.mixed = 0, False
+
+    def on_clock(self, msg: Clock) -> None:
+        with self.lock:
+            self.seen["sim_bridge"] = time.monotonic()
+            self.sim_time_ns = ns_from_time(msg.clock)
+
+    def on_status(self, node: str, msg: DiagnosticArray) -> None:
+        if not msg.status:
+            return
+        status = msg.status[0]
+        with self.lock:
+            self.seen[node] = time.monotonic()
+            self.status[node] = {"level": LEVELS.get(status.level, str(status.level)),
+                                 "message": status.message}
+
+
+def _listed(values: np.ndarray | None) -> list[float] | None:
+    return None if values is None else [float(v) for v in values]
+
+
+class RobotView:
+    """
+    The newest joint state drawn as a JPEG, ``fps`` times a second, in a thread of its own.
+
+    A frame is drawn only when a new joint state has arrived, so a paused robot costs nothing;
+    :meth:`stats` gives the frames drawn, the rate over the last two seconds and the
+    renderer's note (which GL backend, or why there is none).
+    """
+
+    def __init__(self, watcher: Watcher, env_id: str, fps: float = 15.0):
+        self.watcher, self.env_id, self.period = watcher, env_id, 1.0 / fps
+        self.frame: bytes | None = None
+        self.frames = 0
+        self.note = "starting the renderer"
+        self._times: deque[float] = deque(maxlen=64)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="robot-view", daemon=True)
+        self._thread.start()
+
+    def latest(self) -> tuple[int, bytes | None]:
+        return self.frames, self.frame
+
+    def stats(self) -> dict:
+        now = time.monotonic()
+        recent = [t for t in self._times if now - t <= 2.0]
+        fps = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 2 else 0.0
+        return {"frames": self.frames, "fps": round(fps, 2), "note": self.note}
+
+    def _run(self) -> None:
+        renderer = LiveRenderer(self.env_id)
+        self.note = renderer.note
+        if renderer.first_frame is None:
+            return
+        self._publish(renderer.first_frame)
+        drawn_stamp, due = None, time.monotonic()
+        try:
+            while True:
+                due = max(due + self.period, time.monotonic())  # a late frame is not caught up
+                if self._stop.wait(due - time.monotonic()):
+                    return
+                pose = self.watcher.latest_pose()
+                if pose is None or pose[0] == drawn_stamp:
+                    continue
+                frame = renderer.render(pose[1])
+                self.note = renderer.note
+                if frame is None:
+                    return
+                drawn_stamp = pose[0]
+                self._publish(frame)
+        finally:
+            renderer.close()
+
+    def _publish(self, frame: bytes) -> None:
+        self.frame = frame
+        self.frames += 1
+        self._times.append(time.monotonic())
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)

@@ -1,0 +1,115 @@
+"""
+The explorer on other models.
+
+Three objectives on the triangle (the authors' MO-Hopper-v3 checkpoint), and a model whose
+dense grid is not cached yet.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from explorer_helpers import (FRONT_POINTS, drag, element, http, running_explorer, wait_for,
+                              wait_running)
+from reference_data import reference_path
+
+
+def test_three_objectives_on_the_triangle(browser, tmp_path: Path) -> None:
+    from hypermorl_ros.evaluation.importer import import_reference
+
+    model_file = import_reference(reference_path("upstream-checkpoints", "MO-Hopper-v3")).save(
+        tmp_path / "model.pt")
+    with running_explorer("--model", str(model_file), "--real-time", "--num-prefs", "21",
+                          "--ns", "/three", log=tmp_path / "explorer.log") as url:
+        wait_running(url)
+        wait_for(lambda: http(f"{url}/api/front")[1].get("grid") == "dense", 120,
+                 "the 21-preference grid")
+        browser.get(f"{url}/")
+        wait_for(lambda: element(browser, "connection").text == "live", 30, "the live channel")
+        assert not element(browser, "slider-picker").is_displayed()
+        triangle = element(browser, "triangle")
+        assert triangle.is_displayed()
+        names = http(f"{url}/api/model")[1]["objective_names"]
+        assert len(names) == 3 and element(browser, "corner-2").text == names[2]
+        wait_for(lambda: browser.execute_script(
+            FRONT_POINTS) == 21, 30, "the front")
+        # The bottom-right corner of the 240 x 215 triangle is the third objective alone: press
+        # at (190, 182), drag to (210, 182).
+        scale = triangle.size["width"] / 240
+        drag(browser, triangle, 70 * scale, 74.5 * scale, step_x=5)
+        state = wait_for(lambda: (s := http(f"{url}/api/state")[1])["preference"][2] > 0.7
+                         and s, 20, "the controller to take the third objective")
+        assert len(state["preference"]) == 3 and set(state["predicted"]) == set(names)
+        status, answer = http(f"{url}/api/target", "POST", {"maximize": names[0]})
+        assert status == 200 and len(answer["preference"]) == 3
+
+
+def test_an_uncached_grid_is_evaluated_in_the_background(untrained_model_file,
+                                                         tmp_path: Path) -> None:
+    model_file = untrained_model_file("MO-Swimmer-v2")
+    with running_explorer("--model", str(model_file), "--ns", "/uncached",
+                          log=tmp_path / "explorer.log") as url:
+        status, body = http(f"{url}/api/front")
+        assert status == 503 and "still being evaluated" in body["error"]
+        status, body = http(f"{url}/api/target", "POST", {"maximize": "speed"})
+        assert status == 503 and "2000 preferences" in body["error"]
+        state = wait_running(url)   # the robot runs meanwhile
+        assert state["dense_grid"] == {"num_prefs": 2000, "ready": False, "error": None}
+    # Ctrl-C ended the evaluation too: no query process is left behind.
+    time.sleep(0.5)
+    leftover = subprocess.run(["pgrep", "-f", f"cli.query --model {model_file}"],
+                              capture_output=True, text=True).stdout
+    assert leftover == ""
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--port", "99999"], "not a port number"),
+    (["--port", "{busy}"], "cannot listen on 127.0.0.1:{busy}"),
+    (["--model", "{empty}"], "holds no model.pt"),
+    (["--problem", "MO-Nothing-v0"], "unknown problem 'MO-Nothing-v0'"),
+])
+def test_bad_command_lines_fail_in_one_line(args: list[str], message: str,
+                                            tmp_path: Path) -> None:
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        values = {"busy": busy.getsockname()[1], "empty": tmp_path}
+        args = [arg.format(**values) for arg in args]
+        done = subprocess.run([sys.executable, "-m", "hypermorl_ros.ros.explorer.main", *args],
+                              capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert message.format(**values) in lines[-1] and "Traceback" not in done.stderr
+
+
+def test_live_frames_follow_the_pose_and_a_missing_gl_is_named() -> None:
+    import io
+
+    from PIL import Image
+
+    from hypermorl_ros.analysis.rendering import INSTALL_HINT, LiveRenderer
+
+    renderer = LiveRenderer("MO-Hopper-v2")
+    try:
+        if renderer.first_frame is None:
+            assert INSTALL_HINT in renderer.note
+            pytest.skip(renderer.note)
+        standing = np.array([0.0, 1.25, 0.0, 0.0, 0.0, 0.0])
+        bent = standing + [0.0, -0.3, 0.4, -1.0, -1.0, 0.5]
+        images = [np.asarray(Image.open(io.BytesIO(renderer.render(q)))).astype(float)
+                  for q in (standing, standing, bent)]
+        assert images[0].shape == (240, 320, 3)
+        assert np.abs(images[0] - images[1]).mean() < 1.0    # the same pose, the same picture
+        assert np.abs(images[0] - images[2]).mean() > 2.0    # another pose, another picture
+    finally:
+        renderer.close()
+    assert renderer.render(standing) is None
+    nothing = LiveRenderer("MO-Hopper-v2", backends=("no-such-gl",))
+    assert nothing.first_frame is None and nothing.render(standing) is None
+    assert nothing.note.startswith("no offscreen renderer works here (no-such-gl: ")
+    assert INSTALL_HINT in nothing.note
