@@ -35,7 +35,7 @@ setup_venv() {
     "${pip[@]}" -U pip &&
     # torch first and pinned: an unpinned torch would pull a multi-GB CUDA build.
     "${pip[@]}" torch==2.13.0 &&
-    "${pip[@]}" -e ".[ros-pypi,explorer,test,pgmorl]"
+    "${pip[@]}" -e ".[ros-pypi,explorer,ray,test,pgmorl]"
   } > "$VENV/setup.log" 2>&1 || { tail -30 "$VENV/setup.log" >&2; exit 1; }
   echo "$want" > "$stamp"
 }

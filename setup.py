@@ -31,6 +31,7 @@ ENTRY_POINTS = {
     "preference": ("hypermorl-preference", "hypermorl_ros.ros.preference:main"),
     "query": ("hypermorl-query", "hypermorl_ros.cli.query:main"),
     "explorer": ("hypermorl-explorer", "hypermorl_ros.ros.explorer.main:main"),
+    "sweep": ("hypermorl-sweep", "hypermorl_ros.cli.sweep:main"),
 }
 
 COLCON_STYLE_INSTALL = any(command in sys.argv[1:] for command in ("install", "develop"))
@@ -73,6 +74,9 @@ setup(
         # hypermorl-explorer: aiohttp serves the page, its API and the WebSocket; plotly ships
         # the plotly.js the page draws with.
         "explorer": ["aiohttp>=3.9", "plotly>=5"],
+        # hypermorl-sweep and --ray-simulation: Ray runs the trials and simulation shards
+        # (2.52 brought token authentication).
+        "ray": ["ray>=2.52"],
         # PG-MORL from MORL-Baselines, for hypermorl-pgmorl and bench/compare_pgmorl.py.
         "pgmorl": ["morl-baselines~=1.3.0"],
         # pytest and colcon for the tests; rosbags reads recordings independently of our reader;

@@ -25,8 +25,7 @@ from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.core.preferences import evaluation_preferences
 from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_model
-from hypermorl_ros.evaluation.importer import is_reference_checkpoint
-from hypermorl_ros.core.model_file import MODEL_FILENAME, file_sha256
+from hypermorl_ros.evaluation.results import results_of_run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,22 +51,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def training_summary(model_path: Path) -> dict | None:
-    """Env steps and wall time of the run that wrote the model, from its log.csv."""
-    import csv
-
-    folder = model_path if model_path.is_dir() else model_path.parent
-    log = folder / "log.csv"
-    if not log.is_file():
-        return None
-    with open(log, newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    if not rows:
-        return None
-    return {"env_steps": int(rows[-1]["env_steps"]),
-            "wall_time_s": float(rows[-1]["wall_time_s"])}
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     model = load_model_or_fail(args.model, args.env)
@@ -86,13 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                                 gamma=args.gamma)
     except ValueError as exc:
         fail(str(exc))
-    model_path = Path(args.model)
-    identity = ("reference checkpoint" if is_reference_checkpoint(model_path)
-                else file_sha256(model_path if model_path.is_file()
-                                 else model_path / MODEL_FILENAME))
-    report = {"method": "Hyper-MORL", "model": str(model_path), "model_sha256": identity,
-              "model_source": model.source, "training": training_summary(model_path),
-              **report}
+    report = results_of_run(args.model, model, report)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1))

@@ -27,13 +27,22 @@ class ProgressReporter:
                 postfix["HV"] = f"{hv:.4g}"
             self.bar.set_postfix(postfix, refresh=False)
         else:
-            fields = [f"{row['stage']} {row['iteration']}", f"{row['env_steps']} steps"]
-            if row.get("steps_per_s"):
-                fields.append(f"{row['steps_per_s']:.0f} steps/s")
-            if row.get("hv") not in (None, ""):
-                fields.append(f"HV {row['hv']:.6g}")
-            print(" | ".join(fields), flush=True)
+            print(progress_line(row), flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def progress_line(row: dict, planned_steps: int | None = None) -> str:
+    """One log row as ``psl 120 | 5898240 steps (49 %) | 3100 steps/s | HV 2.8e+04``."""
+    steps = f"{row['env_steps']} steps"
+    if planned_steps:
+        steps += f" ({100 * row['env_steps'] / planned_steps:.0f} %)"
+    fields = [f"{row['stage']} {row['iteration']}", steps]
+    if row.get("steps_per_s"):
+        fields.append(f"{row['steps_per_s']:.0f} steps/s")
+    hv = row.get("hv") if row.get("hv") not in (None, "") else None
+    if hv is not None:
+        fields.append(f"HV {hv:.6g}")
+    return " | ".join(fields)

@@ -85,17 +85,25 @@ def describe_env(env_id: str) -> EnvInfo:
         env.close()
 
 
+class TrainingStopped(Exception):
+    """Raised by :meth:`Trainer.run` when ``stop_requested`` said so, right after a checkpoint."""
+
+
 class Trainer:
     """
     One training run writing into ``out_dir``.
 
     ``on_iteration`` (optional) is called with each log row, e.g. to drive a progress bar.
+    ``stop_requested`` (optional) is asked after each checkpointed iteration; when it returns
+    True, :meth:`run` raises :class:`TrainingStopped` and ``--resume`` continues from there.
     """
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, *, resume: bool = False,
-                 on_iteration: Callable[[dict[str, Any]], None] | None = None):
+                 on_iteration: Callable[[dict[str, Any]], None] | None = None,
+                 stop_requested: Callable[[], bool] | None = None):
         self.out = Path(out_dir)
         self.on_iteration = on_iteration
+        self.stop_requested = stop_requested
         self.env = describe_env(config.env_id)
         config.env_id = self.env.env_id
         config.validate(self.env.obj_dim)
@@ -138,6 +146,7 @@ class Trainer:
                 self._iteration(self._equal_preference(), self._warmup_lr(self.iteration + 1))
                 if self.iteration % self.config.eval_interval == 0:
                     self._log_warmup_evaluation()
+                self._stop_if_requested()
             if self.stage == "warmup":
                 self._start_psl()
                 self._save_checkpoint()
@@ -151,6 +160,7 @@ class Trainer:
                 # lr set before the update, reaching 0 on the last iteration, as the reference.
                 lr = self.config.psl_lr * (1.0 - (self.iteration + 1) / self.psl_iterations)
                 self._iteration(preferences, lr)
+                self._stop_if_requested()
             self.stage = "done"
             self._save_checkpoint()
             model = self.model()
@@ -158,6 +168,11 @@ class Trainer:
             return model
         finally:
             self.close()
+
+    def _stop_if_requested(self) -> None:
+        if self.stop_requested is not None and self.stop_requested():
+            raise TrainingStopped(f"stopped at iteration {self.iteration} ({self.stage}), "
+                                  f"{self.env_steps} env steps, checkpointed")
 
     def _iteration(self, preferences: torch.Tensor, lr: float) -> None:
         """Collect K rollouts with θ(ω_k), then one PPO update of the θ network."""
@@ -175,7 +190,7 @@ class Trainer:
                                  torch.as_tensor(self.obj_rms.var))
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        torch.set_num_threads(_update_threads())  # the env workers idle during the update
+        torch.set_num_threads(_update_threads(config.num_workers))  # the env workers idle now
         stats = ppo_update(self.theta_net, self.optimizer, preferences, self.layout, batch,
                            epochs=config.ppo_epochs, num_minibatches=config.num_minibatches,
                            clip=config.clip, value_coef=config.value_coef,
@@ -431,15 +446,17 @@ class Trainer:
         return per_iteration * (self.warmup_iterations + self.psl_iterations * self.num_prefs)
 
 
-def _update_threads() -> int:
+def _update_threads(num_workers: int = 0) -> int:
     """
     Return the number of threads for the PPO update.
 
     Up to 2, but never more than the cores this process may run on (read each time, so
-    ``taskset`` takes effect on a running trainer).  More threads than cores makes torch's
-    spinning OpenMP threads wait on each other, many times slower.
+    ``taskset`` takes effect on a running trainer) nor than ``num_workers`` when set (a sweep
+    trial's share of a machine).  More threads than cores makes torch's spinning OpenMP
+    threads wait on each other, many times slower.
     """
-    return max(1, min(2, len(os.sched_getaffinity(0))))
+    cores = len(os.sched_getaffinity(0))
+    return max(1, min(2, cores, num_workers or cores))
 
 
 def _vector(values: np.ndarray) -> str:

@@ -1,0 +1,180 @@
+"""
+Sweeps on Ray: each trial is a Ray actor holding ``cpus_per_trial`` cores of some node.
+
+Without an address a local Ray instance is started on this machine, bound to loopback; with
+``auto`` or ``host:port`` the sweep joins an existing cluster (``ray start --head`` and
+``ray start --address`` on the other nodes, KubeRay, ``ray up``).  Ray schedules the actors
+wherever cores are free; trials that do not fit yet wait.  Every trial writes its run folder
+under the sweep's ``--out`` on the node that runs it, so on a cluster that folder must be on a
+filesystem every node mounts at the same path (or be synced back afterwards).
+
+The driver asks each running actor for its newest log row every few seconds and reports it; a
+trial that raises, or whose process dies, is reported and does not stop the others; stopping
+the sweep asks every actor to stop after its next checkpoint.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from hypermorl_ros.training.sweep import Trial, run_trial
+
+POLL_S = 2.0
+CONNECT_TIMEOUT_S = 5.0
+
+
+class ClusterError(RuntimeError):
+    """The cluster cannot be used (unreachable, no Ray installed); the message is one line."""
+
+
+@dataclass
+class TrialOutcome:
+    """How a trial ended: ``done`` (with its summary), ``failed`` (with why) or ``stopped``."""
+
+    trial: Trial
+    status: str
+    detail: str = ""
+    summary: dict | None = None
+
+
+class TrialRunner:
+    """The actor behind one trial: runs it in one thread, answers progress from another."""
+
+    def __init__(self) -> None:
+        self._row: dict | None = None
+        self._stop = threading.Event()
+
+    def run(self, trial: Trial) -> dict:
+        return run_trial(trial, self._on_row, self._stop.is_set)
+
+    def _on_row(self, row: dict) -> None:
+        self._row = row
+
+    def progress(self) -> tuple[str, dict | None]:
+        """Return (the node this actor runs on, the newest log row or None)."""
+        import ray
+
+        context = ray.get_runtime_context()
+        return f"node {context.get_node_id()[:8]} ({socket.gethostname()})", self._row
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+def connect(address: str | None, num_cpus: int | None = None):
+    """Start a local loopback Ray (no address) or join a cluster; return the ``ray`` module."""
+    if address is None:
+        # Ray treats a Linux machine as a possible cluster node and binds its servers to the
+        # machine's routable address; as a "local only" Ray it binds everything to 127.0.0.1.
+        # The flag is read when Ray is imported.
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    elif address != "auto":
+        _check_reachable(address)
+    try:
+        import ray
+    except ImportError:
+        raise ClusterError("Ray is not installed: pip install 'hypermorl_ros[ray]'") from None
+    try:
+        if address is None:
+            ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
+                     configure_logging=False)
+        else:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+    except ConnectionError as exc:
+        raise ClusterError(f"cannot join the Ray cluster at {address}: "
+                           f"{str(exc).splitlines()[0]}") from None
+    return ray
+
+
+def _check_reachable(address: str) -> None:
+    """Fail within seconds, in one line, where nothing listens at ``host:port``."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ClusterError(f"--address {address!r} is not HOST:PORT or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        raise ClusterError(f"cannot reach the Ray cluster at {address}: "
+                           f"{exc.strerror or exc}") from None
+
+
+def run_trials(ray, trials: list[Trial], cpus_per_trial: int,
+               report: Callable[[str], None], stop: threading.Event,
+               progress_every_s: float = 30.0) -> list[TrialOutcome]:
+    """
+    Run ``trials`` as actors until each is done, failed or stopped; return their outcomes.
+
+    ``report`` gets one line per event (started, progress, done, failed); ``stop`` set (by
+    Ctrl-C) asks every actor to stop after its next checkpoint.
+    """
+    from ray.exceptions import GetTimeoutError, RayActorError, RayTaskError
+
+    from hypermorl_ros.training.progress import progress_line
+
+    runner = ray.remote(TrialRunner).options(num_cpus=cpus_per_trial, max_concurrency=3)
+    actors = {trial.name: runner.remote() for trial in trials}
+    pending = {actors[trial.name].run.remote(trial): trial for trial in trials}
+    placed: set[str] = set()
+    last_report = {trial.name: 0.0 for trial in trials}
+    outcomes, stop_sent = [], False
+    while pending:
+        if stop.is_set() and not stop_sent:
+            for actor in actors.values():
+                actor.stop.remote()
+            stop_sent = True
+            report("stopping: every trial ends after its next checkpoint")
+        done, _ = ray.wait(list(pending), timeout=POLL_S, num_returns=1)
+        for ref in done:
+            trial = pending.pop(ref)
+            outcomes.append(_outcome(ray, ref, trial, RayTaskError, RayActorError))
+            report(_outcome_line(outcomes[-1]))
+            ray.kill(actors[trial.name])
+        for ref, trial in pending.items():
+            if time.monotonic() - last_report[trial.name] < progress_every_s:
+                continue
+            try:
+                node, row = ray.get(actors[trial.name].progress.remote(), timeout=1.0)
+            except GetTimeoutError:
+                continue  # not placed yet: waiting for free cores
+            except RayActorError:
+                continue  # its run() reports the death
+            if trial.name not in placed:
+                placed.add(trial.name)
+                report(f"[{trial.name}] running on {node}")
+            if row is not None:
+                last_report[trial.name] = time.monotonic()
+                report(f"[{trial.name}] {progress_line({**row, 'hv': row.get('last_hv')})}")
+    return outcomes
+
+
+def _outcome(ray, ref, trial: Trial, task_error, actor_error) -> TrialOutcome:
+    from hypermorl_ros.training.trainer import TrainingStopped
+
+    try:
+        return TrialOutcome(trial, "done", summary=ray.get(ref))
+    except task_error as exc:
+        cause = getattr(exc, "cause", None) or exc
+        if isinstance(cause, TrainingStopped):
+            return TrialOutcome(trial, "stopped", str(cause))
+        lines = str(cause).strip().splitlines()
+        return TrialOutcome(trial, "failed",
+                            f"{type(cause).__name__}: {lines[-1] if lines else ''}")
+    except actor_error as exc:
+        lines = str(exc).strip().splitlines()
+        return TrialOutcome(trial, "failed", "its worker process died"
+                            + (f" ({lines[0][:200]})" if lines else ""))
+
+
+def _outcome_line(outcome: TrialOutcome) -> str:
+    name = outcome.trial.name
+    if outcome.status == "done":
+        summary = outcome.summary or {}
+        return f"[{name}] done: HV {summary.get('hv', float('nan')):.6g}"
+    if outcome.status == "stopped":
+        return f"[{name}] stopped ({outcome.detail}); run the same command to resume"
+    return f"[{name}] FAILED: {outcome.detail}; run the same command to resume it"

@@ -1,0 +1,125 @@
+"""
+A sweep: training runs over problems and seeds, each an ordinary run folder.
+
+Trial ``(problem, seed)`` trains into ``OUT/<problem>/seed=<seed>/`` with the problem's paper
+config (``config/train/<problem>.yaml``), the seed, the budget and any ``K=V`` overrides, so
+the folder holds exactly what ``hypermorl-train`` writes, plus the ``results.json`` that
+``hypermorl-evaluate`` would write; every existing tool reads it.  A trial is *done* when its
+``results.json`` is there, *partial* when it has a config (``--resume`` continues it) and *new*
+otherwise.  This module knows nothing of Ray: :mod:`hypermorl_ros.training.cluster` places the
+trials, :func:`run_trial` is what each one runs.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+from hypermorl_ros.core.model_file import atomic_write_bytes
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.evaluation.evaluate import evaluate_model
+from hypermorl_ros.evaluation.results import results_of_run
+from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
+                                           from_dict, load_config)
+
+RESULTS = "results.json"
+# Options that change how fast a trial runs, not what it learns: a resumed trial may differ.
+SPEED_ONLY = {"num_workers"}
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One training run of a sweep: its problem, seed, folder and full config."""
+
+    env_id: str
+    seed: int
+    folder: Path
+    config: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        return f"{self.env_id}/seed={self.seed}"
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """Parse ``K=V`` options (V is YAML: ``ppo_epochs=5``, ``policy_hidden=[64,64]``)."""
+    overrides = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--config {item!r} is not KEY=VALUE (e.g. ppo_epochs=5)")
+        try:
+            overrides[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"--config {item!r}: the value is not YAML") from None
+    return overrides
+
+
+def plan_trials(env_ids: list[str], seeds: list[int], out: str | Path,
+                total_steps: int | None = None, overrides: dict[str, Any] | None = None,
+                cpus_per_trial: int = 1) -> list[Trial]:
+    """Return the trials of a sweep, each config complete and checked (ConfigError if not)."""
+    trials = []
+    for env_id in env_ids:
+        problem = problem_for(env_id)
+        if problem is None:
+            raise ConfigError(f"unknown problem {env_id!r}")
+        path = default_config_path(problem.env_id)
+        base = (load_config(path) if path else TrainConfig()).to_dict()
+        for seed in seeds:
+            values = {**base, "env_id": problem.env_id, "seed": seed,
+                      "num_workers": cpus_per_trial, **(overrides or {})}
+            if total_steps is not None:
+                values["total_steps"] = total_steps
+            config = from_dict(values, "--config")
+            if config.total_steps <= 0:
+                raise ConfigError(f"no budget for {problem.env_id}: pass --total-steps")
+            folder = Path(out) / problem.env_id / f"seed={seed}"
+            trials.append(Trial(problem.env_id, seed, folder, config.to_dict()))
+    return trials
+
+
+def trial_state(trial: Trial) -> str:
+    """Return ``done``, ``partial`` or ``new``; a folder of another config is a ConfigError."""
+    saved = trial.folder / "config.yaml"
+    if not saved.is_file():
+        if trial.folder.exists() and any(trial.folder.iterdir()):
+            raise ConfigError(f"{trial.folder} holds files but no config.yaml; move it away")
+        return "new"
+    existing = load_config(saved).to_dict()
+    changed = sorted(key for key in set(existing) | set(trial.config)
+                     if key not in SPEED_ONLY and existing.get(key) != trial.config.get(key))
+    if changed:
+        raise ConfigError(f"{trial.folder} was started with another config ({', '.join(changed)}"
+                          " differ); give the sweep another --out or the same options")
+    return "done" if (trial.folder / RESULTS).is_file() else "partial"
+
+
+def run_trial(trial: Trial, on_row: Callable[[dict], None] | None = None,
+              stop_requested: Callable[[], bool] | None = None) -> dict[str, Any]:
+    """
+    Train (or resume) one trial, then evaluate it into ``results.json``; return a summary.
+
+    ``stop_requested`` is asked after every checkpointed iteration: the run then raises
+    :class:`~hypermorl_ros.training.trainer.TrainingStopped` and the next sweep resumes it.
+    """
+    from hypermorl_ros.training.trainer import Trainer
+
+    config = from_dict(trial.config, trial.name)
+    state = trial_state(trial)
+    if state != "done":
+        trainer = Trainer(config, trial.folder, resume=state == "partial",
+                          on_iteration=on_row, stop_requested=stop_requested)
+        model = trainer.run()
+        # The paper's protocol on the evaluation grid, as hypermorl-evaluate runs it.
+        report = evaluate_model(model, num_prefs=config.eval_num_prefs or None,
+                                workers=config.num_workers or None)
+        results = results_of_run(trial.folder, model, report)
+        atomic_write_bytes(trial.folder / RESULTS, json.dumps(results, indent=1).encode())
+    results = json.loads((trial.folder / RESULTS).read_text())
+    return {"hv": results["hv"], "env_steps": (results.get("training") or {}).get("env_steps"),
+            "wall_time_s": (results.get("training") or {}).get("wall_time_s")}

@@ -1,0 +1,127 @@
+"""
+``hypermorl-sweep`` on a real two-node Ray cluster: placement, a killed trial, Ctrl-C, resume.
+
+The trials are tiny Swimmer runs (a few seconds each); what is tested is the sweep around
+them: one trial per node, a trial whose worker process is SIGKILLed reported while the other
+goes on, Ctrl-C stopping the rest at a checkpoint, and the same command finishing both from
+their checkpoints.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ray_cluster import two_node_cluster
+
+pytest.importorskip("ray")
+SWEEP = str(Path(sys.executable).parent / "hypermorl-sweep")
+# 63,488 steps: 18 warm-up iterations of 4 envs x 128 steps, then PSL iterations of 6
+# preferences x 512 steps, a fraction of a second each.
+BUDGET = 4 * 512 + 20 * 6 * 512
+TINY = ["--total-steps", str(BUDGET), "--config", "num_steps=128",
+        "--config", "num_minibatches=4", "--config", "ppo_epochs=2",
+        "--config", "eval_num_prefs=4", "--config", "eval_interval=20"]
+
+
+def _rows(folder: Path) -> list[dict]:
+    log = folder / "log.csv"
+    if not log.is_file():
+        return []
+    with open(log, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _wait(condition, timeout: float, what: str, log: Path) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"timed out waiting for {what}; sweep output:\n{log.read_text()}")
+
+
+def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    trials = [out / "MO-Swimmer-v2" / f"seed={seed}" for seed in (0, 1)]
+    with two_node_cluster() as cluster:
+        command = [SWEEP, "--env", "MO-Swimmer-v2", "--seeds", "2", "--out", str(out),
+                   "--address", cluster.address, "--progress-every", "1", *TINY]
+        first = tmp_path / "first.log"
+        sweep = cluster.start(*command, log=first)
+        _wait(lambda: all(len(_rows(t)) >= 3 for t in trials), 180, "both trials to run", first)
+        # One trial per node: each node has one CPU and each trial holds one.
+        nodes = set(re.findall(r"running on node (\w+)", first.read_text()))
+        assert len(nodes) == 2, first.read_text()
+
+        killed = cluster.run("pkill", "-9", "-o", "-f", "ray::TrialRunner")
+        assert killed.returncode == 0, killed.stderr
+        _wait(lambda: "FAILED: its worker process died" in first.read_text(), 60,
+              "the killed trial to be reported", first)
+        failed = re.findall(r"\[MO-Swimmer-v2/seed=(\d)\] FAILED", first.read_text())
+        assert len(failed) == 1
+        survivor = trials[1 - int(failed[0])]
+        rows_before = len(_rows(survivor))
+        _wait(lambda: len(_rows(survivor)) > rows_before, 60, "the other to go on", first)
+
+        cluster.interrupt(sweep)   # Ctrl-C: the survivor stops at its next checkpoint
+        assert sweep.wait(timeout=120) == 130, first.read_text()
+        text = first.read_text()
+        assert "stopping: every trial ends after its next checkpoint" in text
+        assert re.search(r"stopped \(stopped at iteration \d+ \((warmup|psl)\), \d+ env steps, "
+                         r"checkpointed\)", text), text
+        stopped_at = [len(_rows(t)) for t in trials]
+        assert not any((t / "results.json").exists() for t in trials)
+
+        # The same command again: both resume from their checkpoints and finish.
+        again = cluster.run(*command, timeout=600)
+        assert again.returncode == 0, again.stdout + again.stderr
+        assert again.stdout.count("partial ->") == 2
+        assert "2 of 2 trials finished, 0 failed" in again.stdout
+        assert re.search(r"\| MO-Swimmer-v2 \| Hyper-MORL \| pgmorl, 4 prefs \| .* \| 2 \|",
+                         again.stdout), again.stdout
+    for trial, before in zip(trials, stopped_at):
+        rows = _rows(trial)
+        assert len(rows) > before
+        iterations = [(row["stage"], int(row["iteration"])) for row in rows
+                      if row["hv"] == "" and row["eval_objectives"] == ""]
+        assert len(iterations) == len(set(iterations))  # resumed, no iteration twice
+        results = json.loads((trial / "results.json").read_text())
+        assert results["training"]["env_steps"] == int(rows[-1]["env_steps"]) <= BUDGET
+        assert results["model_sha256"] and results["num_prefs"] == 4
+
+
+def test_an_unreachable_cluster_is_a_one_line_error_within_seconds(tmp_path: Path) -> None:
+    for address, words in (("127.0.0.1:1", "cannot reach the Ray cluster at 127.0.0.1:1"),
+                           ("no-such-host.invalid:6379", "cannot reach the Ray cluster"),
+                           ("6379", "is not HOST:PORT or auto")):
+        started = time.monotonic()
+        done = subprocess.run([SWEEP, "--env", "MO-Swimmer-v2", "--seeds", "1", "--out",
+                               str(tmp_path / "s"), "--address", address, *TINY],
+                              capture_output=True, text=True, timeout=60)
+        assert time.monotonic() - started < 20
+        assert done.returncode == 2 and words in done.stderr.strip().splitlines()[-1], (
+            done.stderr)
+        assert "Traceback" not in done.stderr
+
+
+def test_bad_sweep_options_are_one_line_errors(tmp_path: Path) -> None:
+    base = [SWEEP, "--env", "MO-Swimmer-v2", "--seed", "3", "--out", str(tmp_path / "s")]
+    for extra, words in ((["--config", "ppo_epoch=5"], "unknown option(s) ppo_epoch"),
+                         (["--config", "ppo_epochs"], "is not KEY=VALUE"),
+                         (["--config", "clip=wide"], "clip must be a number")):
+        done = subprocess.run(base + extra + TINY[:2], capture_output=True, text=True,
+                              timeout=60)
+        assert done.returncode == 2 and words in done.stderr, done.stderr
+    folder = tmp_path / "s" / "MO-Swimmer-v2" / "seed=3"
+    folder.mkdir(parents=True)
+    (folder / "config.yaml").write_text("env_id: MO-Swimmer-v2\ntotal_steps: 5\nseed: 3\n")
+    done = subprocess.run(base + TINY, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "was started with another config" in done.stderr
