@@ -48,45 +48,51 @@ def _wait(condition, timeout: float, what: str, log: Path) -> None:
     raise AssertionError(f"timed out waiting for {what}; sweep output:\n{log.read_text()}")
 
 
-def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def cluster():
+    with two_node_cluster() as running:
+        yield running
+
+
+def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
+                                                                     tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     trials = [out / "MO-Swimmer-v2" / f"seed={seed}" for seed in (0, 1)]
-    with two_node_cluster() as cluster:
-        command = [SWEEP, "--env", "MO-Swimmer-v2", "--seeds", "2", "--out", str(out),
-                   "--address", cluster.address, "--progress-every", "1", *TINY]
-        first = tmp_path / "first.log"
-        sweep = cluster.start(*command, log=first)
-        _wait(lambda: all(len(_rows(t)) >= 3 for t in trials), 180, "both trials to run", first)
-        # One trial per node: each node has one CPU and each trial holds one.
-        nodes = set(re.findall(r"running on node (\w+)", first.read_text()))
-        assert len(nodes) == 2, first.read_text()
+    command = [SWEEP, "--env", "MO-Swimmer-v2", "--seeds", "2", "--out", str(out),
+               "--address", cluster.address, "--progress-every", "1", *TINY]
+    first = tmp_path / "first.log"
+    sweep = cluster.start(*command, log=first)
+    _wait(lambda: all(len(_rows(t)) >= 3 for t in trials), 180, "both trials to run", first)
+    # One trial per node: each node has one CPU and each trial holds one.
+    nodes = set(re.findall(r"running on node (\w+)", first.read_text()))
+    assert len(nodes) == 2, first.read_text()
 
-        killed = cluster.run("pkill", "-9", "-o", "-f", "ray::TrialRunner")
-        assert killed.returncode == 0, killed.stderr
-        _wait(lambda: "FAILED: its worker process died" in first.read_text(), 60,
-              "the killed trial to be reported", first)
-        failed = re.findall(r"\[MO-Swimmer-v2/seed=(\d)\] FAILED", first.read_text())
-        assert len(failed) == 1
-        survivor = trials[1 - int(failed[0])]
-        rows_before = len(_rows(survivor))
-        _wait(lambda: len(_rows(survivor)) > rows_before, 60, "the other to go on", first)
+    killed = cluster.run("pkill", "-9", "-o", "-f", "ray::TrialRunner")
+    assert killed.returncode == 0, killed.stderr
+    _wait(lambda: "FAILED: its worker process died" in first.read_text(), 60,
+          "the killed trial to be reported", first)
+    failed = re.findall(r"\[MO-Swimmer-v2/seed=(\d)\] FAILED", first.read_text())
+    assert len(failed) == 1
+    survivor = trials[1 - int(failed[0])]
+    rows_before = len(_rows(survivor))
+    _wait(lambda: len(_rows(survivor)) > rows_before, 60, "the other to go on", first)
 
-        cluster.interrupt(sweep)   # Ctrl-C: the survivor stops at its next checkpoint
-        assert sweep.wait(timeout=120) == 130, first.read_text()
-        text = first.read_text()
-        assert "stopping: every trial ends after its next checkpoint" in text
-        assert re.search(r"stopped \(stopped at iteration \d+ \((warmup|psl)\), \d+ env steps, "
-                         r"checkpointed\)", text), text
-        stopped_at = [len(_rows(t)) for t in trials]
-        assert not any((t / "results.json").exists() for t in trials)
+    cluster.interrupt(sweep)   # Ctrl-C: the survivor stops at its next checkpoint
+    assert sweep.wait(timeout=120) == 130, first.read_text()
+    text = first.read_text()
+    assert "stopping: every trial ends after its next checkpoint" in text
+    assert re.search(r"stopped \(stopped at iteration \d+ \((warmup|psl)\), \d+ env steps, "
+                     r"checkpointed\)", text), text
+    stopped_at = [len(_rows(t)) for t in trials]
+    assert not any((t / "results.json").exists() for t in trials)
 
-        # The same command again: both resume from their checkpoints and finish.
-        again = cluster.run(*command, timeout=600)
-        assert again.returncode == 0, again.stdout + again.stderr
-        assert again.stdout.count("partial ->") == 2
-        assert "2 of 2 trials finished, 0 failed" in again.stdout
-        assert re.search(r"\| MO-Swimmer-v2 \| Hyper-MORL \| pgmorl, 4 prefs \| .* \| 2 \|",
-                         again.stdout), again.stdout
+    # The same command again: both resume from their checkpoints and finish.
+    again = cluster.run(*command, timeout=600)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert again.stdout.count("partial ->") == 2
+    assert "2 of 2 trials finished, 0 failed" in again.stdout
+    assert re.search(r"\| MO-Swimmer-v2 \| Hyper-MORL \| pgmorl, 4 prefs \| .* \| 2 \|",
+                     again.stdout), again.stdout
     for trial, before in zip(trials, stopped_at):
         rows = _rows(trial)
         assert len(rows) > before
@@ -125,3 +131,34 @@ def test_bad_sweep_options_are_one_line_errors(tmp_path: Path) -> None:
     (folder / "config.yaml").write_text("env_id: MO-Swimmer-v2\ntotal_steps: 5\nseed: 3\n")
     done = subprocess.run(base + TINY, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "was started with another config" in done.stderr
+
+
+SMALL_RUN = """env_id: MO-Swimmer-v2
+total_steps: 20000
+num_steps: 128
+num_minibatches: 4
+ppo_epochs: 2
+eval_num_prefs: 4
+eval_interval: 5
+seed: 3
+"""
+
+
+def test_one_run_simulated_across_two_nodes_learns_the_same_model(cluster,
+                                                                  tmp_path: Path) -> None:
+    config = tmp_path / "small.yaml"
+    config.write_text(SMALL_RUN)
+    train = str(Path(sys.executable).parent / "hypermorl-train")
+    local = subprocess.run([train, "--config", str(config), "--out", str(tmp_path / "local"),
+                            "--quiet"], capture_output=True, text=True, timeout=300)
+    assert local.returncode == 0, local.stderr
+    spread = cluster.run(train, "--config", str(config), "--out", str(tmp_path / "ray"),
+                         "--quiet", "--ray", cluster.address, timeout=600)
+    assert spread.returncode == 0, spread.stderr
+    # One shard per node, for the warm-up's 4 envs and for PSL's 24.
+    placements = re.findall(r"ray: (\d+) envs of MO-Swimmer-v2 in 2 shard\(s\) on node\(s\) "
+                            r"(\w+), (\w+)", spread.stderr)
+    assert [count for count, *_ in placements] == ["4", "24"], spread.stderr
+    assert all(a != b for _, a, b in placements)
+    assert (tmp_path / "local" / "model.pt").read_bytes() == (
+        tmp_path / "ray" / "model.pt").read_bytes()

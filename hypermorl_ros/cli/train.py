@@ -3,11 +3,18 @@
 
     hypermorl-train --env MO-Hopper-v2 --out runs/hopper [--config FILE] [--total-steps N]
                     [--seed S] [--resume] [--quiet]
+                    [--ray local|auto|HOST:PORT [--ray-shards N] [--ray-cpus-per-shard C]]
 
 Without --config the problem's ``config/train/<problem>.yaml`` (the paper's settings) is used.
 DIR receives config.yaml, checkpoint.pt (every iteration, written atomically), log.csv,
 tensorboard/, evaluations/ and, at the end, model.pt.  A run stopped at any moment (Ctrl-C
 saves and exits 0; even SIGKILL) continues with --resume.
+
+``--ray`` places the envs' physics on Ray actors (``local``: a Ray instance on this machine;
+``auto`` or ``HOST:PORT``: an existing cluster), one shard per node unless ``--ray-shards``
+says otherwise, each with ``--ray-cpus-per-shard`` threads.  The policy and the PPO update stay
+in this process.  It changes where the steps run, not what they compute: the same seed gives
+the same model file, and a run may resume with or without it.
 """
 
 from __future__ import annotations
@@ -35,6 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, help="seed (overrides config)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
     parser.add_argument("--quiet", action="store_true", help="log lines instead of a bar")
+    parser.add_argument("--ray", metavar="ADDRESS",
+                        help="simulate on Ray actors: local, auto or HOST:PORT")
+    parser.add_argument("--ray-shards", type=int, default=None,
+                        help="simulation actors (default: one per node)")
+    parser.add_argument("--ray-cpus-per-shard", type=int, default=1,
+                        help="cores (physics threads) of each simulation actor")
     return parser
 
 
@@ -71,9 +84,16 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = resolve_config(args)
         from hypermorl_ros.training.trainer import Trainer
+        factory = None
+        if args.ray:
+            from hypermorl_ros.training.cluster import sharded_simulators
+            factory = sharded_simulators(None if args.ray == "local" else args.ray,
+                                         args.ray_shards, args.ray_cpus_per_shard,
+                                         lambda line: print(line, file=sys.stderr))
         progress = ProgressReporter(quiet=args.quiet)
-        trainer = Trainer(config, args.out, resume=args.resume, on_iteration=progress)
-    except (ConfigError, ValueError) as exc:
+        trainer = Trainer(config, args.out, resume=args.resume, on_iteration=progress,
+                          simulator_factory=factory)
+    except (ConfigError, ValueError, RuntimeError) as exc:  # RuntimeError: ClusterError
         fail(str(exc).splitlines()[0])
     progress.start(trainer)
     # Ctrl-C: stop where we are; the last completed iteration is already checkpointed.

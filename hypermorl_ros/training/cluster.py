@@ -1,5 +1,7 @@
 """
-Sweeps on Ray: each trial is a Ray actor holding ``cpus_per_trial`` cores of some node.
+Ray for training: sweeps of whole runs, and one run's simulation across nodes.
+
+Sweeps: each trial is a Ray actor holding ``cpus_per_trial`` cores of some node.
 
 Without an address a local Ray instance is started on this machine, bound to loopback; with
 ``auto`` or ``host:port`` the sweep joins an existing cluster (``ray start --head`` and
@@ -11,6 +13,9 @@ filesystem every node mounts at the same path (or be synced back afterwards).
 The driver asks each running actor for its newest log row every few seconds and reports it; a
 trial that raises, or whose process dies, is reported and does not stop the others; stopping
 the sweep asks every actor to stop after its next checkpoint.
+
+One run across nodes: :class:`ShardedSimulator` splits a run's envs into shards, each a
+:class:`BatchedSimulator` on a Ray actor, spread over the nodes (``hypermorl-train --ray``).
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ import threading
 import time
 from dataclasses import dataclass
 from typing import Callable
+
+import numpy as np
 
 from hypermorl_ros.training.sweep import Trial, run_trial
 
@@ -178,3 +185,109 @@ def _outcome_line(outcome: TrialOutcome) -> str:
     if outcome.status == "stopped":
         return f"[{name}] stopped ({outcome.detail}); run the same command to resume"
     return f"[{name}] FAILED: {outcome.detail}; run the same command to resume it"
+
+
+# -- one run's simulation across nodes ----------------------------------------------------------
+
+class SimulatorShard:
+    """The actor behind one shard: a :class:`BatchedSimulator` over a slice of a run's envs."""
+
+    def __init__(self, env_id: str, num_envs: int, num_threads: int):
+        from hypermorl_ros.envs.batched import BatchedSimulator
+
+        self.sim = BatchedSimulator(env_id, num_envs, num_threads)
+
+    def describe(self) -> tuple[int, np.ndarray, np.ndarray, str]:
+        import ray
+
+        return (self.sim.obs_dim, self.sim.low, self.sim.high,
+                ray.get_runtime_context().get_node_id()[:8])
+
+    def reset(self, index: int, seed: int | None) -> np.ndarray:
+        return self.sim.reset(index, seed)
+
+    def step(self, actions: np.ndarray, active: np.ndarray | None):
+        return self.sim.step(actions, active)
+
+    def get_state(self) -> dict:
+        return self.sim.get_state()
+
+    def set_state(self, state: dict) -> None:
+        self.sim.set_state(state)
+
+
+class ShardedSimulator:
+    """
+    :class:`BatchedSimulator`'s interface over shards on Ray actors, spread across the nodes.
+
+    Env ``i`` lives in the shard holding its slice and keeps its own RNG and physics there, so
+    a run steps exactly as on one machine (``test/test_sweep.py`` compares the model files);
+    each step sends every shard its slice of the actions and gathers the results in order.
+    The state of :meth:`get_state` is the local simulator's, so a run may resume either way.
+    """
+
+    def __init__(self, ray, env_id: str, num_envs: int, num_shards: int, cpus_per_shard: int):
+        self.ray, self.num_envs = ray, num_envs
+        slices = [part for part in np.array_split(np.arange(num_envs), num_shards) if len(part)]
+        self.bounds = [(int(part[0]), int(part[-1]) + 1) for part in slices]
+        shard = ray.remote(SimulatorShard).options(num_cpus=cpus_per_shard,
+                                                   scheduling_strategy="SPREAD")
+        self.shards = [shard.remote(env_id, end - start, cpus_per_shard)
+                       for start, end in self.bounds]
+        described = ray.get([s.describe.remote() for s in self.shards])
+        self.obs_dim, self.low, self.high = described[0][:3]
+        self.nodes = [node for *_, node in described]
+
+    def _shard_of(self, index: int) -> tuple[object, int]:
+        for shard, (start, end) in zip(self.shards, self.bounds):
+            if start <= index < end:
+                return shard, index - start
+        raise IndexError(f"env {index} of {self.num_envs}")
+
+    def reset(self, index: int, seed: int | None = None) -> np.ndarray:
+        shard, local = self._shard_of(index)
+        return self.ray.get(shard.reset.remote(local, seed))
+
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None):
+        parts = self.ray.get([
+            shard.step.remote(actions[start:end], None if active is None else active[start:end])
+            for shard, (start, end) in zip(self.shards, self.bounds)])
+        return tuple(np.concatenate(column) for column in zip(*parts))
+
+    def get_state(self) -> dict:
+        states = self.ray.get([shard.get_state.remote() for shard in self.shards])
+        return {"physics": np.concatenate([s["physics"] for s in states]),
+                "episode_steps": np.concatenate([s["episode_steps"] for s in states]),
+                "rngs": [rng for s in states for rng in s["rngs"]]}
+
+    def set_state(self, state: dict) -> None:
+        self.ray.get([shard.set_state.remote({
+            "physics": np.asarray(state["physics"])[start:end],
+            "episode_steps": np.asarray(state["episode_steps"])[start:end],
+            "rngs": list(state["rngs"][start:end])})
+            for shard, (start, end) in zip(self.shards, self.bounds)])
+
+    def close(self) -> None:
+        for shard in self.shards:
+            self.ray.kill(shard)
+
+
+def sharded_simulators(address: str | None, num_shards: int | None = None,
+                       cpus_per_shard: int = 1, report: Callable[[str], None] | None = None):
+    """
+    Return a ``simulator_factory`` for the trainer that puts each run's envs on Ray actors.
+
+    ``address``: None for a local Ray, ``auto`` or ``host:port`` to join a cluster;
+    ``num_shards`` defaults to one per node.  ``report`` gets a line per simulator made.
+    """
+    ray = connect(address)
+    shards = num_shards or len([node for node in ray.nodes() if node["Alive"]])
+
+    def factory(env_id: str, num_envs: int) -> ShardedSimulator:
+        simulator = ShardedSimulator(ray, env_id, num_envs, shards, cpus_per_shard)
+        if report is not None:
+            report(f"ray: {num_envs} envs of {env_id} in {len(simulator.shards)} shard(s) on "
+                   f"node(s) {', '.join(simulator.nodes)}")
+        return simulator
+
+    return factory

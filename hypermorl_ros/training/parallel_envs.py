@@ -16,10 +16,15 @@ cores: the machine is CPU-bound, and the extra calls cost more than the idle tim
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from hypermorl_ros.envs.batched import make_simulator
+
+# (env id, number of copies) -> a simulator with BatchedSimulator's interface; the default
+# runs in this process, ``hypermorl_ros.training.cluster.sharded_simulators`` on Ray actors.
+SimulatorFactory = Callable[[str, int], object]
 
 
 @dataclass
@@ -33,8 +38,12 @@ class StepResult:
 class ParallelEnvs:
     """``num_envs`` auto-resetting copies of one problem (``num_workers`` threads, 0: cores)."""
 
-    def __init__(self, env_id: str, num_envs: int, seed: int, num_workers: int = 0):
-        self.sim = make_simulator(env_id, num_envs, num_threads=num_workers or None)
+    def __init__(self, env_id: str, num_envs: int, seed: int, num_workers: int = 0,
+                 simulator_factory: SimulatorFactory | None = None):
+        if simulator_factory is None:
+            self.sim = make_simulator(env_id, num_envs, num_threads=num_workers or None)
+        else:
+            self.sim = simulator_factory(env_id, num_envs)
         self.num_envs, self.seed = num_envs, seed
 
     def reset(self) -> np.ndarray:

@@ -20,7 +20,7 @@ import torch
 
 from hypermorl_ros.core.normalization import EPSILON, RunningMeanStd, normalize_observation
 from hypermorl_ros.core.policy import PolicyLayout, action_mean, values
-from hypermorl_ros.training.parallel_envs import ParallelEnvs
+from hypermorl_ros.training.parallel_envs import ParallelEnvs, SimulatorFactory
 
 
 @dataclass
@@ -79,11 +79,11 @@ class RolloutCollector:
 
     def __init__(self, env_id: str, layout: PolicyLayout, num_slots: int, envs_per_slot: int,
                  num_steps: int, gamma: float, reward_clip: float, seed: int,
-                 num_workers: int = 0):
+                 num_workers: int = 0, simulator_factory: SimulatorFactory | None = None):
         self.layout, self.num_steps = layout, num_steps
         self.num_slots, self.envs_per_slot = num_slots, envs_per_slot
         self.num_envs = num_slots * envs_per_slot
-        self.envs = ParallelEnvs(env_id, self.num_envs, seed, num_workers)
+        self.envs = ParallelEnvs(env_id, self.num_envs, seed, num_workers, simulator_factory)
         self.obs_rms = RunningMeanStd((layout.obs_dim,))
         self.rewards = RewardScaler(self.num_envs, layout.obj_dim, gamma, reward_clip)
         self._raw_obs = self.envs.reset()  # also waits until every worker is up

@@ -45,6 +45,7 @@ from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, atomic
 from hypermorl_ros.core.normalization import RunningMeanStd
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import ConfigError, TrainConfig
+from hypermorl_ros.training.parallel_envs import SimulatorFactory
 from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, scalarized_batch
 from hypermorl_ros.training.rollout import RolloutCollector, compute_returns
 from hypermorl_ros.training.sampler import sample_preferences
@@ -96,14 +97,18 @@ class Trainer:
     ``on_iteration`` (optional) is called with each log row, e.g. to drive a progress bar.
     ``stop_requested`` (optional) is asked after each checkpointed iteration; when it returns
     True, :meth:`run` raises :class:`TrainingStopped` and ``--resume`` continues from there.
+    ``simulator_factory`` (optional) places the envs' physics elsewhere (Ray actors across a
+    cluster: :func:`hypermorl_ros.training.cluster.sharded_simulators`); results are the same.
     """
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                  on_iteration: Callable[[dict[str, Any]], None] | None = None,
-                 stop_requested: Callable[[], bool] | None = None):
+                 stop_requested: Callable[[], bool] | None = None,
+                 simulator_factory: SimulatorFactory | None = None):
         self.out = Path(out_dir)
         self.on_iteration = on_iteration
         self.stop_requested = stop_requested
+        self.simulator_factory = simulator_factory
         self.env = describe_env(config.env_id)
         config.env_id = self.env.env_id
         config.validate(self.env.obj_dim)
@@ -255,7 +260,8 @@ class Trainer:
             config = self.config
             self._collector = RolloutCollector(
                 config.env_id, self.layout, num_slots, config.num_envs, config.num_steps,
-                config.gamma, config.reward_clip, config.seed, config.num_workers)
+                config.gamma, config.reward_clip, config.seed, config.num_workers,
+                self.simulator_factory)
             # The shared statistics carry over between stages and across a resume.
             self._collector.obs_rms = self.obs_rms
             self._collector.rewards.rms = self.obj_rms
