@@ -74,8 +74,8 @@ setup(
         # hypermorl-explorer: aiohttp serves the page, its API and the WebSocket; plotly ships
         # the plotly.js the page draws with.
         "explorer": ["aiohttp>=3.9", "plotly>=5"],
-        # hypermorl-sweep and --ray-simulation: Ray runs the trials and simulation shards
-        # (2.52 brought token authentication).
+        # hypermorl-sweep and hypermorl-train --ray: Ray runs the trials and simulation
+        # shards (2.52 brought token authentication).
         "ray": ["ray>=2.52"],
         # PG-MORL from MORL-Baselines, for hypermorl-pgmorl and bench/compare_pgmorl.py.
         "pgmorl": ["morl-baselines~=1.3.0"],
