@@ -24,19 +24,26 @@ from typing import Callable, Iterator
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 STARTUP_S = 90.0
-# The points the page drew for the front: the first trace of the plot.
-FRONT_POINTS = ("return document.querySelector('#front .scatterlayer .trace')"
-                ".querySelectorAll('.point').length")
+# The points the page drew for the front: the first trace of the plot (0 until it is drawn).
+FRONT_POINTS = ("const trace = document.querySelector('#front .scatterlayer .trace');"
+                "return trace ? trace.querySelectorAll('.point').length : 0")
 
 
 @contextmanager
-def running_explorer(*args: str, log: Path) -> Iterator[str]:
-    """Start ``hypermorl-explorer ARGS --port 0`` and yield its URL once it listens."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "hypermorl_ros.ros.explorer.main", "--port", "0", *args],
-        stdout=subprocess.PIPE, stderr=open(log, "w"), text=True, start_new_session=True)
+def running_explorer(*args: str, log: Path, command: list[str] | None = None) -> Iterator[str]:
+    """
+    Start ``hypermorl-explorer ARGS --port 0`` (or ``command ARGS``) and yield its URL.
+
+    The URL is read off the line the explorer prints once it listens; Ctrl-C stops it and it
+    must exit 0.
+    """
+    command = command or [sys.executable, "-m", "hypermorl_ros.ros.explorer.main"]
+    process = subprocess.Popen([*command, "--port", "0", *args], stdout=subprocess.PIPE,
+                               stderr=open(log, "w"), text=True, start_new_session=True)
     try:
         line = process.stdout.readline()
+        while line.startswith("=="):   # a setup step of quickstart.sh
+            line = process.stdout.readline()
         found = re.search(r"open (http://\S+)/", line)
         assert found, f"no URL in {line!r}; log: {log.read_text()[-2000:]}"
         yield found.group(1)

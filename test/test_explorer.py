@@ -24,12 +24,22 @@ from explorer_helpers import (FRONT_POINTS, active_text, drag, element, frames, 
                               running_explorer, screenshot, wait_for, wait_running)
 from ros_helpers import probe_node
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 @pytest.fixture(scope="module")
 def hopper(tmp_path_factory) -> Iterator[str]:
-    """One explorer on the shipped MO-Hopper-v2 model for every test of this module."""
+    """
+    One explorer for every test of this module, started by the README's command.
+
+    ``./quickstart.sh explorer`` (here with any free port): the default model, MO-Hopper-v2,
+    in real time.
+    """
     log = tmp_path_factory.mktemp("explorer") / "explorer.log"
-    with running_explorer("--problem", "MO-Hopper-v2", "--real-time", log=log) as url:
+    with running_explorer(log=log, command=[str(ROOT / "quickstart.sh"), "explorer"]) as url:
+        model = http(f"{url}/api/model")[1]
+        assert model["env_id"] == "MO-Hopper-v2" and model["real_time"] is True
+        assert model["origin"] == "the default model"
         wait_running(url)
         yield url
 

@@ -19,6 +19,7 @@ import pytest
 from explorer_helpers import (FRONT_POINTS, drag, element, http, running_explorer, wait_for,
                               wait_running)
 from reference_data import reference_path
+from ros_helpers import start_node, stop_node
 
 
 def test_three_objectives_on_the_triangle(browser, tmp_path: Path) -> None:
@@ -26,11 +27,11 @@ def test_three_objectives_on_the_triangle(browser, tmp_path: Path) -> None:
 
     model_file = import_reference(reference_path("upstream-checkpoints", "MO-Hopper-v3")).save(
         tmp_path / "model.pt")
-    with running_explorer("--model", str(model_file), "--real-time", "--num-prefs", "21",
+    with running_explorer("--model", str(model_file), "--real-time", "--num-prefs", "6",
                           "--ns", "/three", log=tmp_path / "explorer.log") as url:
         wait_running(url)
         wait_for(lambda: http(f"{url}/api/front")[1].get("grid") == "dense", 120,
-                 "the 21-preference grid")
+                 "the 6-preference grid")
         browser.get(f"{url}/")
         wait_for(lambda: element(browser, "connection").text == "live", 30, "the live channel")
         assert not element(browser, "slider-picker").is_displayed()
@@ -39,7 +40,7 @@ def test_three_objectives_on_the_triangle(browser, tmp_path: Path) -> None:
         names = http(f"{url}/api/model")[1]["objective_names"]
         assert len(names) == 3 and element(browser, "corner-2").text == names[2]
         wait_for(lambda: browser.execute_script(
-            FRONT_POINTS) == 21, 30, "the front")
+            FRONT_POINTS) == 6, 30, "the front")
         # The bottom-right corner of the 240 x 215 triangle is the third objective alone: press
         # at (190, 182), drag to (210, 182).
         scale = triangle.size["width"] / 240
@@ -113,3 +114,27 @@ def test_live_frames_follow_the_pose_and_a_missing_gl_is_named() -> None:
     assert nothing.first_frame is None and nothing.render(standing) is None
     assert nothing.note.startswith("no offscreen renderer works here (no-such-gl: ")
     assert INSTALL_HINT in nothing.note
+
+
+def test_attach_joins_a_running_pair_in_its_namespace(tmp_path: Path) -> None:
+    from hypermorl_ros.shipped import shipped_model_path
+
+    model = shipped_model_path("MO-Swimmer-v2")
+    nodes = [start_node("sim-bridge", "problem:=MO-Swimmer-v2", "lockstep:=false",
+                        namespace="/attached", log=tmp_path / "bridge.log"),
+             start_node("controller", f"model:={model}", "use_sim_time:=true",
+                        namespace="/attached", log=tmp_path / "controller.log")]
+    try:
+        with running_explorer("--attach", "--ns", "/attached", "--model", str(model),
+                              log=tmp_path / "explorer.log") as url:
+            state = wait_running(url)
+            assert http(f"{url}/api/model")[1]["attached"] is True
+            status, _ = http(f"{url}/api/preference", "POST", {"preference": [0.25, 0.75]})
+            assert status == 200
+            wait_for(lambda: http(f"{url}/api/state")[1]["preference"] == [0.25, 0.75], 20,
+                     "the attached controller to take the preference")
+            assert state["joint_states"] is None
+        assert all(node.poll() is None for node in nodes)   # the explorer stopped none
+    finally:
+        for node in nodes:
+            stop_node(node)

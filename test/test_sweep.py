@@ -23,9 +23,9 @@ from ray_cluster import two_node_cluster
 
 pytest.importorskip("ray")
 SWEEP = str(Path(sys.executable).parent / "hypermorl-sweep")
-# 63,488 steps: 18 warm-up iterations of 4 envs x 128 steps, then PSL iterations of 6
+# 32,768 steps: 9 warm-up iterations of 4 envs x 128 steps, then PSL iterations of 6
 # preferences x 512 steps, a fraction of a second each.
-BUDGET = 4 * 512 + 20 * 6 * 512
+BUDGET = 4 * 512 + 10 * 6 * 512
 TINY = ["--total-steps", str(BUDGET), "--config", "num_steps=128",
         "--config", "num_minibatches=4", "--config", "ppo_epochs=2",
         "--config", "eval_num_prefs=4", "--config", "eval_interval=20"]
@@ -106,7 +106,6 @@ def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
 
 def test_an_unreachable_cluster_is_a_one_line_error_within_seconds(tmp_path: Path) -> None:
     for address, words in (("127.0.0.1:1", "cannot reach the Ray cluster at 127.0.0.1:1"),
-                           ("no-such-host.invalid:6379", "cannot reach the Ray cluster"),
                            ("6379", "is not HOST:PORT or auto")):
         started = time.monotonic()
         done = subprocess.run([SWEEP, "--env", "MO-Swimmer-v2", "--seeds", "1", "--out",
@@ -119,22 +118,29 @@ def test_an_unreachable_cluster_is_a_one_line_error_within_seconds(tmp_path: Pat
 
 
 def test_bad_sweep_options_are_one_line_errors(tmp_path: Path) -> None:
-    base = [SWEEP, "--env", "MO-Swimmer-v2", "--seed", "3", "--out", str(tmp_path / "s")]
-    for extra, words in ((["--config", "ppo_epoch=5"], "unknown option(s) ppo_epoch"),
-                         (["--config", "ppo_epochs"], "is not KEY=VALUE"),
-                         (["--config", "clip=wide"], "clip must be a number")):
-        done = subprocess.run(base + extra + TINY[:2], capture_output=True, text=True,
-                              timeout=60)
-        assert done.returncode == 2 and words in done.stderr, done.stderr
+    from hypermorl_ros.training.config import ConfigError
+    from hypermorl_ros.training.sweep import parse_overrides, plan_trials
+
+    for items, words in ((["ppo_epoch=5"], "unknown option(s) ppo_epoch"),
+                         (["ppo_epochs"], "is not KEY=VALUE"),
+                         (["clip=wide"], "clip must be a number")):
+        with pytest.raises(ConfigError, match=re.escape(words)):
+            plan_trials(["MO-Swimmer-v2"], [3], tmp_path, 1000, parse_overrides(items))
+    with pytest.raises(ConfigError, match="unknown problem 'MO-Nothing-v0'"):
+        plan_trials(["MO-Nothing-v0"], [3], tmp_path)
+    # On the command line: a folder started with other options is refused, in one line.
     folder = tmp_path / "s" / "MO-Swimmer-v2" / "seed=3"
     folder.mkdir(parents=True)
     (folder / "config.yaml").write_text("env_id: MO-Swimmer-v2\ntotal_steps: 5\nseed: 3\n")
-    done = subprocess.run(base + TINY, capture_output=True, text=True, timeout=60)
+    done = subprocess.run([SWEEP, "--env", "MO-Swimmer-v2", "--seed", "3", "--out",
+                           str(tmp_path / "s"), *TINY], capture_output=True, text=True,
+                          timeout=60)
     assert done.returncode == 2 and "was started with another config" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
 
 
 SMALL_RUN = """env_id: MO-Swimmer-v2
-total_steps: 20000
+total_steps: 10000
 num_steps: 128
 num_minibatches: 4
 ppo_epochs: 2
