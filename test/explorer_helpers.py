@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import select
 import shutil
 import signal
 import subprocess
@@ -41,9 +42,9 @@ def running_explorer(*args: str, log: Path, command: list[str] | None = None) ->
     process = subprocess.Popen([*command, "--port", "0", *args], stdout=subprocess.PIPE,
                                stderr=open(log, "w"), text=True, start_new_session=True)
     try:
-        line = process.stdout.readline()
+        line = _line(process, STARTUP_S)
         while line.startswith("=="):   # a setup step of quickstart.sh
-            line = process.stdout.readline()
+            line = _line(process, STARTUP_S)
         found = re.search(r"open (http://\S+)/", line)
         assert found, f"no URL in {line!r}; log: {log.read_text()[-2000:]}"
         yield found.group(1)
@@ -56,6 +57,12 @@ def running_explorer(*args: str, log: Path, command: list[str] | None = None) ->
             os.killpg(process.pid, signal.SIGKILL)
             raise
         assert status == 0, f"exit status {status}; log: {log.read_text()[-2000:]}"
+
+
+def _line(process: subprocess.Popen, timeout: float) -> str:
+    """Read one line of the process's output, or "" after ``timeout`` seconds."""
+    ready, _, _ = select.select([process.stdout], [], [], timeout)
+    return process.stdout.readline() if ready else ""
 
 
 def http(url: str, method: str = "GET", body: object = None,

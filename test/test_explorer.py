@@ -163,8 +163,8 @@ def test_the_page_steers_the_robot(hopper: str, browser, tmp_path: Path) -> None
     slider = element(browser, "slider")
     width = slider.size["width"]
     drag(browser, slider, -0.25 * width, 0)
-    state = wait_for(lambda: (s := http(f"{hopper}/api/state")[1])["preference"][0] > 0.6
-                     and s["preference"] != before and s, 20, "the dragged preference")
+    state = wait_for(lambda: _settled(hopper, lambda p: p[0] > 0.6 and p != before), 20,
+                     "the dragged preference")
     wanted = "(" + ", ".join(f"{w:.3f}" for w in state["preference"]) + ")"
     wait_for(lambda: active_text(browser) == wanted, 10, f"the page to show {wanted}")
     # The live objectives move while the robot runs.
@@ -188,3 +188,13 @@ def test_the_page_steers_the_robot(hopper: str, browser, tmp_path: Path) -> None
                                   answer["preference"][1], abs_tol=1e-3), 10,
              "the slider to move there")
     screenshot(browser, tmp_path / "explorer.png")
+
+
+def _settled(url: str, wanted) -> dict | None:
+    """Return the state once its preference is ``wanted`` and stays put for half a second."""
+    state = http(f"{url}/api/state")[1]
+    if state["preference"] is None or not wanted(state["preference"]):
+        return None
+    time.sleep(0.5)
+    again = http(f"{url}/api/state")[1]
+    return again if again["preference"] == state["preference"] else None

@@ -67,14 +67,20 @@ def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
     nodes = set(re.findall(r"running on node (\w+)", first.read_text()))
     assert len(nodes) == 2, first.read_text()
 
-    killed = cluster.run("pkill", "-9", "-o", "-f", "ray::TrialRunner")
-    assert killed.returncode == 0, killed.stderr
+    # Freeze both trials, so that neither can finish while the test acts (on a fast machine
+    # a trial lasts seconds); kill the older one's process, thaw the other: it goes on.
+    runners = cluster.run("pgrep", "-f", "ray::TrialRunner").stdout.split()
+    assert len(runners) == 2, runners
+    assert cluster.run("kill", "-STOP", *runners).returncode == 0
+    victim, other = sorted(runners, key=int)
+    assert cluster.run("kill", "-9", victim).returncode == 0
     _wait(lambda: "FAILED: its worker process died" in first.read_text(), 60,
           "the killed trial to be reported", first)
     failed = re.findall(r"\[MO-Swimmer-v2/seed=(\d)\] FAILED", first.read_text())
     assert len(failed) == 1
     survivor = trials[1 - int(failed[0])]
     rows_before = len(_rows(survivor))
+    assert cluster.run("kill", "-CONT", other).returncode == 0
     _wait(lambda: len(_rows(survivor)) > rows_before, 60, "the other to go on", first)
 
     cluster.interrupt(sweep)   # Ctrl-C: the survivor stops at its next checkpoint

@@ -98,13 +98,24 @@ def main(argv: list[str] | None = None) -> int:
     progress.start(trainer)
     # Ctrl-C: stop where we are; the last completed iteration is already checkpointed.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    ray_errors: tuple[type[Exception], ...] = ()
+    if args.ray:
+        from ray.exceptions import RayError
+        ray_errors = (RayError,)
+    resume = f"hypermorl-train --out {args.out} --resume"
+    if args.ray:
+        resume += f" --ray {args.ray}"
     try:
         model = trainer.run()
     except KeyboardInterrupt:
         progress.close()
-        print(f"interrupted: continue with  hypermorl-train --out {args.out} --resume",
-              file=sys.stderr)
+        print(f"interrupted: continue with  {resume}", file=sys.stderr)
         return 0
+    except ray_errors as exc:  # a node or a simulation shard lost
+        progress.close()
+        fail(f"the Ray simulation failed ({type(exc).__name__}: "
+             f"{str(exc).strip().splitlines()[0] if str(exc).strip() else ''}); "
+             f"continue with  {resume}")
     progress.close()
     print(f"done: {trainer.env_steps} env steps, model -> {Path(args.out) / MODEL_FILENAME}"
           + (f", last HV {trainer.last_hv:.6g}" if trainer.last_hv is not None else ""))

@@ -116,65 +116,84 @@ def run_trials(ray, trials: list[Trial], cpus_per_trial: int,
     """
     Run ``trials`` as actors until each is done, failed or stopped; return their outcomes.
 
-    ``report`` gets one line per event (started, progress, done, failed); ``stop`` set (by
-    Ctrl-C) asks every actor to stop after its next checkpoint.
+    ``report`` gets one line per event (running, progress, done, failed); ``stop`` set (by
+    Ctrl-C) asks every running actor to stop after its next checkpoint, and ends the trials
+    still waiting for cores.
     """
-    from ray.exceptions import GetTimeoutError, RayActorError, RayTaskError
+    from ray.exceptions import RayError
 
     from hypermorl_ros.training.progress import progress_line
 
     runner = ray.remote(TrialRunner).options(num_cpus=cpus_per_trial, max_concurrency=3)
+    by_name = {trial.name: trial for trial in trials}
     actors = {trial.name: runner.remote() for trial in trials}
-    pending = {actors[trial.name].run.remote(trial): trial for trial in trials}
+    pending = {actors[trial.name].run.remote(trial): trial.name for trial in trials}
+    # One progress question in flight per actor; an actor still waiting for cores answers
+    # once it is placed.
+    asked = {actors[name].progress.remote(): name for name in actors}
     placed: set[str] = set()
-    last_report = {trial.name: 0.0 for trial in trials}
+    last_report = {name: 0.0 for name in actors}
     outcomes, stop_sent = [], False
     while pending:
         if stop.is_set() and not stop_sent:
-            for actor in actors.values():
-                actor.stop.remote()
             stop_sent = True
             report("stopping: every trial ends after its next checkpoint")
+            for ref, name in list(pending.items()):
+                if name in placed:
+                    actors[name].stop.remote()
+                else:  # never started: nothing to checkpoint
+                    ray.kill(actors[name])
+                    del pending[ref]
+                    outcomes.append(TrialOutcome(by_name[name], "stopped", "never started"))
+                    report(_outcome_line(outcomes[-1]))
         done, _ = ray.wait(list(pending), timeout=POLL_S, num_returns=1)
         for ref in done:
-            trial = pending.pop(ref)
-            outcomes.append(_outcome(ray, ref, trial, RayTaskError, RayActorError))
+            name = pending.pop(ref)
+            outcomes.append(_outcome(ray, ref, by_name[name]))
             report(_outcome_line(outcomes[-1]))
-            ray.kill(actors[trial.name])
-        for ref, trial in pending.items():
-            if time.monotonic() - last_report[trial.name] < progress_every_s:
+            ray.kill(actors[name])
+        answered, _ = ray.wait(list(asked), timeout=0, num_returns=len(asked))
+        for ref in answered:
+            name = asked.pop(ref)
+            if name not in pending.values():
                 continue
             try:
-                node, row = ray.get(actors[trial.name].progress.remote(), timeout=1.0)
-            except GetTimeoutError:
-                continue  # not placed yet: waiting for free cores
-            except RayActorError:
-                continue  # its run() reports the death
-            if trial.name not in placed:
-                placed.add(trial.name)
-                report(f"[{trial.name}] running on {node}")
-            if row is not None:
-                last_report[trial.name] = time.monotonic()
-                report(f"[{trial.name}] {progress_line({**row, 'hv': row.get('last_hv')})}")
+                node, row = ray.get(ref)
+            except RayError:
+                continue  # the actor died: its run() reports why
+            if name not in placed:
+                placed.add(name)
+                report(f"[{name}] running on {node}")
+            if row is not None and time.monotonic() - last_report[name] >= progress_every_s:
+                last_report[name] = time.monotonic()
+                report(f"[{name}] {progress_line({**row, 'hv': row.get('last_hv')})}")
+            asked[actors[name].progress.remote()] = name
     return outcomes
 
 
-def _outcome(ray, ref, trial: Trial, task_error, actor_error) -> TrialOutcome:
+def _outcome(ray, ref, trial: Trial) -> TrialOutcome:
+    """Read a finished ``run()``: done, stopped at a checkpoint, or failed (and why)."""
+    from ray.exceptions import RayActorError, RayError, RayTaskError
+
     from hypermorl_ros.training.trainer import TrainingStopped
 
     try:
         return TrialOutcome(trial, "done", summary=ray.get(ref))
-    except task_error as exc:
+    except RayTaskError as exc:
         cause = getattr(exc, "cause", None) or exc
         if isinstance(cause, TrainingStopped):
             return TrialOutcome(trial, "stopped", str(cause))
         lines = str(cause).strip().splitlines()
         return TrialOutcome(trial, "failed",
                             f"{type(cause).__name__}: {lines[-1] if lines else ''}")
-    except actor_error as exc:
+    except RayActorError as exc:
         lines = str(exc).strip().splitlines()
         return TrialOutcome(trial, "failed", "its worker process died"
                             + (f" ({lines[0][:200]})" if lines else ""))
+    except RayError as exc:  # a node lost, out of memory, ...
+        lines = str(exc).strip().splitlines()
+        return TrialOutcome(trial, "failed", f"{type(exc).__name__}: "
+                            + (lines[0][:200] if lines else ""))
 
 
 def _outcome_line(outcome: TrialOutcome) -> str:

@@ -28,6 +28,16 @@ class ConfigError(ValueError):
     """A configuration that cannot be trained; the message is one line."""
 
 
+# Options that change how fast a run goes, not what it computes: a run may resume with others.
+SPEED_ONLY = frozenset({"num_workers"})
+
+
+def same_training(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """Return the options (of two ``to_dict`` configs) that make them different runs."""
+    return sorted(key for key in set(a) | set(b)
+                  if key not in SPEED_ONLY and a.get(key) != b.get(key))
+
+
 @dataclass
 class TrainConfig:
     """Everything a training run needs; ``config/train/<problem>.yaml`` sets the paper's values."""

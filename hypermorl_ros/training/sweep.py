@@ -13,6 +13,7 @@ trials, :func:`run_trial` is what each one runs.
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -24,11 +25,10 @@ from hypermorl_ros.envs import problem_for
 from hypermorl_ros.evaluation.evaluate import evaluate_model
 from hypermorl_ros.evaluation.results import results_of_run
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
-                                           from_dict, load_config)
+                                           from_dict, load_config, same_training)
+from hypermorl_ros.training.trainer import CHECKPOINT, Trainer, TrainingStopped
 
 RESULTS = "results.json"
-# Options that change how fast a trial runs, not what it learns: a resumed trial may differ.
-SPEED_ONLY = {"num_workers"}
 
 
 @dataclass(frozen=True)
@@ -79,24 +79,31 @@ def plan_trials(env_ids: list[str], seeds: list[int], out: str | Path,
             if config.total_steps <= 0:
                 raise ConfigError(f"no budget for {problem.env_id}: pass --total-steps")
             folder = Path(out) / problem.env_id / f"seed={seed}"
-            trials.append(Trial(problem.env_id, seed, folder, config.to_dict()))
+            trial = Trial(problem.env_id, seed, folder, config.to_dict())
+            if trial.name not in {t.name for t in trials}:  # --seed 0 --seed 0: one trial
+                trials.append(trial)
     return trials
 
 
 def trial_state(trial: Trial) -> str:
-    """Return ``done``, ``partial`` or ``new``; a folder of another config is a ConfigError."""
+    """
+    Return ``done``, ``partial`` or ``new``; a folder of another config is a ConfigError.
+
+    Partial means there is a checkpoint to resume; a folder with a config but no checkpoint
+    (the run died in its first iteration) starts afresh.
+    """
     saved = trial.folder / "config.yaml"
     if not saved.is_file():
         if trial.folder.exists() and any(trial.folder.iterdir()):
             raise ConfigError(f"{trial.folder} holds files but no config.yaml; move it away")
         return "new"
-    existing = load_config(saved).to_dict()
-    changed = sorted(key for key in set(existing) | set(trial.config)
-                     if key not in SPEED_ONLY and existing.get(key) != trial.config.get(key))
+    changed = same_training(load_config(saved).to_dict(), trial.config)
     if changed:
         raise ConfigError(f"{trial.folder} was started with another config ({', '.join(changed)}"
                           " differ); give the sweep another --out or the same options")
-    return "done" if (trial.folder / RESULTS).is_file() else "partial"
+    if (trial.folder / RESULTS).is_file():
+        return "done"
+    return "partial" if (trial.folder / CHECKPOINT).is_file() else "new"
 
 
 def run_trial(trial: Trial, on_row: Callable[[dict], None] | None = None,
@@ -107,10 +114,12 @@ def run_trial(trial: Trial, on_row: Callable[[dict], None] | None = None,
     ``stop_requested`` is asked after every checkpointed iteration: the run then raises
     :class:`~hypermorl_ros.training.trainer.TrainingStopped` and the next sweep resumes it.
     """
-    from hypermorl_ros.training.trainer import Trainer
-
     config = from_dict(trial.config, trial.name)
     state = trial_state(trial)
+    if stop_requested is not None and stop_requested():  # stopped while waiting for cores
+        raise TrainingStopped("stopped before it started")
+    if state == "new" and trial.folder.exists():
+        shutil.rmtree(trial.folder)  # a run that died before its first checkpoint
     if state != "done":
         trainer = Trainer(config, trial.folder, resume=state == "partial",
                           on_iteration=on_row, stop_requested=stop_requested)

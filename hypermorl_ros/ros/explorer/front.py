@@ -25,7 +25,11 @@ from hypermorl_ros.core.model_file import HyperMORLModel, file_sha256
 
 
 class FrontNotReady(RuntimeError):
-    """The dense grid is still being evaluated (or its evaluation failed); the text says which."""
+    """The dense grid is still being evaluated; the text says for how long."""
+
+
+class FrontFailed(RuntimeError):
+    """The dense grid's evaluation failed (and no other front is known); the text says why."""
 
 
 class FrontStore:
@@ -47,7 +51,10 @@ class FrontStore:
                  "--num-prefs", str(self.num_prefs), "--json"],
                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                 start_new_session=True)
-            os.setpriority(os.PRIO_PROCESS, self._child.pid, 10)  # before it spawns workers
+            try:  # low priority before it spawns its workers (seconds later, after imports)
+                os.setpriority(os.PRIO_PROCESS, self._child.pid, 10)
+            except ProcessLookupError:
+                pass  # it failed at once: _wait reports why
             threading.Thread(target=self._wait, name="dense-front", daemon=True).start()
 
     def _wait(self) -> None:
@@ -63,7 +70,11 @@ class FrontStore:
         """Stop an evaluation still running (and its worker processes)."""
         if self._child is not None and self._child.poll() is None:
             os.killpg(self._child.pid, signal.SIGTERM)
-            self._child.wait()
+            try:
+                self._child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(self._child.pid, signal.SIGKILL)
+                self._child.wait()
 
     def status(self) -> dict:
         return {"num_prefs": self.num_prefs, "ready": self.dense is not None,
@@ -73,7 +84,7 @@ class FrontStore:
         """Return the front to draw: the dense grid when ready, the evaluation until then."""
         report = self.dense or self.evaluated
         if report is None:
-            raise FrontNotReady(self._waiting())
+            raise FrontFailed(self.error) if self.error else FrontNotReady(self._waiting())
         return {"grid": "dense" if self.dense else "evaluation",
                 "objective_names": report["objective_names"],
                 "preferences": report["preferences"], "objectives": report["objectives"],
@@ -86,12 +97,10 @@ class FrontStore:
 
     def target(self, constraints: list[Constraint], maximize: str | None) -> TargetAnswer:
         if self.dense is None:
-            raise FrontNotReady(self._waiting())
+            raise FrontFailed(self.error) if self.error else FrontNotReady(self._waiting())
         return best_preference(self.dense, constraints, maximize)
 
     def _waiting(self) -> str:
-        if self.error:
-            return self.error
         return (f"the dense grid of {self.num_prefs} preferences is still being evaluated "
                 f"({time.monotonic() - self.started:.0f} s so far)")
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import os
 import signal
 import socket
@@ -137,29 +138,37 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     processes = NodeProcesses(Path(tempfile.mkdtemp(prefix="hypermorl-explorer-")))
-    if not args.attach:
-        start_nodes(processes, args, path, model.env_id)
-    context = Context()
-    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    watcher = Watcher(model, args.ns, context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(watcher)
-    spinner = threading.Thread(target=executor.spin, name="ros", daemon=True)
-    spinner.start()
-    view = RobotView(watcher, model.env_id)
-    explorer = Explorer(model, path, file_sha256(path), origin, args.real_time, args.attach,
-                        FrontStore(model, path, args.num_prefs), watcher, view)
-    runner = web.AppRunner(build_app(explorer), handle_signals=False, access_log=None)
-    await runner.setup()
-    site = web.SockSite(runner, server_socket)
-    await site.start()
-    host, port = server_socket.getsockname()[:2]
-    nodes = ("joining the nodes in this domain" if args.attach
-             else f"started sim_bridge and controller (logs in {processes.out})")
-    print(f"hypermorl-explorer: {model.env_id} with {origin}, {nodes}; "
-          f"open http://{host}:{port}/", flush=True)
     failure = None
-    try:
+    # Every part is stopped in reverse order however far the start got.
+    async with contextlib.AsyncExitStack() as parts:
+        parts.callback(processes.stop)
+        if not args.attach:
+            start_nodes(processes, args, path, model.env_id)
+        context = Context()
+        rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+        parts.callback(rclpy.try_shutdown, context=context)
+        watcher = Watcher(model, args.ns, context=context)
+        parts.callback(watcher.destroy_node)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(watcher)
+        parts.callback(executor.shutdown)
+        threading.Thread(target=executor.spin, name="ros", daemon=True).start()
+        view = RobotView(watcher, model.env_id)
+        parts.callback(view.stop)
+        front = FrontStore(model, path, args.num_prefs)
+        parts.callback(front.close)
+        explorer = Explorer(model, path, file_sha256(path), origin, args.real_time,
+                            args.attach, front, watcher, view)
+        runner = web.AppRunner(build_app(explorer), handle_signals=False, access_log=None,
+                               shutdown_timeout=2.0)
+        await runner.setup()
+        parts.push_async_callback(runner.cleanup)
+        await web.SockSite(runner, server_socket).start()
+        host, port = server_socket.getsockname()[:2]
+        nodes = ("joining the nodes in this domain" if args.attach
+                 else f"started sim_bridge and controller (logs in {processes.out})")
+        print(f"hypermorl-explorer: {model.env_id} with {origin}, {nodes}; "
+              f"open http://{'[' + host + ']' if ':' in host else host}:{port}/", flush=True)
         while not stop.is_set():
             try:
                 processes.check_alive()
@@ -170,14 +179,6 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
                 await asyncio.wait_for(stop.wait(), 1.0)
             except asyncio.TimeoutError:
                 pass
-    finally:
-        await runner.cleanup()
-        explorer.front.close()
-        view.stop()
-        executor.shutdown()
-        watcher.destroy_node()
-        rclpy.try_shutdown(context=context)
-        processes.stop()
     if failure:
         raise RuntimeError(f"{failure} (node logs in {processes.out})")
     print("hypermorl-explorer: stopped", flush=True)

@@ -94,7 +94,7 @@ class Watcher(Node):
     # -- the page asks ----------------------------------------------------------------------
 
     def request_preference(self, preference: np.ndarray) -> None:
-        """Publish an already validated preference; the controller ramps to it."""
+        """Publish an already validated preference (the controller's ramp, if set, applies)."""
         with self.lock:
             self.requested = preference
         self.preference_pub.publish(Float64MultiArray(data=[float(w) for w in preference]))
@@ -144,6 +144,8 @@ class Watcher(Node):
     # -- callbacks (the executor's thread) --------------------------------------------------
 
     def on_active(self, msg: Float64MultiArray) -> None:
+        if len(msg.data) != len(self.names):
+            return  # a controller of another model: the joint-state check names it
         with self.lock:
             self.seen["controller"] = time.monotonic()
             if self.active is not None and self.running_steps:
@@ -218,12 +220,16 @@ class RobotView:
 
     def stats(self) -> dict:
         now = time.monotonic()
-        recent = [t for t in self._times if now - t <= 2.0]
+        recent = [t for t in list(self._times) if now - t <= 2.0]  # a copy: the thread appends
         fps = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 2 else 0.0
         return {"frames": self.frames, "fps": round(fps, 2), "note": self.note}
 
     def _run(self) -> None:
-        renderer = LiveRenderer(self.env_id)
+        try:
+            renderer = LiveRenderer(self.env_id)
+        except OSError as exc:
+            self.note = f"the renderer could not start: {exc}"
+            return
         self.note = renderer.note
         if renderer.first_frame is None:
             return

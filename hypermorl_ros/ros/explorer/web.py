@@ -15,21 +15,24 @@ Routes (every error is a 4xx or 5xx with ``{"error": "one line"}``; the robot ke
   "feasible"}``;
 * ``GET /api/live``: a WebSocket that pushes the state (JSON text, 10 per second) and each new
   robot frame (a binary JPEG message).
+
+A fault of the server itself is a 500 with the same ``{"error": ...}`` and is logged.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from aiohttp import WSMsgType, web
+from aiohttp import WSCloseCode, WSMsgType, web
 
 from hypermorl_ros.analysis.targets import Constraint
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.ros.explorer.front import FrontNotReady, FrontStore
+from hypermorl_ros.ros.explorer.front import FrontFailed, FrontNotReady, FrontStore
 from hypermorl_ros.ros.explorer.watcher import RobotView, Watcher
 from hypermorl_ros.serving.policy_server import PreferenceError, validate_preference
 
@@ -62,6 +65,7 @@ class Explorer:
 
 
 EXPLORER = web.AppKey("explorer", Explorer)
+SOCKETS = web.AppKey("sockets", set)  # the open live channels, closed at shutdown
 
 
 class ApiError(Exception):
@@ -92,11 +96,18 @@ async def json_errors(request: web.Request, handler) -> web.StreamResponse:
         else:
             message = exc.reason
         return web.json_response({"error": message}, status=exc.status)
+    except Exception as exc:  # a bug: still one JSON line for the page, the trace in the log
+        logging.getLogger("hypermorl_explorer").exception("%s %s", request.method,
+                                                          request.path)
+        return web.json_response({"error": f"internal error: {type(exc).__name__}: {exc}"},
+                                 status=500)
 
 
 def build_app(explorer: Explorer) -> web.Application:
     app = web.Application(middlewares=[json_errors], client_max_size=MAX_BODY_BYTES)
     app[EXPLORER] = explorer
+    app[SOCKETS] = set()
+    app.on_shutdown.append(_close_sockets)
     app.add_routes([
         web.get("/", index), web.get("/static/{name}", static),
         web.get("/api/model", get_model), web.get("/api/front", get_front),
@@ -143,6 +154,8 @@ async def get_front(request: web.Request) -> web.Response:
         return web.json_response(request.app[EXPLORER].front.front())
     except FrontNotReady as exc:
         raise ApiError(503, str(exc)) from None
+    except FrontFailed as exc:
+        raise ApiError(500, str(exc)) from None
 
 
 async def get_state(request: web.Request) -> web.Response:
@@ -208,6 +221,8 @@ async def post_target(request: web.Request) -> web.Response:
         answer = explorer.front.target(parsed, maximize)
     except FrontNotReady as exc:
         raise ApiError(503, str(exc)) from None
+    except FrontFailed as exc:
+        raise ApiError(500, str(exc)) from None
     except ValueError as exc:  # unknown objective, min > max, no bound
         raise ApiError(400, str(exc)) from None
     return web.json_response(answer.to_dict())
@@ -220,13 +235,16 @@ async def live(request: web.Request) -> web.WebSocketResponse:
     explorer = request.app[EXPLORER]
     socket = web.WebSocketResponse(heartbeat=10.0)
     await socket.prepare(request)
+    request.app[SOCKETS].add(socket)
     sender = asyncio.create_task(_push(socket, explorer))
     try:
         async for message in socket:
             if message.type == WSMsgType.ERROR:
                 break
     finally:
+        request.app[SOCKETS].discard(socket)
         sender.cancel()
+        await asyncio.gather(sender, return_exceptions=True)
     return socket
 
 
@@ -245,3 +263,12 @@ async def _push(socket: web.WebSocketResponse, explorer: Explorer) -> None:
             await asyncio.sleep(FRAME_POLL_S)
     except ConnectionResetError:
         pass
+    except Exception:  # a bug: the page sees the channel close and reconnects
+        logging.getLogger("hypermorl_explorer").exception("live channel")
+        await socket.close(code=WSCloseCode.INTERNAL_ERROR, message=b"internal error")
+
+
+async def _close_sockets(app: web.Application) -> None:
+    """At shutdown: close the live channels, which would otherwise hold the server open."""
+    for socket in list(app[SOCKETS]):
+        await socket.close(code=WSCloseCode.GOING_AWAY, message=b"the explorer stopped")

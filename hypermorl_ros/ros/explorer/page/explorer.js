@@ -15,7 +15,7 @@ let dragging = false;  // the user is moving the picker: do not move it under th
 let touched = 0;       // when the user last moved it (the controller's answers lag behind)
 const SETTLE_MS = 1000;
 let target = null;     // the last target answer
-let shownEpisodes = -1, shownPredicted = "";
+let shownEpisodes = "", shownPredicted = "";
 
 const formatPreference = (w) => "(" + w.map((x) => x.toFixed(3)).join(", ") + ")";
 const formatNumber = (x) => (x === null || x === undefined ? "–" : x.toFixed(1));
@@ -31,23 +31,27 @@ async function api(path, body) {
 
 // -- preference: publish, throttled while dragging ---------------------------------------------
 
-let pending = null, sendTimer = null;
+// One request in flight at a time, so they reach the server in order; while one is out, the
+// newest preference waits (older ones are dropped), sent SEND_EVERY_MS after the last.
+let pending = null, inFlight = false;
 
 function requestPreference(preference) {
   touched = performance.now();
   pending = preference;
-  if (sendTimer === null) {
-    sendNow();
-    sendTimer = setTimeout(() => { sendTimer = null; if (pending) sendNow(); }, SEND_EVERY_MS);
-  }
+  if (!inFlight) sendPending();
 }
 
-function sendNow() {
+function sendPending() {
   const preference = pending;
   pending = null;
+  inFlight = true;
   api("/api/preference", {preference})
     .then((answer) => { $("requested").textContent = formatPreference(answer.requested); })
-    .catch((error) => { $("requested").textContent = error.message; });
+    .catch((error) => { $("requested").textContent = error.message; })
+    .finally(() => setTimeout(() => {
+      inFlight = false;
+      if (pending) sendPending();
+    }, SEND_EVERY_MS));
 }
 
 // -- pickers ------------------------------------------------------------------------------------
@@ -59,7 +63,9 @@ function buildSliderPicker() {
   show("slider-picker");
   const slider = $("slider");
   slider.addEventListener("pointerdown", () => { dragging = true; });
-  slider.addEventListener("pointerup", () => { dragging = false; });
+  for (const end of ["pointerup", "pointercancel", "lostpointercapture"]) {
+    slider.addEventListener(end, () => { dragging = false; });
+  }
   slider.addEventListener("input", () => {
     const s = Number(slider.value);
     requestPreference([1 - s, s]);
@@ -102,7 +108,9 @@ function buildTrianglePicker() {
     place(event);
   });
   svg.addEventListener("pointermove", (event) => { if (dragging) place(event); });
-  svg.addEventListener("pointerup", () => { dragging = false; });
+  for (const end of ["pointerup", "pointercancel", "lostpointercapture"]) {
+    svg.addEventListener(end, () => { dragging = false; });
+  }
 }
 
 function moveHandle(w) {
@@ -129,14 +137,19 @@ function axes() {
 }
 
 async function loadFront() {
+  let loaded;
   try {
-    front = await api("/api/front");
+    loaded = await api("/api/front");
   } catch (error) {
-    $("front-status").textContent = error.message;
+    if (!front) $("front").textContent = error.message;   // nothing drawn yet: say why
     setTimeout(loadFront, 3000);
     return;
   }
-  drawFront();
+  // Redraw only for a new grid (the dense one replacing the evaluation): a redraw resets zoom.
+  if (!front || loaded.grid !== front.grid) {
+    front = loaded;
+    drawFront();
+  }
   if (front.grid !== "dense") setTimeout(loadFront, 10000);  // the dense grid comes later
 }
 
@@ -166,7 +179,7 @@ function drawFront() {
                   xaxis: {title: {text: names[ix]}}, yaxis: {title: {text: names[iy]}}};
   $("front").textContent = "";
   Plotly.newPlot("front", traces, layout, {displaylogo: false, responsive: true});
-  shownEpisodes = -1;
+  shownEpisodes = "";
   shownPredicted = "";
   if (state) updateFront(state);
 }
@@ -175,8 +188,11 @@ function updateFront(s) {
   if (!front) return;
   const [ix, iy] = axes();
   const names = model.objective_names;
-  if (s.episodes.length !== shownEpisodes) {
-    shownEpisodes = s.episodes.length;
+  // The server keeps the last 100 episodes: the newest one's end time tells a new list.
+  const newest = s.episodes.length ? s.episodes[s.episodes.length - 1].end_sim_time : null;
+  const episodesKey = `${s.episodes.length}:${newest}`;
+  if (episodesKey !== shownEpisodes) {
+    shownEpisodes = episodesKey;
     const points = s.episodes.map((e) => names.map((n) => e.objectives[n]));
     // Hollow: the preference changed during the episode, so it belongs to no one preference.
     Plotly.restyle("front", {
@@ -248,13 +264,18 @@ function updateState(s) {
   updateFront(s);
 }
 
-let frameUrl = null;
+let shownUrl = null, loadingUrl = null;
 
 function showFrame(blob) {
-  const url = URL.createObjectURL(blob);
+  // A frame that arrives while the previous one still decodes replaces it: revoke that one.
+  if (loadingUrl) URL.revokeObjectURL(loadingUrl);
+  const url = loadingUrl = URL.createObjectURL(blob);
   const image = $("robot");
-  image.onload = () => { if (frameUrl && frameUrl !== url) URL.revokeObjectURL(frameUrl);
-                         frameUrl = url; };
+  image.onload = image.onerror = () => {
+    if (shownUrl) URL.revokeObjectURL(shownUrl);
+    shownUrl = url;
+    loadingUrl = null;
+  };
   image.src = url;
   image.dataset.frames = Number(image.dataset.frames) + 1;
 }
