@@ -16,8 +16,8 @@ from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path, 
 SHIPPED = shipped_problems()
 
 
-def test_hopper_swimmer_and_halfcheetah_are_shipped_and_hopper_is_the_default() -> None:
-    assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2"} <= set(SHIPPED)
+def test_four_problems_are_shipped_and_hopper_is_the_default() -> None:
+    assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2", "MO-Walker2d-v2"} <= set(SHIPPED)
     assert DEFAULT_PROBLEM == "MO-Hopper-v2"
     assert default_model_path() == MODELS / "MO-Hopper-v2" / "model.pt"
 

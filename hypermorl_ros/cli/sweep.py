@@ -47,6 +47,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return sweep(argv)
+    except KeyboardInterrupt:  # before the trials started (while connecting): nothing to stop
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def sweep(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     from hypermorl_ros.training.cluster import ClusterError, connect, run_trials
     from hypermorl_ros.training.config import ConfigError
