@@ -141,10 +141,11 @@ def run_trials(ray, trials: list[Trial], cpus_per_trial: int,
             for ref, name in list(pending.items()):
                 if name in placed:
                     actors[name].stop.remote()
-                else:  # never started: nothing to checkpoint
+                else:  # still waiting for cores (or not yet heard from): checkpoints are atomic
                     ray.kill(actors[name])
                     del pending[ref]
-                    outcomes.append(TrialOutcome(by_name[name], "stopped", "never started"))
+                    outcomes.append(TrialOutcome(by_name[name], "stopped",
+                                                 "ended while waiting for cores"))
                     report(_outcome_line(outcomes[-1]))
         done, _ = ray.wait(list(pending), timeout=POLL_S, num_returns=1)
         for ref in done:
