@@ -32,7 +32,7 @@ class ConfigError(ValueError):
 SPEED_ONLY = frozenset({"num_workers"})
 
 
-def same_training(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     """Return the options (of two ``to_dict`` configs) that make them different runs."""
     return sorted(key for key in set(a) | set(b)
                   if key not in SPEED_ONLY and a.get(key) != b.get(key))

@@ -25,7 +25,7 @@ from hypermorl_ros.envs import problem_for
 from hypermorl_ros.evaluation.evaluate import evaluate_model
 from hypermorl_ros.evaluation.results import results_of_run
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
-                                           from_dict, load_config, same_training)
+                                           from_dict, load_config, training_differences)
 from hypermorl_ros.training.trainer import CHECKPOINT, Trainer, TrainingStopped
 
 RESULTS = "results.json"
@@ -97,7 +97,7 @@ def trial_state(trial: Trial) -> str:
         if trial.folder.exists() and any(trial.folder.iterdir()):
             raise ConfigError(f"{trial.folder} holds files but no config.yaml; move it away")
         return "new"
-    changed = same_training(load_config(saved).to_dict(), trial.config)
+    changed = training_differences(load_config(saved).to_dict(), trial.config)
     if changed:
         raise ConfigError(f"{trial.folder} was started with another config ({', '.join(changed)}"
                           " differ); give the sweep another --out or the same options")

@@ -44,7 +44,7 @@ from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, atomic_write_bytes
 from hypermorl_ros.core.normalization import RunningMeanStd
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
-from hypermorl_ros.training.config import ConfigError, TrainConfig, same_training
+from hypermorl_ros.training.config import ConfigError, TrainConfig, training_differences
 from hypermorl_ros.training.parallel_envs import SimulatorFactory
 from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, scalarized_batch
 from hypermorl_ros.training.rollout import RolloutCollector, compute_returns
@@ -408,7 +408,7 @@ class Trainer:
         if digest is not None and digest != content_digest(state):
             raise ConfigError(f"{path}: corrupt checkpoint (the content does not match its "
                               f"digest); resume from a copy or start the run again")
-        if same_training(state["config"], self.config.to_dict()):
+        if training_differences(state["config"], self.config.to_dict()):
             raise ConfigError(f"{path}: the run was started with another config; resume "
                               "without --config/--total-steps/--seed")
         self.stage, self.iteration = state["stage"], state["iteration"]
