@@ -20,16 +20,13 @@ import sys
 from hypermorl_ros.analysis.targets import Constraint, best_preference, dense_front, parse_bound
 from hypermorl_ros.core.command_line import fail, strip_ros_args
 from hypermorl_ros.core.model_file import ModelFileError
-from hypermorl_ros.shipped import DEFAULT_PROBLEM, shipped_model_path
+from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-query", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument("--model", help="model file or run folder")
-    source.add_argument("--env", "--problem", dest="env",
-                        help=f"a shipped model's problem (default {DEFAULT_PROBLEM})")
+    add_model_arguments(parser)
     parser.add_argument("--min", action="append", default=[], metavar="NAME=V",
                         help="objective NAME at least V (repeatable)")
     parser.add_argument("--max", action="append", default=[], metavar="NAME=V",
@@ -45,9 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    model = args.model or shipped_model_path(args.env or DEFAULT_PROBLEM)
-    if model is None:
-        fail(f"no shipped model for {args.env}; pass --model")
+    model, _ = resolve_model(args.env, args.model)
     try:
         bounds = [Constraint(name, min=value) for name, value in map(parse_bound, args.min)]
         bounds += [Constraint(name, max=value) for name, value in map(parse_bound, args.max)]

@@ -51,7 +51,7 @@ from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.core.preferences import covering_grid, preference_grid
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.shipped import DEFAULT_PROBLEM, resolve_model
+from hypermorl_ros.shipped import add_model_arguments, resolve_model
 from hypermorl_ros.analysis.plots import demo_figure, save
 from hypermorl_ros.analysis.rendering import render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
@@ -244,10 +244,7 @@ def format_table(names: list[str], episodes: list[Episode], predicted: np.ndarra
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-demo", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument("--env", "--problem", dest="env",
-                        help=f"a shipped model's problem (default {DEFAULT_PROBLEM})")
-    source.add_argument("--model", help="a model file or run folder instead of a shipped one")
+    add_model_arguments(parser)
     parser.add_argument("--num-prefs", type=int, default=5, help="preferences in the sweep")
     parser.add_argument("--ramp-time", type=float, default=0.5,
                         help="sim seconds over which each new preference ramps in")

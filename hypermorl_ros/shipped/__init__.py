@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail
@@ -26,6 +27,14 @@ def shipped_problems() -> list[str]:
 def default_model_path() -> Path | None:
     """Return the model the controller and the demo load when given none (or None)."""
     return shipped_model_path(DEFAULT_PROBLEM)
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--problem`` (a shipped model) or ``--model PATH``, read by :func:`resolve_model`."""
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--env", "--problem", dest="env",
+                        help=f"a shipped model's problem (default {DEFAULT_PROBLEM})")
+    source.add_argument("--model", help="a model file or run folder instead of a shipped one")
 
 
 def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:

@@ -33,7 +33,7 @@ from hypermorl_ros.core.command_line import fail
 from hypermorl_ros.core.model_file import MODEL_FILENAME, file_sha256
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.evaluation.importer import load_model_or_fail
-from hypermorl_ros.shipped import DEFAULT_PROBLEM, resolve_model
+from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
@@ -41,10 +41,7 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-explorer", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument("--env", "--problem", dest="env",
-                        help=f"a shipped model's problem (default {DEFAULT_PROBLEM})")
-    source.add_argument("--model", help="a model file or run folder instead of a shipped one")
+    add_model_arguments(parser)
     parser.add_argument("--attach", action="store_true",
                         help="join a sim_bridge and controller already running (start none)")
     parser.add_argument("--ns", default="", help="the robot's namespace (e.g. /r1)")
