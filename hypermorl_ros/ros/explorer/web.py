@@ -22,6 +22,7 @@ A fault of the server itself is a 500 with the same ``{"error": ...}`` and is lo
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 import math
 from dataclasses import dataclass
@@ -119,6 +120,7 @@ def build_app(explorer: Explorer) -> web.Application:
 
 # -- the page ---------------------------------------------------------------------------------
 
+@functools.cache
 def _static_files() -> dict[str, Path]:
     files = {path.name: path for path in PAGE.iterdir() if path.suffix in (".js", ".css")}
     files["plotly.min.js"] = Path(str(resources.files("plotly") / "package_data"
