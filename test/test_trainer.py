@@ -25,7 +25,7 @@ import yaml
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.training.config import TrainConfig
-from hypermorl_ros.training.trainer import Trainer
+from hypermorl_ros.training.trainer import Trainer, TrainingStopped
 
 BIN = Path(sys.executable).parent
 
@@ -116,11 +116,12 @@ def _start_small_run(tmp_path: Path, rows: int) -> tuple[subprocess.Popen, Path]
 
 
 def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
-    """Kill a run mid-warm-up, resume it: the model is the uninterrupted run's, bit for bit."""
-    process, run = _start_small_run(tmp_path, rows=3)
+    """Kill a run in Pareto-set learning, resume it: the model is the uninterrupted run's."""
+    process, run = _start_small_run(tmp_path, rows=6)  # 3 warm-up rows, 2 evaluations, PSL 1
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
     assert not (run / "model.pt").exists()
+    assert any(row["stage"] == "psl" and row["rollout_s"] for row in _rows(run))
     resumed = _start(["--out", str(run), "--resume"])
     out, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err
@@ -139,6 +140,25 @@ def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
                               capture_output=True, text=True, timeout=300)
     assert evaluate.returncode == 0, evaluate.stderr
     assert len(json.loads(results.read_text())["objectives"]) == 5
+
+
+def test_float32_update_trains_resumes_exactly_and_saves_float64(tmp_path: Path) -> None:
+    """update_dtype=float32: a run stopped in PSL and resumed ends as the uninterrupted one."""
+    config = TrainConfig(**{**SMALL, "update_dtype": "float32"})
+    whole = Trainer(config, tmp_path / "whole").run()
+    assert whole.training_config["update_dtype"] == "float32"
+    assert all(v.dtype == torch.float64 for v in whole.hypernet.state_dict().values())
+
+    psl_rows = []
+    stopped = Trainer(config, tmp_path / "run",
+                      stop_requested=lambda: stopped.stage == "psl" and stopped.iteration >= 1)
+    with pytest.raises(TrainingStopped):
+        stopped.run()
+    Trainer(config, tmp_path / "run", resume=True,
+            on_iteration=lambda row: psl_rows.append(row["stage"])).run()
+    assert psl_rows and set(psl_rows) == {"psl"}
+    assert ((tmp_path / "run" / "model.pt").read_bytes()
+            == (tmp_path / "whole" / "model.pt").read_bytes())
 
 
 def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:

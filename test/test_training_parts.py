@@ -1,4 +1,4 @@
-"""The trainer's parts in isolation: sampler, GAE, reward scaling, the hypernet gradient."""
+"""The trainer's parts in isolation: sampler, GAE, reward scaling, the PPO gradients."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import torch
 
 from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
-from hypermorl_ros.training.config import ConfigError, TrainConfig, from_dict
+from hypermorl_ros.training.config import (ConfigError, TrainConfig, from_dict,
+                                           training_differences)
 from hypermorl_ros.training.ppo import Batch, ppo_losses
 from hypermorl_ros.training.rollout import Rollout, RewardScaler, compute_returns
 from hypermorl_ros.training.sampler import sample_preferences
@@ -116,11 +117,78 @@ def test_hypernet_gradient_is_the_average_of_per_preference_gradients() -> None:
     assert any(g.abs().sum() > 0 for g in direct)
 
 
+def _random_batch(K: int, B: int, S: int, A: int, m: int, dtype=torch.float64) -> Batch:
+    r = lambda *shape: torch.randn(*shape, dtype=dtype)  # noqa: E731
+    return Batch(r(K, B, S), r(K, B, A), r(K, B) - 2.0, r(K, B, m), r(K, B, m), r(K, B))
+
+
+def _textbook_losses(layout: PolicyLayout, thetas: torch.Tensor, mb: Batch, clip: float,
+                     value_coef: float, entropy_coef: float) -> torch.Tensor:
+    """Compute the clipped PPO loss plainly with torch.distributions, for autograd."""
+    params = layout.split(thetas)
+
+    def mlp(name: str, head: str) -> torch.Tensor:
+        x = mb.obs
+        for i in range(len(layout.hidden)):
+            x = torch.tanh(x @ params[f"{name}.{i}.weight"].transpose(1, 2)
+                           + params[f"{name}.{i}.bias"][:, None])
+        return x @ params[f"{head}.weight"].transpose(1, 2) + params[f"{head}.bias"][:, None]
+
+    dist = torch.distributions.Normal(mlp("actor", "actor.mean"),
+                                      params["log_std"].exp()[:, None])
+    ratio = torch.exp(dist.log_prob(mb.actions).sum(-1) - mb.log_probs)
+    policy = -torch.min(ratio * mb.advantages,
+                        ratio.clamp(1 - clip, 1 + clip) * mb.advantages).mean(1)
+    v = mlp("critic", "critic.head")
+    v_clipped = mb.values + (v - mb.values).clamp(-clip, clip)
+    value = 0.5 * torch.max((v - mb.returns) ** 2, (v_clipped - mb.returns) ** 2).mean((1, 2))
+    return policy + value_coef * value - entropy_coef * dist.entropy().sum(-1)[:, 0]
+
+
+def test_hand_written_ppo_gradient_equals_autograd_and_finite_differences() -> None:
+    """The update's backward pass is the derivative of the textbook loss, clipping included."""
+    torch.manual_seed(1)
+    layout = PolicyLayout(5, 2, 3, hidden=(8, 6, 7))
+    K = 3
+    thetas = initial_theta(layout).expand(K, -1).clone()
+    thetas += 0.3 * torch.randn_like(thetas)  # ratios far from 1: every clip branch taken
+    batch = _random_batch(K, 20, 5, 2, 3)
+    kwargs = dict(clip=0.2, value_coef=0.5, entropy_coef=0.01)
+    weights = torch.rand(K, dtype=torch.float64)  # unequal weights of the K losses
+
+    a = thetas.clone().requires_grad_()
+    losses, diagnostics = ppo_losses(layout, a, batch, **kwargs)
+    (losses * weights).sum().backward()
+    b = thetas.clone().requires_grad_()
+    expected = _textbook_losses(layout, b, batch, **kwargs)
+    (expected * weights).sum().backward()
+    torch.testing.assert_close(losses, expected, rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(a.grad, b.grad, rtol=1e-10, atol=1e-12)
+    assert 0.0 < float(diagnostics["clip_fraction"]) < 1.0
+    assert torch.autograd.gradcheck(
+        lambda t: ppo_losses(layout, t, batch, **kwargs)[0], (thetas.clone().requires_grad_(),))
+
+    # float32 (the update_dtype option) computes the same derivative to its precision.
+    c = thetas.float().requires_grad_()
+    losses32, _ = ppo_losses(layout, c, batch.to(torch.float32), **kwargs)
+    (losses32 * weights.float()).sum().backward()
+    assert c.grad.dtype == torch.float32
+    torch.testing.assert_close(c.grad.double(), b.grad, rtol=1e-3, atol=1e-5)
+
+
 def test_config_validation() -> None:
     with pytest.raises(ConfigError, match="unknown option"):
         from_dict({"env_id": "MO-Hopper-v2", "learning_rate": 1.0})
     with pytest.raises(ConfigError, match="must be a number"):
         from_dict({"total_steps": "lots"})
+    with pytest.raises(ConfigError, match="update_dtype must be one of float64, float32"):
+        TrainConfig(env_id="x", total_steps=10**7, update_dtype="half").validate(obj_dim=2)
+    # A checkpoint's config from before an option existed trained with its default.
+    current = TrainConfig(env_id="x").to_dict()
+    older = {k: v for k, v in current.items() if k != "update_dtype"}
+    assert training_differences(older, current) == []
+    assert training_differences(older, {**current, "update_dtype": "float32"}) == \
+        ["update_dtype"]
     config = TrainConfig(env_id="MO-Hopper-v2", total_steps=10_000)
     with pytest.raises(ConfigError, match="too small for one"):
         config.validate(obj_dim=2)

@@ -4,8 +4,8 @@ Many copies of one problem, stepped together: the physics in C threads, the rest
 The gym env spends most of a step outside MuJoCo (the wrapper chain, argument checks), and a
 list of envs steps one after the other.  :class:`BatchedSimulator` keeps one ``MjData`` per
 copy and runs each control step in three parts: the problem's :func:`begin_step` for every
-copy, ``mj_step`` for every copy in a pool of threads (MuJoCo releases the GIL while it
-steps, so the copies run on all cores), and the problem's :func:`end_step` for every copy.
+copy, ``mj_step`` for every copy (in threads, one per core, where that is measured faster:
+MuJoCo releases the GIL while it steps), and the problem's :func:`end_step` for every copy.
 Those are the functions the gym env runs around its own ``mj_step``, on the same data, so a
 copy's trajectory is the env's bit for bit: observations, objectives, terminations, the time
 limit and resets included (``test/test_batched.py``, all seven problems).  Any other env id
@@ -16,6 +16,7 @@ one after the other; :func:`make_simulator` picks.
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
@@ -25,6 +26,9 @@ from gymnasium.utils import seeding
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import begin_step, end_step, reset_state
 from hypermorl_ros.envs.robots import build_model
+
+# What a copy's saved state holds: all mj_step needs to continue exactly (see get_state).
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 class BatchedSimulator:
@@ -42,9 +46,12 @@ class BatchedSimulator:
         self.obs_dim = problem.observe(self.model, self.datas[0]).shape[0]
         self.rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self.episode_steps = np.zeros(num_envs, dtype=np.int64)
-        threads = num_threads or os.cpu_count() or 1
-        self._pool = ThreadPoolExecutor(threads) if threads > 1 and num_envs > 1 else None
-        self._threads = min(threads, num_envs)
+        threads = min(num_threads or os.cpu_count() or 1, num_envs)
+        self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 else None
+        self._threads = threads
+        if num_threads is None and self._pool is not None and not self._threads_pay():
+            self.close()
+            self._pool, self._threads = None, 1
 
     def reset(self, index: int, seed: int | None = None) -> np.ndarray:
         """Start a new episode in copy ``index``; ``seed`` reseeds it (as ``env.reset``)."""
@@ -83,41 +90,71 @@ class BatchedSimulator:
         """
         Return everything the copies carry from step to step, for an exact resume.
 
-        The full physics state of each copy (``mj_getState``: time, positions, velocities,
-        activations, the solver's warm start, ...), its reset RNG and its episode step count;
+        Each copy's ``mj_getState`` under ``mjSTATE_INTEGRATION``: time, positions,
+        velocities, activations and the constraint solver's warm start (the accelerations
+        it starts from; ``mjSTATE_FULLPHYSICS`` leaves it out, and a copy in contact then
+        steps differently in the last bits), plus its reset RNG and episode step count.
         :meth:`set_state` continues bit for bit from there.
         """
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        size = mujoco.mj_stateSize(self.model, spec)
-        physics = np.zeros((self.num_envs, size))
+        physics = np.zeros((self.num_envs, mujoco.mj_stateSize(self.model, _STATE)))
         for i, data in enumerate(self.datas):
-            mujoco.mj_getState(self.model, data, physics[i], spec)
+            mujoco.mj_getState(self.model, data, physics[i], _STATE)
         return {"physics": physics, "episode_steps": self.episode_steps.copy(),
                 "rngs": [rng.bit_generator.state for rng in self.rngs]}
 
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` of a simulator of the same problem and size."""
         physics = np.asarray(state["physics"], dtype=np.float64)
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        if physics.shape != (self.num_envs, mujoco.mj_stateSize(self.model, spec)):
+        # (checkpoints written before the warm start was saved hold FULLPHYSICS states)
+        specs = {mujoco.mj_stateSize(self.model, spec): spec
+                 for spec in (_STATE, mujoco.mjtState.mjSTATE_FULLPHYSICS)}
+        if physics.ndim != 2 or len(physics) != self.num_envs or physics.shape[1] not in specs:
             raise ValueError(f"a simulator state of shape {physics.shape} does not fit "
                              f"{self.num_envs} copies of {self.problem.env_id}")
         for i, data in enumerate(self.datas):
-            mujoco.mj_setState(self.model, data, physics[i], spec)
+            mujoco.mj_setState(self.model, data, physics[i], specs[physics.shape[1]])
             self.rngs[i].bit_generator.state = state["rngs"][i]
         self.episode_steps[:] = np.asarray(state["episode_steps"])
 
-    def _physics(self, indices: np.ndarray) -> None:
+    def _physics(self, indices: np.ndarray, datas: list | None = None) -> None:
+        datas = self.datas if datas is None else datas
+
         def run(part: np.ndarray) -> None:
             for i in part:
-                mujoco.mj_step(self.model, self.datas[i], nstep=self.problem.frame_skip)
+                mujoco.mj_step(self.model, datas[i], nstep=self.problem.frame_skip)
 
         if self._pool is None or len(indices) < 2:
             run(indices)
             return
-        parts = [p for p in np.array_split(indices, self._threads) if len(p)]
-        for future in [self._pool.submit(run, part) for part in parts]:
+        # The calling thread steps the first part itself: one hand-off fewer per step.
+        first, *rest = [p for p in np.array_split(indices, self._threads) if len(p)]
+        futures = [self._pool.submit(run, part) for part in rest]
+        run(first)
+        for future in futures:
             future.result()
+
+    def _threads_pay(self, rounds: int = 3, steps: int = 10) -> bool:
+        """
+        Tell whether stepping in threads beats one thread here, timing both on scratch copies.
+
+        Handing work to a thread and back costs tens to hundreds of microseconds (more on a
+        loaded VM), so a few cheap copies (the warm-up's 4 Swimmers) step faster in one thread
+        and many heavy ones (Humanoids) in several; which side a problem and batch fall on
+        depends on the machine.  The copies start from the model's initial state, so the
+        measurement touches no copy's trajectory; either choice gives the same results.
+        """
+        scratch = [mujoco.MjData(self.model) for _ in range(self.num_envs)]
+        indices = np.arange(self.num_envs)
+        threads, best = self._threads, {1: np.inf, self._threads: np.inf}
+        for _ in range(rounds):
+            for count in best:
+                self._threads = count
+                started = time.perf_counter()
+                for _ in range(steps):
+                    self._physics(indices, scratch)
+                best[count] = min(best[count], time.perf_counter() - started)
+        self._threads = threads
+        return best[threads] < best[1]
 
     def close(self) -> None:
         if self._pool is not None:

@@ -31,11 +31,20 @@ class ConfigError(ValueError):
 # Options that change how fast a run goes, not what it computes: a run may resume with others.
 SPEED_ONLY = frozenset({"num_workers"})
 
+UPDATE_DTYPES = ("float64", "float32")
+
 
 def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
-    """Return the options (of two ``to_dict`` configs) that make them different runs."""
+    """
+    Return the options (of two ``to_dict`` configs) that make them different runs.
+
+    An option missing from one (a config written before the option existed) counts as its
+    default, which is what that run trained with.
+    """
+    defaults = TrainConfig().to_dict()
     return sorted(key for key in set(a) | set(b)
-                  if key not in SPEED_ONLY and a.get(key) != b.get(key))
+                  if key not in SPEED_ONLY and a.get(key, defaults.get(key))
+                  != b.get(key, defaults.get(key)))
 
 
 @dataclass
@@ -55,7 +64,8 @@ class TrainConfig:
     num_steps: int = 2048
     """steps each env collects per iteration: 8,192 samples per preference (Humanoid 16,384)"""
     num_workers: int = 0
-    """physics threads of the batched simulator (0: one per core); changes speed, not results"""
+    """physics threads of the batched simulator (0: one per core where measured faster than
+    one); changes speed, not results"""
 
     # PPO, as the reference's multi-objective PPO (MOPG) runs it.
     gamma: float = DISCOUNT
@@ -92,6 +102,9 @@ class TrainConfig:
     """widths of f_μ's hidden ReLU layers"""
     policy_hidden: list[int] = field(default_factory=lambda: [64, 64])
     """widths of the actor's and the critic's hidden tanh layers"""
+    update_dtype: str = "float64"
+    """precision of the PPO update: the θ network, its Adam state and the minibatches
+    (``float64`` or ``float32``); rollouts, statistics and the model file stay float64"""
     reset_logstd: bool = True
     """Bias-HyperInit resets the warm-up policy's log-std to 0 before PSL, as the reference"""
 
@@ -126,6 +139,9 @@ class TrainConfig:
         if self.num_steps % self.num_minibatches:
             raise ConfigError(f"num_steps {self.num_steps} is not a multiple of "
                               f"num_minibatches {self.num_minibatches}")
+        if self.update_dtype not in UPDATE_DTYPES:
+            raise ConfigError(f"update_dtype must be one of {', '.join(UPDATE_DTYPES)}, "
+                              f"not {self.update_dtype!r}")
         if not 0.0 <= self.warmup_fraction < 1.0:
             raise ConfigError(f"warmup_fraction must be in [0, 1), not {self.warmup_fraction}")
         _, psl = self.iterations(obj_dim)

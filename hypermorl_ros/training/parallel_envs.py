@@ -3,9 +3,9 @@ The training envs: one batch of actions in, one batch of results out, finished e
 
 The trainer keeps every env of an iteration (K preferences x E envs) in one flat batch so that
 the policy forward is one batched call.  The envs are the copies of one
-:class:`~hypermorl_ros.envs.batched.BatchedSimulator`, whose physics runs in one thread per
-core inside this process (MuJoCo releases the GIL while it steps), so no worker process and no
-pipe sits between the policy and the physics.  A finished episode is reset at once: the next
+:class:`~hypermorl_ros.envs.batched.BatchedSimulator`, whose physics runs in threads inside
+this process (MuJoCo releases the GIL while it steps), so no worker process and no pipe sits
+between the policy and the physics.  A finished episode is reset at once: the next
 observation of a finished env is its reset observation, as in the reference's vector env.
 Env i is seeded with ``seed + i`` at the first reset (only Humanoid's reset noise uses it).
 
@@ -36,7 +36,7 @@ class StepResult:
 
 
 class ParallelEnvs:
-    """``num_envs`` auto-resetting copies of one problem (``num_workers`` threads, 0: cores)."""
+    """``num_envs`` auto-resetting copies of one problem (``num_workers`` threads, 0: auto)."""
 
     def __init__(self, env_id: str, num_envs: int, seed: int, num_workers: int = 0,
                  simulator_factory: SimulatorFactory | None = None):

@@ -17,7 +17,7 @@ import torch
 from torch import nn
 
 from hypermorl_ros.core.normalization import EPSILON
-from hypermorl_ros.core.policy import PolicyLayout, log_prob, values
+from hypermorl_ros.core.policy import Params, PolicyLayout
 from hypermorl_ros.training.rollout import Rollout
 
 
@@ -42,6 +42,11 @@ class Batch:
     values: torch.Tensor
     returns: torch.Tensor
     advantages: torch.Tensor
+
+    def to(self, dtype: torch.dtype) -> "Batch":
+        """Return the batch in ``dtype`` (itself when it already is)."""
+        return Batch(*(x.to(dtype) for x in (self.obs, self.actions, self.log_probs,
+                                             self.values, self.returns, self.advantages)))
 
 
 def scalarized_batch(rollout: Rollout, returns: torch.Tensor, preferences: torch.Tensor,
@@ -80,27 +85,131 @@ def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, 
     """
     Each preference's PPO loss ``(K,)`` on its own minibatch (tensors shaped (K, b, ...)).
 
-    ``L = −mean(min(ρÂ, clip(ρ)Â)) + value_coef · 0.5·mean(max((V−R)², (V_clip−R)²))``, with the
-    value loss averaged over samples and objectives, in scaled reward units.
+    ``L = −mean(min(ρÂ, clip(ρ)Â)) + value_coef · 0.5·mean(max((V−R)², (V_clip−R)²))
+    − entropy_coef · H``, with the value loss averaged over samples and objectives, in scaled
+    reward units.  Differentiable in ``thetas``: :class:`_PPOLoss` computes its gradient by
+    hand, the same derivative autograd would take (``test/test_training_parts.py`` checks
+    them against each other) in a fifth of the tensor operations.
     """
-    params = layout.split(thetas)
-    new_log_probs = log_prob(layout, params, minibatch.obs, minibatch.actions)
-    ratio = torch.exp(new_log_probs - minibatch.log_probs)
-    advantages = minibatch.advantages
-    surrogate = torch.min(ratio * advantages, ratio.clamp(1.0 - clip, 1.0 + clip) * advantages)
-    policy_loss = -surrogate.mean(dim=1)
-    new_values = values(layout, params, minibatch.obs)
-    old_values, returns = minibatch.values, minibatch.returns
-    clipped = old_values + (new_values - old_values).clamp(-clip, clip)
-    value_loss = 0.5 * torch.max((new_values - returns).square(),
-                                 (clipped - returns).square()).mean(dim=(1, 2))
-    entropy = (params["log_std"] + 0.5 * math.log(2.0 * math.pi * math.e)).sum(-1)
-    loss = policy_loss + value_coef * value_loss - entropy_coef * entropy
-    with torch.no_grad():
-        diagnostics = {"policy_loss": policy_loss.mean(), "value_loss": value_loss.mean(),
-                       "approx_kl": (minibatch.log_probs - new_log_probs).mean(),
-                       "clip_fraction": ((ratio - 1.0).abs() > clip).double().mean()}
-    return loss, diagnostics
+    loss, diagnostics = _PPOLoss.apply(thetas, layout, minibatch, clip, value_coef,
+                                       entropy_coef)
+    names = ("policy_loss", "value_loss", "approx_kl", "clip_fraction")
+    return loss, dict(zip(names, diagnostics))
+
+
+def _mlp_forward(params: Params, name: str, x: torch.Tensor, depth: int,
+                 head: str) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    """Run one tanh trunk and its linear head; return the output and every layer's input."""
+    inputs = [x]
+    for i in range(depth):
+        x = torch.tanh(torch.baddbmm(params[f"{name}.{i}.bias"].unsqueeze(1), x,
+                                     params[f"{name}.{i}.weight"].transpose(1, 2)))
+        inputs.append(x)
+    out = torch.baddbmm(params[f"{head}.bias"].unsqueeze(1), x,
+                        params[f"{head}.weight"].transpose(1, 2))
+    return out, inputs
+
+
+def _mlp_backward(params: Params, name: str, inputs: list[torch.Tensor], depth: int,
+                  head: str, grad_out: torch.Tensor, grads: dict[str, torch.Tensor]) -> None:
+    """Backpropagate ``grad_out`` through :func:`_mlp_forward`, filling ``grads`` by name."""
+    layers = [f"{name}.{i}" for i in range(depth)] + [head]
+    grad = grad_out
+    for i in reversed(range(depth + 1)):
+        layer = layers[i]
+        grads[f"{layer}.weight"] = torch.bmm(grad.transpose(1, 2), inputs[i])
+        grads[f"{layer}.bias"] = grad.sum(1)
+        if i > 0:
+            grad = torch.ops.aten.tanh_backward(torch.bmm(grad, params[f"{layer}.weight"]),
+                                                inputs[i])
+
+
+class _PPOLoss(torch.autograd.Function):
+    """
+    :func:`ppo_losses` with a hand-written backward pass.
+
+    The update runs 320 Adam steps of a small batched MLP per iteration, so its wall time is
+    mostly the per-operation overhead of autograd's graph (every slice of θ, every view and
+    broadcast gets its own backward node).  The derivative here is written out once, layer by
+    layer, and θ's gradient is one concatenation.  Ties in min/max split the gradient in
+    halves, as torch's own ``minimum``/``maximum`` backward does.
+    """
+
+    @staticmethod
+    def forward(ctx, thetas: torch.Tensor, layout: PolicyLayout, mb: Batch, clip: float,
+                value_coef: float, entropy_coef: float):
+        depth = len(layout.hidden)
+        params = layout.split(thetas)
+        mean, actor_inputs = _mlp_forward(params, "actor", mb.obs, depth, "actor.mean")
+        log_std = params["log_std"]                                           # (K, A)
+        inv_std = torch.exp(-log_std).unsqueeze(1)
+        z = (mb.actions - mean) * inv_std                                     # (K, b, A)
+        new_log_probs = (-0.5 * z.square().sum(-1) - log_std.sum(-1, keepdim=True)
+                         - 0.5 * layout.act_dim * math.log(2.0 * math.pi))
+        ratio = torch.exp(new_log_probs - mb.log_probs)
+        clipped_ratio = ratio.clamp(1.0 - clip, 1.0 + clip)
+        surrogate, surrogate_clipped = ratio * mb.advantages, clipped_ratio * mb.advantages
+        policy_loss = -torch.minimum(surrogate, surrogate_clipped).mean(1)
+
+        new_values, critic_inputs = _mlp_forward(params, "critic", mb.obs, depth,
+                                                 "critic.head")
+        delta = new_values - mb.values
+        delta_clipped = delta.clamp(-clip, clip)
+        error, error_clipped = new_values - mb.returns, mb.values + delta_clipped - mb.returns
+        value_loss = 0.5 * torch.maximum(error.square(), error_clipped.square()).mean((1, 2))
+        entropy = (log_std + 0.5 * math.log(2.0 * math.pi * math.e)).sum(-1)
+        loss = policy_loss + value_coef * value_loss - entropy_coef * entropy
+
+        ctx.layout, ctx.coefs = layout, (value_coef, entropy_coef)
+        ctx.actor_inputs, ctx.critic_inputs = actor_inputs, critic_inputs
+        ctx.save_for_backward(thetas)
+        ctx.policy = (z, inv_std, ratio, surrogate, surrogate_clipped, mb.advantages,
+                      (ratio >= 1.0 - clip) & (ratio <= 1.0 + clip))
+        ctx.value = (error, error_clipped, delta.abs() <= clip)
+        diagnostics = torch.stack([policy_loss.mean(), value_loss.mean(),
+                                   (mb.log_probs - new_log_probs).mean(),
+                                   ((ratio - 1.0).abs() > clip).to(ratio.dtype).mean()])
+        ctx.mark_non_differentiable(diagnostics)
+        return loss, diagnostics
+
+    @staticmethod
+    def backward(ctx, grad_loss: torch.Tensor, _grad_diagnostics: torch.Tensor):
+        layout, (value_coef, entropy_coef) = ctx.layout, ctx.coefs
+        depth = len(layout.hidden)
+        (thetas,) = ctx.saved_tensors
+        params = layout.split(thetas)
+        z, inv_std, ratio, surrogate, surrogate_clipped, advantages, in_range = ctx.policy
+        error, error_clipped, delta_in_range = ctx.value
+        b = ratio.shape[1]
+        g = grad_loss.unsqueeze(1)                                            # (K, 1)
+
+        # Policy: d/dρ of −mean(min(ρÂ, clip(ρ)Â)); clip passes the gradient inside its range.
+        to_plain = _tie_split(surrogate, surrogate_clipped, smaller=True)
+        weight = to_plain + (1.0 - to_plain) * in_range
+        grad_log_prob = -(g / b) * advantages * weight * ratio                # (K, b)
+        grad_mean = grad_log_prob.unsqueeze(-1) * z * inv_std                 # (K, b, A)
+        grad_log_std = ((grad_log_prob.unsqueeze(-1) * (z.square() - 1.0)).sum(1)
+                        - entropy_coef * g)                                   # (K, A)
+
+        # Value: d/dV of value_coef · 0.5·mean(max(e², e_clip²)), e_clip through the clamp.
+        m = error.shape[2]
+        to_plain = _tie_split(error.square(), error_clipped.square(), smaller=False)
+        grad_values = (g.unsqueeze(-1) * (value_coef / (b * m))
+                       * (to_plain * error + (1.0 - to_plain) * delta_in_range * error_clipped))
+
+        grads: dict[str, torch.Tensor] = {"log_std": grad_log_std}
+        _mlp_backward(params, "actor", ctx.actor_inputs, depth, "actor.mean", grad_mean, grads)
+        _mlp_backward(params, "critic", ctx.critic_inputs, depth, "critic.head", grad_values,
+                      grads)
+        K = thetas.shape[0]
+        grad_thetas = torch.cat([grads[name].reshape(K, -1) for name, _ in layout.entries], 1)
+        return grad_thetas, None, None, None, None, None
+
+
+def _tie_split(a: torch.Tensor, b: torch.Tensor, *, smaller: bool) -> torch.Tensor:
+    """Return the share of min(a, b)'s (or max's) gradient that goes to ``a``: 1, ½ or 0."""
+    wins = a < b if smaller else a > b
+    return wins.to(a.dtype) + 0.5 * (a == b).to(a.dtype)
 
 
 def ppo_update(generator: nn.Module, optimizer: torch.optim.Optimizer,

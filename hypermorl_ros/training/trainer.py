@@ -117,6 +117,7 @@ class Trainer:
                                    tuple(config.policy_hidden))
         self.warmup_iterations, self.psl_iterations = config.iterations(self.env.obj_dim)
         self.num_prefs = config.num_preferences(self.env.obj_dim)
+        self.dtype = getattr(torch, config.update_dtype)
 
         # Fresh state; replaced by the checkpoint's when resuming.
         self.stage, self.iteration, self.env_steps, self.wall_time = "warmup", 0, 0, 0.0
@@ -126,7 +127,7 @@ class Trainer:
         self.np_rng = np.random.default_rng(config.seed)
         theta = initial_theta(self.layout, self.torch_rng)
         # What maps preferences to θ: one policy in the warm-up, the hypernet in PSL.
-        self.theta_net: torch.nn.Module = SinglePolicy(theta)
+        self.theta_net: torch.nn.Module = SinglePolicy(theta.to(self.dtype))
         self.optimizer = self._optimizer(config.warmup_lr)
         self.obs_rms = RunningMeanStd((self.env.obs_dim,))
         self.obj_rms = RunningMeanStd((self.env.obj_dim,))
@@ -183,25 +184,27 @@ class Trainer:
         """Collect K rollouts with θ(ω_k), then one PPO update of the θ network."""
         config = self.config
         collector = self._rollout_collector(len(preferences))
+        # One torch thread for the rollout's small policy products: the physics has the cores,
+        # and the products' last bits depend on the thread count (a fresh process starts with
+        # one per core), so fixing it makes a run the same in and out of any process.
+        torch.set_num_threads(1)
         start = time.perf_counter()
-        with torch.no_grad():
-            thetas = self.theta_net(preferences).detach().clone()
-        rollout = collector.collect(thetas, self.torch_rng)
+        rollout = collector.collect(self._thetas(preferences), self.torch_rng)
         self.obs_rms, self.obj_rms = collector.obs_rms, collector.rewards.rms
         rollout_s = time.perf_counter() - start
 
         returns = compute_returns(rollout, config.gamma, config.gae_lambda)
         batch = scalarized_batch(rollout, returns, preferences,
-                                 torch.as_tensor(self.obj_rms.var))
+                                 torch.as_tensor(self.obj_rms.var)).to(self.dtype)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        torch.set_num_threads(_update_threads(config.num_workers))  # the env workers idle now
-        stats = ppo_update(self.theta_net, self.optimizer, preferences, self.layout, batch,
+        torch.set_num_threads(_update_threads(config.num_workers))  # the physics idles now
+        stats = ppo_update(self.theta_net, self.optimizer, preferences.to(self.dtype),
+                           self.layout, batch,
                            epochs=config.ppo_epochs, num_minibatches=config.num_minibatches,
                            clip=config.clip, value_coef=config.value_coef,
                            entropy_coef=config.entropy_coef,
                            max_grad_norm=config.max_grad_norm, rng=self.torch_rng)
-        torch.set_num_threads(1)
         update_s = time.perf_counter() - start - rollout_s
 
         steps = rollout.log_probs.numel()
@@ -226,7 +229,7 @@ class Trainer:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(int(torch.randint(2**62, (1,), generator=self.torch_rng)))
             hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
-                                tuple(self.config.hypernet_hidden))
+                                tuple(self.config.hypernet_hidden), dtype=self.dtype)
         with torch.no_grad():
             hypernet.b.copy_(theta)
         self.theta_net = hypernet
@@ -248,6 +251,12 @@ class Trainer:
         with lr0·(1 − (it−2)/W) from the second iteration on.
         """
         return self.config.warmup_lr * (1.0 - max(iteration - 2, 0) / self.warmup_iterations)
+
+    @torch.no_grad()
+    def _thetas(self, preferences: torch.Tensor) -> torch.Tensor:
+        """θ(ω_k) of the current θ network for rollouts: ``(K, m) -> (K, n)``, float64."""
+        thetas = self.theta_net(preferences.to(self.dtype))
+        return thetas.detach().to(torch.float64, copy=True)
 
     def _equal_preference(self) -> torch.Tensor:
         m = self.env.obj_dim
@@ -282,13 +291,16 @@ class Trainer:
 
     def model(self) -> HyperMORLModel:
         """Return the current hypernet as a model file object (a warm-up policy has W = 0)."""
-        if isinstance(self.theta_net, Hypernet):
+        if isinstance(self.theta_net, Hypernet) and self.dtype == torch.float64:
             hypernet = self.theta_net
-        else:
+        else:  # the model file is float64: float32 weights convert exactly
             hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
                                 tuple(self.config.hypernet_hidden))
             with torch.no_grad():
-                hypernet.b.copy_(self.theta_net.theta)
+                if isinstance(self.theta_net, Hypernet):
+                    hypernet.load_state_dict(self.theta_net.state_dict())
+                else:
+                    hypernet.b.copy_(self.theta_net.theta)
         return HyperMORLModel(
             env_id=self.env.env_id, objective_names=self.env.objective_names,
             layout=self.layout, hypernet=hypernet, obs_mean=self.obs_rms.mean.copy(),
@@ -324,7 +336,7 @@ class Trainer:
 
     def _log_warmup_evaluation(self) -> None:
         """Run a deterministic equal-preference episode, as the reference logs in the warm-up."""
-        theta = self.theta_net(self._equal_preference()).detach().numpy()
+        theta = self._thetas(self._equal_preference()).numpy()
         result = rollout_deterministic(self.env.env_id, self.layout, theta, self.obs_rms.mean,
                                        self.obs_rms.var, self.config.seed)
         self._log({"eval_objectives": _vector(result.objectives[0])})
