@@ -84,29 +84,48 @@ class PolicyLayout:
                 "hidden": list(self.hidden)}
 
 
-def _linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-    if x.dim() == 3 and weight.dim() == 3:  # the training case (K, E, S): one fused kernel
-        return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
-    return x @ weight.transpose(-1, -2) + bias.unsqueeze(-2)
+Layers = list[tuple[torch.Tensor, torch.Tensor]]
 
 
-def _trunk(params: Params, name: str, obs: torch.Tensor, depth: int) -> torch.Tensor:
-    x = obs
-    for i in range(depth):
-        x = torch.tanh(_linear(x, params[f"{name}.{i}.weight"], params[f"{name}.{i}.bias"]))
+def layer_names(layout: PolicyLayout, trunk: str) -> list[str]:
+    """Return the names of the ``"actor"``'s or the ``"critic"``'s layers, input to head."""
+    head = "actor.mean" if trunk == "actor" else "critic.head"
+    return [f"{trunk}.{i}" for i in range(len(layout.hidden))] + [head]
+
+
+def mlp_layers(layout: PolicyLayout, params: Params, trunk: str) -> Layers:
+    """
+    Return the ``(bias, weightᵀ)`` of each layer of the ``"actor"`` or the ``"critic"``.
+
+    Laid out once per θ, they serve every step of a rollout; the products are unchanged.
+    """
+    return [(params[f"{name}.bias"].unsqueeze(-2), params[f"{name}.weight"].transpose(-1, -2))
+            for name in layer_names(layout, trunk)]
+
+
+def mlp_forward(layers: Layers, x: torch.Tensor,
+                inputs: list[torch.Tensor] | None = None) -> torch.Tensor:
+    """Run tanh layers and a linear head; ``inputs`` (if given) collects each layer's input."""
+    for i, (bias, weight_t) in enumerate(layers):
+        if inputs is not None:
+            inputs.append(x)
+        if x.dim() == 3 and weight_t.dim() == 3:  # the training case (K, E, S): one kernel
+            x = torch.baddbmm(bias, x, weight_t)
+        else:
+            x = x @ weight_t + bias
+        if i < len(layers) - 1:
+            x = torch.tanh(x)
     return x
 
 
 def action_mean(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
     """Return the Gaussian mean, i.e. the deterministic action: ``(..., E, S) -> (..., E, A)``."""
-    features = _trunk(params, "actor", obs, len(layout.hidden))
-    return _linear(features, params["actor.mean.weight"], params["actor.mean.bias"])
+    return mlp_forward(mlp_layers(layout, params, "actor"), obs)
 
 
 def values(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
     """Return the vector critic, one value per objective: ``(..., E, S) -> (..., E, m)``."""
-    features = _trunk(params, "critic", obs, len(layout.hidden))
-    return _linear(features, params["critic.head.weight"], params["critic.head.bias"])
+    return mlp_forward(mlp_layers(layout, params, "critic"), obs)
 
 
 def log_prob(layout: PolicyLayout, params: Params, obs: torch.Tensor,

@@ -17,7 +17,8 @@ import torch
 from torch import nn
 
 from hypermorl_ros.core.normalization import EPSILON
-from hypermorl_ros.core.policy import Params, PolicyLayout
+from hypermorl_ros.core.policy import (Params, PolicyLayout, layer_names, mlp_forward,
+                                       mlp_layers)
 from hypermorl_ros.training.rollout import Rollout
 
 
@@ -88,8 +89,8 @@ def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, 
     ``L = −mean(min(ρÂ, clip(ρ)Â)) + value_coef · 0.5·mean(max((V−R)², (V_clip−R)²))
     − entropy_coef · H``, with the value loss averaged over samples and objectives, in scaled
     reward units.  Differentiable in ``thetas``: :class:`_PPOLoss` computes its gradient by
-    hand, the same derivative autograd would take (``test/test_training_parts.py`` checks
-    them against each other) in a fifth of the tensor operations.
+    hand, the derivative autograd would take (``test/test_training_parts.py`` checks the two
+    against each other and against finite differences) in fewer, larger tensor operations.
     """
     loss, diagnostics = _PPOLoss.apply(thetas, layout, minibatch, clip, value_coef,
                                        entropy_coef)
@@ -97,30 +98,15 @@ def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, 
     return loss, dict(zip(names, diagnostics))
 
 
-def _mlp_forward(params: Params, name: str, x: torch.Tensor, depth: int,
-                 head: str) -> tuple[torch.Tensor, list[torch.Tensor]]:
-    """Run one tanh trunk and its linear head; return the output and every layer's input."""
-    inputs = [x]
-    for i in range(depth):
-        x = torch.tanh(torch.baddbmm(params[f"{name}.{i}.bias"].unsqueeze(1), x,
-                                     params[f"{name}.{i}.weight"].transpose(1, 2)))
-        inputs.append(x)
-    out = torch.baddbmm(params[f"{head}.bias"].unsqueeze(1), x,
-                        params[f"{head}.weight"].transpose(1, 2))
-    return out, inputs
-
-
-def _mlp_backward(params: Params, name: str, inputs: list[torch.Tensor], depth: int,
-                  head: str, grad_out: torch.Tensor, grads: dict[str, torch.Tensor]) -> None:
-    """Backpropagate ``grad_out`` through :func:`_mlp_forward`, filling ``grads`` by name."""
-    layers = [f"{name}.{i}" for i in range(depth)] + [head]
+def _mlp_backward(params: Params, names: list[str], inputs: list[torch.Tensor],
+                  grad_out: torch.Tensor, grads: dict[str, torch.Tensor]) -> None:
+    """Backpropagate ``grad_out`` through :func:`mlp_forward`, filling ``grads`` by name."""
     grad = grad_out
-    for i in reversed(range(depth + 1)):
-        layer = layers[i]
-        grads[f"{layer}.weight"] = torch.bmm(grad.transpose(1, 2), inputs[i])
-        grads[f"{layer}.bias"] = grad.sum(1)
+    for i in reversed(range(len(names))):
+        grads[f"{names[i]}.weight"] = torch.bmm(grad.transpose(1, 2), inputs[i])
+        grads[f"{names[i]}.bias"] = grad.sum(1)
         if i > 0:
-            grad = torch.ops.aten.tanh_backward(torch.bmm(grad, params[f"{layer}.weight"]),
+            grad = torch.ops.aten.tanh_backward(torch.bmm(grad, params[f"{names[i]}.weight"]),
                                                 inputs[i])
 
 
@@ -128,19 +114,19 @@ class _PPOLoss(torch.autograd.Function):
     """
     :func:`ppo_losses` with a hand-written backward pass.
 
-    The update runs 320 Adam steps of a small batched MLP per iteration, so its wall time is
-    mostly the per-operation overhead of autograd's graph (every slice of θ, every view and
-    broadcast gets its own backward node).  The derivative here is written out once, layer by
-    layer, and θ's gradient is one concatenation.  Ties in min/max split the gradient in
+    The update runs 320 Adam steps of a small batched MLP per iteration, and autograd gives
+    every slice of θ, every view and every broadcast its own backward node (each slice's
+    gradient a zero-filled θ-sized tensor).  The derivative here is written out once, layer
+    by layer, and θ's gradient is one concatenation.  Ties in min/max split the gradient in
     halves, as torch's own ``minimum``/``maximum`` backward does.
     """
 
     @staticmethod
     def forward(ctx, thetas: torch.Tensor, layout: PolicyLayout, mb: Batch, clip: float,
                 value_coef: float, entropy_coef: float):
-        depth = len(layout.hidden)
         params = layout.split(thetas)
-        mean, actor_inputs = _mlp_forward(params, "actor", mb.obs, depth, "actor.mean")
+        actor_inputs: list[torch.Tensor] = []
+        mean = mlp_forward(mlp_layers(layout, params, "actor"), mb.obs, actor_inputs)
         log_std = params["log_std"]                                           # (K, A)
         inv_std = torch.exp(-log_std).unsqueeze(1)
         z = (mb.actions - mean) * inv_std                                     # (K, b, A)
@@ -151,8 +137,8 @@ class _PPOLoss(torch.autograd.Function):
         surrogate, surrogate_clipped = ratio * mb.advantages, clipped_ratio * mb.advantages
         policy_loss = -torch.minimum(surrogate, surrogate_clipped).mean(1)
 
-        new_values, critic_inputs = _mlp_forward(params, "critic", mb.obs, depth,
-                                                 "critic.head")
+        critic_inputs: list[torch.Tensor] = []
+        new_values = mlp_forward(mlp_layers(layout, params, "critic"), mb.obs, critic_inputs)
         delta = new_values - mb.values
         delta_clipped = delta.clamp(-clip, clip)
         error, error_clipped = new_values - mb.returns, mb.values + delta_clipped - mb.returns
@@ -175,7 +161,6 @@ class _PPOLoss(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_loss: torch.Tensor, _grad_diagnostics: torch.Tensor):
         layout, (value_coef, entropy_coef) = ctx.layout, ctx.coefs
-        depth = len(layout.hidden)
         (thetas,) = ctx.saved_tensors
         params = layout.split(thetas)
         z, inv_std, ratio, surrogate, surrogate_clipped, advantages, in_range = ctx.policy
@@ -198,8 +183,8 @@ class _PPOLoss(torch.autograd.Function):
                        * (to_plain * error + (1.0 - to_plain) * delta_in_range * error_clipped))
 
         grads: dict[str, torch.Tensor] = {"log_std": grad_log_std}
-        _mlp_backward(params, "actor", ctx.actor_inputs, depth, "actor.mean", grad_mean, grads)
-        _mlp_backward(params, "critic", ctx.critic_inputs, depth, "critic.head", grad_values,
+        _mlp_backward(params, layer_names(layout, "actor"), ctx.actor_inputs, grad_mean, grads)
+        _mlp_backward(params, layer_names(layout, "critic"), ctx.critic_inputs, grad_values,
                       grads)
         K = thetas.shape[0]
         grad_thetas = torch.cat([grads[name].reshape(K, -1) for name, _ in layout.entries], 1)

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from hypermorl_ros.core.normalization import EPSILON, RunningMeanStd, normalize_observation
-from hypermorl_ros.core.policy import PolicyLayout, action_mean, values
+from hypermorl_ros.core.policy import PolicyLayout, mlp_forward, mlp_layers, values
 from hypermorl_ros.training.parallel_envs import ParallelEnvs, SimulatorFactory
 
 
@@ -102,42 +102,48 @@ class RolloutCollector:
         log_std = params["log_std"].unsqueeze(1)                        # (K, 1, A)
         std = log_std.exp()
         log_norm = (log_std + 0.5 * math.log(2.0 * math.pi)).sum(-1)    # (K, 1)
-        obs_buf = torch.zeros(T + 1, K, E, S, dtype=torch.float64)
-        act_buf = torch.zeros(T, K, E, A, dtype=torch.float64)
-        reward_buf = torch.zeros(T, K, E, m, dtype=torch.float64)
-        masks = torch.ones(T + 1, K, E, dtype=torch.float64)
-        bad_masks = torch.ones(T + 1, K, E, dtype=torch.float64)
+        # numpy buffers: a control step writes a few small rows, and numpy's indexing costs a
+        # fraction of torch's; the tensors returned share their memory.
+        obs_buf = np.zeros((T + 1, K, E, S))
+        act_buf = np.zeros((T, K, E, A))
+        reward_buf = np.zeros((T, K, E, m))
+        masks = np.ones((T + 1, K, E))
+        bad_masks = np.ones((T + 1, K, E))
         # All exploration noise at once: one call instead of one per step.
         noise = torch.randn(T, K, E, A, generator=generator, dtype=torch.float64)
+        exploration = (std * noise).numpy()
         raw_sums = np.zeros((K, m))
 
-        obs_buf[0] = torch.as_tensor(self._observe(self._raw_obs)).reshape(K, E, S)
+        obs_t = torch.from_numpy(obs_buf)
+        actor = mlp_layers(self.layout, params, "actor")
+        obs_buf[0] = self._observe(self._raw_obs).reshape(K, E, S)
         step_s = policy_s = 0.0
         for t in range(T):
             started = time.perf_counter()
-            actions = action_mean(self.layout, params, obs_buf[t]) + std * noise[t]
+            actions = mlp_forward(actor, obs_t[t]).numpy() + exploration[t]
             act_buf[t] = actions
             stepping = time.perf_counter()
-            result = self.envs.step(actions.reshape(K * E, A).numpy())
+            result = self.envs.step(actions.reshape(K * E, A))
             policy_s += stepping - started
             step_s += time.perf_counter() - stepping
             done = result.terminated | result.truncated
-            reward_buf[t] = torch.as_tensor(self.rewards(result.rewards, done)).reshape(K, E, m)
-            masks[t + 1] = torch.as_tensor(~done).reshape(K, E)
-            bad_masks[t + 1] = torch.as_tensor(~result.truncated).reshape(K, E)
+            reward_buf[t] = self.rewards(result.rewards, done).reshape(K, E, m)
+            masks[t + 1] = ~done.reshape(K, E)
+            bad_masks[t + 1] = ~result.truncated.reshape(K, E)
             raw_sums += result.rewards.reshape(K, E, m).sum(axis=1)
             self._raw_obs = result.obs
-            obs_buf[t + 1] = torch.as_tensor(self._observe(result.obs)).reshape(K, E, S)
+            obs_buf[t + 1] = self._observe(result.obs).reshape(K, E, S)
 
         # Values do not influence the actions, so they are computed once for the whole rollout
         # (including the bootstrap row), in one batched forward per preference.
         started = time.perf_counter()
-        flat = obs_buf.transpose(0, 1).reshape(K, (T + 1) * E, S)
+        flat = obs_t.transpose(0, 1).reshape(K, (T + 1) * E, S)
         value_buf = values(self.layout, params, flat).reshape(K, T + 1, E, m).transpose(0, 1)
         logp_buf = -0.5 * noise.square().sum(-1) - log_norm              # log π(a|s), exactly
         policy_s += time.perf_counter() - started
-        return Rollout(obs_buf[:T], act_buf, logp_buf, value_buf.contiguous(), reward_buf, masks,
-                       bad_masks, raw_sums, step_s, policy_s)
+        return Rollout(obs_t[:T], torch.from_numpy(act_buf), logp_buf, value_buf.contiguous(),
+                       torch.from_numpy(reward_buf), torch.from_numpy(masks),
+                       torch.from_numpy(bad_masks), raw_sums, step_s, policy_s)
 
     def get_state(self) -> dict | None:
         """
