@@ -2,6 +2,7 @@
 Trainer throughput against raw env stepping, measured in the same run, with its time split.
 
     python bench/train_throughput.py [--env MO-Hopper-v2 ...] [--iterations 2]
+                                     [--update-dtype float64 --update-dtype float32]
 
 (a) raw single-env stepping of the problem with random actions (no policy, no learning);
 (b) the trainer's end-to-end env steps/s in each stage, the paper's settings: the warm-up (one
@@ -12,6 +13,9 @@ Trainer throughput against raw env stepping, measured in the same run, with its 
 The ratio b/a says how much the batched trainer gains over stepping one env, and the split
 says where an iteration's time goes: stepping the envs, the policy (actions, values and
 log-probabilities), the PPO update, and the rest of the rollout (normalization, buffers).
+Each problem runs once per ``--update-dtype`` (default: both), and the last column is the
+full paper budget's training time at these rates (evaluations excluded) next to the authors'
+median wall time (theirs on a 256-core server, evaluations included).
 """
 
 from __future__ import annotations
@@ -28,7 +32,14 @@ from hypermorl_ros.training.config import default_config_path, load_config
 from hypermorl_ros.training.trainer import Trainer
 
 
-def trainer_stages(env_id: str, iterations: int) -> dict[str, dict[str, float]]:
+# The authors' median wall time per run, hours (their released runs' objs.txt).
+AUTHORS_HOURS = {"MO-Swimmer-v2": 1.53, "MO-HalfCheetah-v2": 4.57, "MO-Walker2d-v2": 5.00,
+                 "MO-Ant-v2": 8.45, "MO-Hopper-v2": 7.28, "MO-Humanoid-v2": 24.73,
+                 "MO-Hopper-v3": 14.62}
+
+
+def trainer_stages(env_id: str, iterations: int,
+                   update_dtype: str) -> dict[str, dict[str, float]]:
     """
     Per stage: env steps/s and seconds per iteration in each part, first iterations excluded.
 
@@ -38,7 +49,7 @@ def trainer_stages(env_id: str, iterations: int) -> dict[str, dict[str, float]]:
     config = load_config(default_config_path(env_id))
     k = config.num_preferences(PROBLEMS[env_id].obj_dim)
     spi = config.steps_per_iteration
-    config = config.replace(warmup_fraction=1.0 / (1 + k),
+    config = config.replace(update_dtype=update_dtype, warmup_fraction=1.0 / (1 + k),
                             total_steps=(iterations + 1) * spi * (1 + k) + 1 + k,
                             eval_num_prefs=3 if k > 6 else 2, eval_interval=10**6)
     with tempfile.TemporaryDirectory() as out:
@@ -58,21 +69,37 @@ def trainer_stages(env_id: str, iterations: int) -> dict[str, dict[str, float]]:
     return stages
 
 
+def full_budget_hours(env_id: str, stages: dict[str, dict[str, float]]) -> float:
+    """Return the paper budget's training hours at the measured per-stage rates."""
+    config = load_config(default_config_path(env_id))
+    warmup, psl = config.iterations(PROBLEMS[env_id].obj_dim)
+    spi, k = config.steps_per_iteration, config.num_preferences(PROBLEMS[env_id].obj_dim)
+    seconds = (warmup * spi / stages["warmup"]["steps_per_s"]
+               + psl * k * spi / stages["psl"]["steps_per_s"])
+    return seconds / 3600.0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", "--problem", dest="env", action="append")
     parser.add_argument("--iterations", type=int, default=2)
     parser.add_argument("--raw-steps", type=int, default=20000)
+    parser.add_argument("--update-dtype", action="append", choices=("float64", "float32"))
     args = parser.parse_args()
-    print(f"{'problem':<20} {'stage':<7} {'(a) raw/s':>10} {'(b) trainer/s':>14} {'b/a':>5}"
-          f"   seconds per iteration: stepping / policy / update / other")
+    print(f"{'problem':<20} {'update':<8}{'stage':<7} {'(a) raw/s':>10} {'(b) trainer/s':>14} "
+          f"{'b/a':>5}   seconds per iteration: stepping / policy / update / other"
+          f"   full budget h (authors')")
     for env_id in args.env or list(PROBLEMS):
         raw = steps_per_second(make_env(env_id), args.raw_steps)
-        for stage, m in trainer_stages(env_id, args.iterations).items():
-            print(f"{env_id:<20} {stage:<7} {raw:>10.0f} {m['steps_per_s']:>14.0f} "
-                  f"{m['steps_per_s'] / raw:>5.2f}   {m['step']:.2f} / {m['policy']:.2f} / "
-                  f"{m['update']:.2f} / {m['other']:.2f}", flush=True)
+        for dtype in args.update_dtype or ["float64", "float32"]:
+            stages = trainer_stages(env_id, args.iterations, dtype)
+            for stage, m in stages.items():
+                hours = (f"   {full_budget_hours(env_id, stages):.1f} "
+                         f"({AUTHORS_HOURS[env_id]})" if stage == "psl" else "")
+                print(f"{env_id:<20} {dtype:<8}{stage:<7} {raw:>10.0f} {m['steps_per_s']:>14.0f} "
+                      f"{m['steps_per_s'] / raw:>5.2f}   {m['step']:.2f} / {m['policy']:.2f} / "
+                      f"{m['update']:.2f} / {m['other']:.2f}{hours}", flush=True)
 
 
 if __name__ == "__main__":

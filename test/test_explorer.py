@@ -155,7 +155,9 @@ def test_the_page_steers_the_robot(hopper: str, browser, tmp_path: Path) -> None
     time.sleep(3.0)
     rate = (frames(browser) - start) / (time.monotonic() - t0)
     assert rate >= 10.0, f"{rate:.1f} frames/s"
-    assert browser.execute_script("return document.getElementById('robot').naturalWidth") == 320
+    # (a frame that has just arrived reads 0 until the browser has decoded it)
+    wait_for(lambda: browser.execute_script(
+        "return document.getElementById('robot').naturalWidth") == 320, 10, "a 320-px frame")
     assert http(f"{hopper}/api/state")[1]["robot_view"]["fps"] >= 10.0
 
     # Drag the slider towards speed: the controller takes the new preference.

@@ -148,8 +148,12 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
         parts.callback(watcher.destroy_node)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(watcher)
+        # Shut down, then joined: a spin thread still inside rcl when the interpreter exits
+        # aborts the process (SIGABRT, "terminate called without an active exception").
+        spinner = threading.Thread(target=executor.spin, name="ros", daemon=True)
+        parts.callback(spinner.join, 5.0)
         parts.callback(executor.shutdown)
-        threading.Thread(target=executor.spin, name="ros", daemon=True).start()
+        spinner.start()
         view = RobotView(watcher, model.env_id)
         parts.callback(view.stop)
         front = FrontStore(model, path, args.num_prefs)
