@@ -133,19 +133,25 @@ class BatchedSimulator:
         for future in futures:
             future.result()
 
-    def _threads_pay(self, rounds: int = 3, steps: int = 10) -> bool:
+    def _threads_pay(self, rounds: int = 3, sample_s: float = 0.02) -> bool:
         """
         Tell whether stepping in threads beats one thread here, timing both on scratch copies.
 
         Handing work to a thread and back costs tens to hundreds of microseconds (more on a
-        loaded VM), so a few cheap copies (the warm-up's 4 Swimmers) step faster in one thread
-        and many heavy ones (Humanoids) in several; which side a problem and batch fall on
-        depends on the machine.  The copies start from the model's initial state, so the
-        measurement touches no copy's trajectory; either choice gives the same results.
+        loaded VM), and the worker's bookkeeping takes the GIL from the policy and the
+        statistics between steps, a cost this timing does not see; so threads must be 10 %
+        faster to be chosen.  A few cheap copies (the warm-up's 4 Swimmers) then step in one
+        thread and many heavy ones (Humanoids) in several; which side a problem and batch
+        fall on depends on the machine.  The copies start from the model's initial state, so
+        the measurement touches no copy's trajectory; either choice gives the same results.
         """
         scratch = [mujoco.MjData(self.model) for _ in range(self.num_envs)]
         indices = np.arange(self.num_envs)
         threads, best = self._threads, {1: np.inf, self._threads: np.inf}
+        started = time.perf_counter()
+        self._threads = 1
+        self._physics(indices, scratch)
+        steps = int(np.clip(sample_s / (time.perf_counter() - started), 3, 50))
         for _ in range(rounds):
             for count in best:
                 self._threads = count
@@ -154,7 +160,7 @@ class BatchedSimulator:
                     self._physics(indices, scratch)
                 best[count] = min(best[count], time.perf_counter() - started)
         self._threads = threads
-        return best[threads] < best[1]
+        return best[threads] < 0.9 * best[1]
 
     def close(self) -> None:
         if self._pool is not None:
