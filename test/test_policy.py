@@ -11,7 +11,7 @@ import torch
 from hypermorl_ros.core import reproducible
 from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.policy import (DeterministicActor, PolicyLayout, action_mean,
-                                       initial_theta, log_prob, values)
+                                       initial_theta, values)
 
 # Spec §2.2: n per problem, and the hypernet's trainable parameters for d = 10.
 N = {(8, 2, 2): 9734, (17, 6, 2): 11150, (27, 8, 2): 12562, (11, 3, 2): 10184,
@@ -57,18 +57,6 @@ def test_batched_forward_equals_one_theta_at_a_time() -> None:
         ref_mean, ref_value = _reference_forward(layout, thetas[k], obs[k])
         torch.testing.assert_close(mean[k], ref_mean)
         torch.testing.assert_close(value[k], ref_value)
-
-
-def test_log_prob_is_the_diagonal_gaussian() -> None:
-    layout = PolicyLayout(4, 3, 2)
-    theta = initial_theta(layout, torch.Generator().manual_seed(1))
-    theta[-3:] = torch.tensor([0.1, -0.2, 0.3], dtype=torch.float64)
-    params = layout.split(theta)
-    obs = torch.randn(6, 4, dtype=torch.float64)
-    actions = torch.randn(6, 3, dtype=torch.float64)
-    dist = torch.distributions.Normal(action_mean(layout, params, obs), params["log_std"].exp())
-    torch.testing.assert_close(log_prob(layout, params, obs, actions),
-                               dist.log_prob(actions).sum(-1))
 
 
 def test_initialisation_is_orthogonal_with_the_reference_gains() -> None:

@@ -128,15 +128,6 @@ def values(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Ten
     return mlp_forward(mlp_layers(layout, params, "critic"), obs)
 
 
-def log_prob(layout: PolicyLayout, params: Params, obs: torch.Tensor,
-             actions: torch.Tensor) -> torch.Tensor:
-    """Return log π(a|s) of the diagonal Gaussian, summed over action dims: ``(..., E)``."""
-    mean = action_mean(layout, params, obs)
-    log_std = params["log_std"].unsqueeze(-2)
-    z = (actions - mean) * torch.exp(-log_std)
-    return (-0.5 * z.square() - log_std - 0.5 * math.log(2.0 * math.pi)).sum(-1)
-
-
 class DeterministicActor:
     """
     The deterministic action (the Gaussian mean) of P policies, reproducible bit for bit.
