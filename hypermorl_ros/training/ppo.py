@@ -45,7 +45,7 @@ class Batch:
     advantages: torch.Tensor
 
     def to(self, dtype: torch.dtype) -> "Batch":
-        """Return the batch in ``dtype`` (itself when it already is)."""
+        """Return the batch in ``dtype`` (the same tensors where they already are)."""
         return Batch(*(x.to(dtype) for x in (self.obs, self.actions, self.log_probs,
                                              self.values, self.returns, self.advantages)))
 
