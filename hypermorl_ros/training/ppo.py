@@ -136,22 +136,30 @@ class _PPOLoss(torch.autograd.Function):
         clipped_ratio = ratio.clamp(1.0 - clip, 1.0 + clip)
         surrogate, surrogate_clipped = ratio * mb.advantages, clipped_ratio * mb.advantages
         policy_loss = -torch.minimum(surrogate, surrogate_clipped).mean(1)
+        # d min(ρÂ, clip(ρ)Â)/dρ = Â·weight: the clip passes the gradient inside its range.
+        to_plain = _tie_split(surrogate, surrogate_clipped, smaller=True)
+        in_range = (ratio >= 1.0 - clip) & (ratio <= 1.0 + clip)
+        weight = to_plain + (1.0 - to_plain) * in_range
 
         critic_inputs: list[torch.Tensor] = []
         new_values = mlp_forward(mlp_layers(layout, params, "critic"), mb.obs, critic_inputs)
         delta = new_values - mb.values
         delta_clipped = delta.clamp(-clip, clip)
         error, error_clipped = new_values - mb.returns, mb.values + delta_clipped - mb.returns
-        value_loss = 0.5 * torch.maximum(error.square(), error_clipped.square()).mean((1, 2))
+        squared, squared_clipped = error.square(), error_clipped.square()
+        value_loss = 0.5 * torch.maximum(squared, squared_clipped).mean((1, 2))
+        # ½ d max(e², e_clip²)/dV, e_clip through the clamp (which passes inside its range).
+        to_plain = _tie_split(squared, squared_clipped, smaller=False)
+        value_direction = (to_plain * error
+                           + (1.0 - to_plain) * (delta.abs() <= clip) * error_clipped)
         entropy = (log_std + 0.5 * math.log(2.0 * math.pi * math.e)).sum(-1)
         loss = policy_loss + value_coef * value_loss - entropy_coef * entropy
 
         ctx.layout, ctx.coefs = layout, (value_coef, entropy_coef)
         ctx.actor_inputs, ctx.critic_inputs = actor_inputs, critic_inputs
         ctx.save_for_backward(thetas)
-        ctx.policy = (z, inv_std, ratio, surrogate, surrogate_clipped, mb.advantages,
-                      (ratio >= 1.0 - clip) & (ratio <= 1.0 + clip))
-        ctx.value = (error, error_clipped, delta.abs() <= clip)
+        ctx.policy = (z, inv_std, ratio, mb.advantages, weight)
+        ctx.value_direction = value_direction
         diagnostics = torch.stack([policy_loss.mean(), value_loss.mean(),
                                    (mb.log_probs - new_log_probs).mean(),
                                    ((ratio - 1.0).abs() > clip).to(ratio.dtype).mean()])
@@ -163,24 +171,19 @@ class _PPOLoss(torch.autograd.Function):
         layout, (value_coef, entropy_coef) = ctx.layout, ctx.coefs
         (thetas,) = ctx.saved_tensors
         params = layout.split(thetas)
-        z, inv_std, ratio, surrogate, surrogate_clipped, advantages, in_range = ctx.policy
-        error, error_clipped, delta_in_range = ctx.value
+        z, inv_std, ratio, advantages, weight = ctx.policy
         b = ratio.shape[1]
         g = grad_loss.unsqueeze(1)                                            # (K, 1)
 
-        # Policy: d/dρ of −mean(min(ρÂ, clip(ρ)Â)); clip passes the gradient inside its range.
-        to_plain = _tie_split(surrogate, surrogate_clipped, smaller=True)
-        weight = to_plain + (1.0 - to_plain) * in_range
+        # Policy: d/dρ of −mean(min(ρÂ, clip(ρ)Â)), then through ρ = exp(log π − log π_old).
         grad_log_prob = -(g / b) * advantages * weight * ratio                # (K, b)
         grad_mean = grad_log_prob.unsqueeze(-1) * z * inv_std                 # (K, b, A)
         grad_log_std = ((grad_log_prob.unsqueeze(-1) * (z.square() - 1.0)).sum(1)
                         - entropy_coef * g)                                   # (K, A)
 
-        # Value: d/dV of value_coef · 0.5·mean(max(e², e_clip²)), e_clip through the clamp.
-        m = error.shape[2]
-        to_plain = _tie_split(error.square(), error_clipped.square(), smaller=False)
-        grad_values = (g.unsqueeze(-1) * (value_coef / (b * m))
-                       * (to_plain * error + (1.0 - to_plain) * delta_in_range * error_clipped))
+        # Value: d/dV of value_coef · 0.5·mean(max(e², e_clip²)).
+        m = ctx.value_direction.shape[2]
+        grad_values = g.unsqueeze(-1) * (value_coef / (b * m)) * ctx.value_direction
 
         grads: dict[str, torch.Tensor] = {"log_std": grad_log_std}
         _mlp_backward(params, layer_names(layout, "actor"), ctx.actor_inputs, grad_mean, grads)
