@@ -55,7 +55,7 @@ setup(
     install_requires=[
         "numpy>=1.24",
         "torch>=2.2",  # install torch==2.13.0 (CPU) first; see README
-        "mujoco>=3.2",
+        "mujoco>=4.0",  # mujoco.batch
         "gymnasium>=1.0",
         "moocore>=0.1.4",
         "mcap>=1.2",

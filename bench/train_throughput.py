@@ -10,6 +10,8 @@ Trainer throughput against raw env stepping, measured in the same run, with its 
     envs x 2048 steps), each iteration's rollout plus its full PPO update (10 epochs x 32
     minibatches), evaluation excluded, over ``--iterations`` iterations of each stage after
     its first.
+(a) is measured right before and right after each trainer run, and their mean is the
+baseline (both are printed: a large gap means the machine's speed changed during the run).
 The ratio b/a says how much the batched trainer gains over stepping one env, and the split
 says where an iteration's time goes: stepping the envs, the policy (actions, values and
 log-probabilities), the PPO update, and the rest of the rollout (normalization, buffers).
@@ -91,9 +93,15 @@ def main() -> None:
           f"{'b/a':>5}   seconds per iteration: stepping / policy / update / other"
           f"   full budget h (authors')")
     for env_id in args.env or list(PROBLEMS):
-        raw = steps_per_second(make_env(env_id), args.raw_steps)
         for dtype in args.update_dtype or ["float64", "float32"]:
+            # The baseline right before and right after the trainer: this VM's speed drifts
+            # by up to 1.7x within an hour, so a baseline taken once per problem misleads.
+            before = steps_per_second(make_env(env_id), args.raw_steps)
             stages = trainer_stages(env_id, args.iterations, dtype)
+            after = steps_per_second(make_env(env_id), args.raw_steps)
+            raw = (before + after) / 2.0
+            print(f"# {env_id} {dtype}: raw {before:.0f} steps/s before the trainer, "
+                  f"{after:.0f} after", flush=True)
             for stage, m in stages.items():
                 hours = (f"   {full_budget_hours(env_id, stages):.1f} "
                          f"({AUTHORS_HOURS[env_id]})" if stage == "psl" else "")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -11,7 +13,9 @@ from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, from_dict,
                                            training_differences)
 from hypermorl_ros.training.ppo import Batch, ppo_losses
-from hypermorl_ros.training.rollout import Rollout, RewardScaler, compute_returns
+from hypermorl_ros.core.normalization import normalize_observation
+from hypermorl_ros.training.rollout import (Rollout, RolloutCollector, RewardScaler,
+                                            compute_returns)
 from hypermorl_ros.training.sampler import sample_preferences
 
 
@@ -78,6 +82,67 @@ def test_reward_scaling_divides_by_return_std() -> None:
     assert scaled[0, 0] == pytest.approx(scaled[0, 1], rel=1e-4)  # (up to the prior var 1)
     scaler(rewards, np.array([True, False]))
     np.testing.assert_array_equal(scaler.discounted[0], 0.0)
+
+
+def _swimmer_collector(**options) -> tuple[RolloutCollector, list[np.ndarray]]:
+    """Return a 2-slot x 2-env Swimmer collector and the list its envs' step results go to."""
+    collector = RolloutCollector("MO-Swimmer-v2", PolicyLayout(8, 2, 2), num_slots=2,
+                                 envs_per_slot=2, num_steps=16, gamma=0.995, reward_clip=10.0,
+                                 seed=0, **options)
+    seen, step = [], collector.envs.step
+
+    def recording(actions: np.ndarray):
+        result = step(actions)
+        seen.append(result.obs.copy())
+        return result
+
+    collector.envs.step = recording
+    return collector, seen
+
+
+def _thetas(layout: PolicyLayout, count: int) -> torch.Tensor:
+    return initial_theta(layout, torch.Generator().manual_seed(1)).repeat(count, 1)
+
+
+@pytest.mark.parametrize("statistics", ["per-slot", "per-slot-normalized"])
+def test_per_slot_statistics_are_the_reference_collectors(statistics: str) -> None:
+    """
+    Each slot normalizes with its own copy; the shared set takes in the iteration afterwards.
+
+    The expected values are rebuilt here step by step from the observations the envs returned:
+    slot k's copy of the shared statistics takes in slot k's rows at each step, and the shared
+    set then takes in every row, raw or (the reference's bug) as normalized.
+    """
+    collector, seen = _swimmer_collector(statistics=statistics)
+    prior = copy.deepcopy(collector.obs_rms)
+    rollout = collector.collect(_thetas(collector.layout, 2), torch.Generator().manual_seed(0))
+    copies = [copy.deepcopy(prior) for _ in range(2)]
+    normalized = []
+    for raw in seen:
+        rows = []
+        for k, rms in enumerate(copies):
+            rms.update(raw[2 * k:2 * k + 2])
+            rows.append(normalize_observation(raw[2 * k:2 * k + 2], rms.mean, rms.var))
+        normalized.append(np.concatenate(rows))
+    # What the policy saw from step 1 on is each slot's own normalization, bit for bit.
+    np.testing.assert_array_equal(rollout.obs[1:].reshape(15, 4, 8).numpy(),
+                                  np.stack(normalized[:15]))
+    assert not np.array_equal(copies[0].mean, copies[1].mean)  # the slots did drift apart
+    expected = copy.deepcopy(prior)
+    expected.update(np.concatenate(normalized if statistics == "per-slot-normalized" else seen))
+    assert collector.obs_rms.count == expected.count == prior.count + 16 * 4
+    np.testing.assert_allclose(collector.obs_rms.mean, expected.mean, rtol=1e-12)
+    np.testing.assert_allclose(collector.obs_rms.var, expected.var, rtol=1e-12)
+    assert collector.rewards.rms.count == pytest.approx(1e-4 + 16 * 4)
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_shared_noise_gives_every_slot_the_same_exploration(shared: bool) -> None:
+    # Swimmer resets deterministically: equal θ and equal noise keep two slots in lockstep.
+    collector, _ = _swimmer_collector(shared_noise=shared)
+    rollout = collector.collect(_thetas(collector.layout, 2), torch.Generator().manual_seed(0))
+    assert torch.equal(rollout.actions[:, 0], rollout.actions[:, 1]) == shared
+    assert torch.equal(rollout.log_probs[:, 0], rollout.log_probs[:, 1]) == shared
 
 
 def test_hypernet_gradient_is_the_average_of_per_preference_gradients() -> None:
@@ -183,6 +248,8 @@ def test_config_validation() -> None:
         from_dict({"total_steps": "lots"})
     with pytest.raises(ConfigError, match="update_dtype must be one of float64, float32"):
         TrainConfig(env_id="x", total_steps=10**7, update_dtype="half").validate(obj_dim=2)
+    with pytest.raises(ConfigError, match="psl_statistics must be one of shared, per-slot"):
+        TrainConfig(env_id="x", total_steps=10**7, psl_statistics="own").validate(obj_dim=2)
     # A checkpoint's config from before an option existed trained with its default.
     current = TrainConfig(env_id="x").to_dict()
     older = {k: v for k, v in current.items() if k != "update_dtype"}

@@ -1,33 +1,35 @@
 """
-Many copies of one problem, stepped together: the physics in C threads, the rest shared.
+Many copies of one problem, stepped together: the physics on MuJoCo's C threads, the rest batched.
 
-The gym env spends most of a step outside MuJoCo (the wrapper chain, argument checks), and a
-list of envs steps one after the other.  :class:`BatchedSimulator` keeps one ``MjData`` per
-copy and runs each control step in three parts: the problem's :func:`begin_step` for every
-copy, ``mj_step`` for every copy (in threads, one per core, where that is measured faster:
-MuJoCo releases the GIL while it steps), and the problem's :func:`end_step` for every copy.
-Those are the functions the gym env runs around its own ``mj_step``, on the same data, so a
-copy's trajectory is the env's bit for bit: observations, objectives, terminations, the time
-limit and resets included (``test/test_batched.py``, all seven problems).  Any other env id
-(MO-Gymnasium's, say) gets :class:`SequentialEnvs`, the same interface over gym envs stepped
-one after the other; :func:`make_simulator` picks.
+The gym env spends most of a step outside MuJoCo (the wrapper chain, argument checks, a dozen
+small numpy calls), and a list of envs steps one after the other.  :class:`BatchedSimulator`
+keeps the copies in one :class:`mujoco.batch.Batch`: each copy is a row of
+``mjSTATE_INTEGRATION`` state, a control step is one call that runs ``mj_step`` for every copy
+on a pool of C threads (no GIL, no worker process, no pipe; bit-identical at any thread count),
+and the problem's observation, objective and termination functions then run once for the whole
+batch on its ``(copies, ...)`` fields.  Those are the functions the gym env runs on its one
+``MjData``, so a copy's trajectory is the env's bit for bit: observations, objectives,
+terminations, the time limit and resets included (``test/test_batched.py``, all seven
+problems).  Any other env id (MO-Gymnasium's, say) gets :class:`SequentialEnvs`, the same
+interface over gym envs stepped one after the other; :func:`make_simulator` picks.
 """
 
 from __future__ import annotations
 
 import os
-import time
-from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
+import mujoco.batch
 import numpy as np
 from gymnasium.utils import seeding
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.envs.problems import begin_step, end_step, reset_state
+from hypermorl_ros.envs.problems import DERIVED_FIELDS, add_reset_noise, end_step, limit_action
 from hypermorl_ros.envs.robots import build_model
 
-# What a copy's saved state holds: all mj_step needs to continue exactly (see get_state).
+# What a copy's state row holds: all mj_step needs to continue exactly, the constraint solver's
+# warm start included (mjSTATE_FULLPHYSICS leaves it out, and a copy in contact then steps
+# differently in the last bits).  The batch keeps its rows in this layout.
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
@@ -40,25 +42,35 @@ class BatchedSimulator:
             raise ValueError(f"{env_id} is not one of the benchmark problems")
         self.problem, self.num_envs = problem, num_envs
         self.model = build_model(problem.robot)
-        self.datas = [mujoco.MjData(self.model) for _ in range(num_envs)]
+        threads = min(num_threads or len(os.sched_getaffinity(0)), num_envs)
+        self.batch = mujoco.batch.Batch(self.model, num_envs, nthread=threads)
+        for name in DERIVED_FIELDS:  # copied out from the first call on (zeros before it)
+            self.batch.bind(name)
         self.dt = float(self.model.opt.timestep * problem.frame_skip)
         self.low, self.high = self.model.actuator_ctrlrange.T.copy()
-        self.obs_dim = problem.observe(self.model, self.datas[0]).shape[0]
+        self.obs_dim = problem.observe(self.model, mujoco.MjData(self.model)).shape[0]
         self.rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self.episode_steps = np.zeros(num_envs, dtype=np.int64)
-        threads = min(num_threads or os.cpu_count() or 1, num_envs)
-        self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 else None
-        self._threads = threads
-        if num_threads is None and self._pool is not None and not self._threads_pay():
-            self.close()
-            self._pool, self._threads = None, 1
+        # Each copy's `progress` (the position its speed is the difference of), as the last
+        # call left it.  Ant's and Humanoid's are derived fields from before the last substep,
+        # which no state row holds, so the simulator keeps them to save them with the state.
+        self.progress = np.zeros((num_envs, len(problem.progress(self.model, self.batch)[0])))
+        # Humanoid observes derived quantities of the new state: one mj_forward after each step.
+        self._stage = (mujoco.mjtStage.mjSTAGE_ACC if problem.observe_needs_forward
+                       else mujoco.mjtStage.mjSTAGE_NONE)
 
     def reset(self, index: int, seed: int | None = None) -> np.ndarray:
         """Start a new episode in copy ``index``; ``seed`` reseeds it (as ``env.reset``)."""
         if seed is not None:
             self.rngs[index] = seeding.np_random(seed)[0]
         self.episode_steps[index] = 0
-        return reset_state(self.problem, self.model, self.datas[index], self.rngs[index])
+        batch, ids = self.batch, [index]
+        batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        add_reset_noise(self.problem, self.model, batch.qpos[index], batch.qvel[index],
+                        self.rngs[index])
+        batch.forward(ids)
+        self.progress[index] = self.problem.progress(self.model, batch)[index]
+        return self.problem.observe(self.model, batch)[index]
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -68,103 +80,72 @@ class BatchedSimulator:
         Returns (observations, objectives, terminated, truncated) for all copies; inactive
         rows are zero/False.  ``truncated`` is the time limit, as gymnasium's ``TimeLimit``.
         """
-        indices = np.arange(self.num_envs) if active is None else np.flatnonzero(active)
-        applied = {}
-        for i in indices:
-            applied[i] = begin_step(self.problem, self.model, self.datas[i], actions[i],
-                                    self.low, self.high)
-        self._physics(indices)
-        obs = np.zeros((self.num_envs, self.obs_dim))
-        objectives = np.zeros((self.num_envs, self.problem.obj_dim))
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        for i in indices:
-            action, before = applied[i]
-            obs[i], objectives[i], terminated[i] = end_step(
-                self.problem, self.model, self.datas[i], before, action, self.dt)
-        self.episode_steps[indices] += 1
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        truncated[indices] = self.episode_steps[indices] >= self.problem.max_episode_steps
+        problem, batch = self.problem, self.batch
+        ids = None if active is None else np.flatnonzero(active)
+        applied = limit_action(problem, np.asarray(actions, dtype=np.float64), self.low,
+                               self.high)
+        if ids is None:
+            batch.ctrl[:] = applied
+        else:
+            batch.ctrl[ids] = applied[ids]
+        batch.step(ids, nstep=problem.frame_skip, stage=self._stage)
+        obs, objectives, terminated = end_step(problem, self.model, batch, self.progress,
+                                               applied, self.dt)
+        progress = problem.progress(self.model, batch)
+        if ids is None:
+            self.progress[:] = progress
+            self.episode_steps += 1
+        else:
+            idle = np.ones(self.num_envs, dtype=bool)
+            idle[ids] = False
+            obs[idle], objectives[idle], terminated[idle] = 0.0, 0.0, False
+            self.progress[ids] = progress[ids]
+            self.episode_steps[ids] += 1
+        truncated = self.episode_steps >= problem.max_episode_steps
+        if ids is not None:
+            truncated[idle] = False
         return obs, objectives, terminated, truncated
 
     def get_state(self) -> dict:
         """
         Return everything the copies carry from step to step, for an exact resume.
 
-        Each copy's ``mj_getState`` under ``mjSTATE_INTEGRATION``: time, positions,
-        velocities, activations and the constraint solver's warm start (the accelerations
-        it starts from; ``mjSTATE_FULLPHYSICS`` leaves it out, and a copy in contact then
-        steps differently in the last bits), plus its reset RNG and episode step count.
+        Each copy's ``mjSTATE_INTEGRATION`` row (time, positions, velocities, activations,
+        controls and the solver's warm start), its progress, reset RNG and episode step count.
         :meth:`set_state` continues bit for bit from there.
         """
-        physics = np.zeros((self.num_envs, mujoco.mj_stateSize(self.model, _STATE)))
-        for i, data in enumerate(self.datas):
-            mujoco.mj_getState(self.model, data, physics[i], _STATE)
-        return {"physics": physics, "episode_steps": self.episode_steps.copy(),
+        return {"physics": self.batch.state.copy(), "progress": self.progress.copy(),
+                "episode_steps": self.episode_steps.copy(),
                 "rngs": [rng.bit_generator.state for rng in self.rngs]}
 
     def set_state(self, state: dict) -> None:
         """Restore a :meth:`get_state` of a simulator of the same problem and size."""
         physics = np.asarray(state["physics"], dtype=np.float64)
-        # (checkpoints written before the warm start was saved hold FULLPHYSICS states)
-        specs = {mujoco.mj_stateSize(self.model, spec): spec
-                 for spec in (_STATE, mujoco.mjtState.mjSTATE_FULLPHYSICS)}
-        if physics.ndim != 2 or len(physics) != self.num_envs or physics.shape[1] not in specs:
+        # Checkpoints written before the warm start was saved hold FULLPHYSICS states.
+        full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        sizes = (mujoco.mj_stateSize(self.model, _STATE), mujoco.mj_stateSize(self.model, full))
+        if physics.ndim != 2 or len(physics) != self.num_envs or physics.shape[1] not in sizes:
             raise ValueError(f"a simulator state of shape {physics.shape} does not fit "
                              f"{self.num_envs} copies of {self.problem.env_id}")
-        for i, data in enumerate(self.datas):
-            mujoco.mj_setState(self.model, data, physics[i], specs[physics.shape[1]])
-            self.rngs[i].bit_generator.state = state["rngs"][i]
+        if physics.shape[1] == sizes[0]:
+            self.batch.state[:] = physics
+        else:
+            data = mujoco.MjData(self.model)
+            for i, row in enumerate(physics):
+                mujoco.mj_resetData(self.model, data)
+                mujoco.mj_setState(self.model, data, row, full)
+                mujoco.mj_getState(self.model, data, self.batch.state[i], _STATE)
+        for rng, saved in zip(self.rngs, state["rngs"]):
+            rng.bit_generator.state = saved
         self.episode_steps[:] = np.asarray(state["episode_steps"])
-
-    def _physics(self, indices: np.ndarray, datas: list | None = None) -> None:
-        datas = self.datas if datas is None else datas
-
-        def run(part: np.ndarray) -> None:
-            for i in part:
-                mujoco.mj_step(self.model, datas[i], nstep=self.problem.frame_skip)
-
-        if self._pool is None or len(indices) < 2:
-            run(indices)
-            return
-        # The calling thread steps the first part itself: one hand-off fewer per step.
-        first, *rest = [p for p in np.array_split(indices, self._threads) if len(p)]
-        futures = [self._pool.submit(run, part) for part in rest]
-        run(first)
-        for future in futures:
-            future.result()
-
-    def _threads_pay(self, rounds: int = 3, sample_s: float = 0.02) -> bool:
-        """
-        Tell whether stepping in threads beats one thread here, timing both on scratch copies.
-
-        Handing work to a thread and back costs tens to hundreds of microseconds (more on a
-        loaded VM), and the worker's bookkeeping takes the GIL from the policy and the
-        statistics between steps, a cost this timing does not see; so threads must be 10 %
-        faster to be chosen.  A few cheap copies (the warm-up's 4 Swimmers) then step in one
-        thread and many heavy ones (Humanoids) in several; which side a problem and batch
-        fall on depends on the machine.  The copies start from the model's initial state, so
-        the measurement touches no copy's trajectory; either choice gives the same results.
-        """
-        scratch = [mujoco.MjData(self.model) for _ in range(self.num_envs)]
-        indices = np.arange(self.num_envs)
-        threads, best = self._threads, {1: np.inf, self._threads: np.inf}
-        started = time.perf_counter()
-        self._threads = 1
-        self._physics(indices, scratch)
-        steps = int(np.clip(sample_s / (time.perf_counter() - started), 3, 50))
-        for _ in range(rounds):
-            for count in best:
-                self._threads = count
-                started = time.perf_counter()
-                for _ in range(steps):
-                    self._physics(indices, scratch)
-                best[count] = min(best[count], time.perf_counter() - started)
-        self._threads = threads
-        return best[threads] < 0.9 * best[1]
+        self.batch.forward()  # the derived fields of the restored states
+        if "progress" in state:
+            self.progress[:] = np.asarray(state["progress"])
+        else:  # (older checkpoints: the progress of the state itself, close but not exact)
+            self.progress[:] = self.problem.progress(self.model, self.batch)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
+        """Nothing to release: the batch's threads end with it."""
 
 
 class SequentialEnvs:

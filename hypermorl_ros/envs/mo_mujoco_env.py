@@ -18,7 +18,8 @@ import mujoco
 import numpy as np
 
 from hypermorl_ros.envs.robots import build_model
-from hypermorl_ros.envs.problems import PROBLEMS, Problem, begin_step, end_step, reset_state
+from hypermorl_ros.envs.problems import (PROBLEMS, Problem, begin_step, derive_observed, end_step,
+                                         reset_state)
 
 
 class MOMujocoEnv(gymnasium.Env):
@@ -61,9 +62,11 @@ class MOMujocoEnv(gymnasium.Env):
         action, before = begin_step(self.problem, self.model, self.data, action,
                                     self._ctrl_low, self._ctrl_high)
         mujoco.mj_step(self.model, self.data, nstep=self.problem.frame_skip)
+        if self.problem.observe_needs_forward:  # derived quantities of this state, not the last
+            derive_observed(self.model, self.data)
         obs, objectives, terminated = end_step(self.problem, self.model, self.data, before,
                                                action, self.dt)
-        return obs, objectives, terminated, False, {"obj": objectives}
+        return obs, objectives, bool(terminated), False, {"obj": objectives}
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -17,10 +17,12 @@ from dataclasses import dataclass
 from typing import Callable
 
 import mujoco
+import mujoco.batch
 import numpy as np
 
 Model = mujoco.MjModel
-Data = mujoco.MjData
+# One robot, or the copies of a batch: their fields carry one more (leading) axis.
+Data = mujoco.MjData | mujoco.batch.Batch
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,7 @@ class Problem:
     observe: Callable[[Model, Data], np.ndarray]
     progress: Callable[[Model, Data], np.ndarray]
     objectives: Callable[[Model, Data, np.ndarray, np.ndarray, float], np.ndarray]
-    terminated: Callable[[Model, Data], bool]
+    terminated: Callable[[Model, Data], np.ndarray]
     max_episode_steps: int = 500
     clip_action: bool = True
     reset_noise: float = 0.0
@@ -57,34 +59,58 @@ class Problem:
 
 
 def _qpos0(model: Model, data: Data) -> np.ndarray:
-    return np.array([data.qpos[0]])
+    return data.qpos[..., :1].copy()
 
 
-def _energy(action: np.ndarray) -> float:
-    """Σa² (``np.dot``: this runs every step, and small-array reductions are slow)."""
-    return float(np.dot(action, action))
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """
+    Return a·b over the last axis: one number for vectors, one per row for batches.
+
+    ``np.dot`` row by row, so a batch row gets the bits a single robot gets.  That is BLAS's
+    dot product, which the shipped models were trained and scored with; ``(a * b).sum(-1)``
+    rounds differently (no fused multiply-add) in a third of the cases.  The loop costs about
+    a microsecond a row, against hundreds for the row's physics.
+    """
+    if a.ndim == 1 and b.ndim == 1:
+        return np.dot(a, b)
+    a, b = np.broadcast_arrays(a, b)
+    return np.array([np.dot(x, y) for x, y in zip(a, b)])
+
+
+def _energy(action: np.ndarray) -> np.ndarray:
+    """Σa² over the last axis."""
+    return _dot(action, action)
+
+
+def _leading(data: Data) -> tuple[int, ...]:
+    """``()`` for one ``MjData``, ``(nsim,)`` for a :class:`mujoco.batch.Batch`."""
+    return data.qpos.shape[:-1]
 
 
 # ---------------------------------------------------------------------------------------------
 # Observations: written once, used by training, evaluation and the ROS controller.
+#
+# Every function here reads ``data`` through its fields only, indexed from the last axis, so
+# ``data`` is one ``MjData`` (the env, the controller) or a ``mujoco.batch.Batch`` whose fields
+# carry one row per copy (the batched simulator): the same code, the same bits, row by row.
 
 
 def observe_swimmer(model: Model, data: Data) -> np.ndarray:
-    return np.concatenate([data.qpos[2:], data.qvel])
+    return np.concatenate([data.qpos[..., 2:], data.qvel], axis=-1)
 
 
 def observe_half_cheetah(model: Model, data: Data) -> np.ndarray:
-    return np.concatenate([data.qpos[1:], data.qvel])
+    return np.concatenate([data.qpos[..., 1:], data.qvel], axis=-1)
 
 
 def observe_planar_legged(model: Model, data: Data) -> np.ndarray:
     """Hopper and Walker2d: everything but the x position, velocities clipped to +-10."""
-    return np.concatenate([data.qpos[1:], np.clip(data.qvel, -10.0, 10.0)])
+    return np.concatenate([data.qpos[..., 1:], np.clip(data.qvel, -10.0, 10.0)], axis=-1)
 
 
 def observe_ant(model: Model, data: Data) -> np.ndarray:
     """Ant without contact forces (gym's Ant-v2 adds 84 clipped ``cfrc_ext`` entries)."""
-    return np.concatenate([data.qpos[2:], data.qvel])
+    return np.concatenate([data.qpos[..., 2:], data.qvel], axis=-1)
 
 
 def observe_humanoid(model: Model, data: Data) -> np.ndarray:
@@ -94,16 +120,23 @@ def observe_humanoid(model: Model, data: Data) -> np.ndarray:
     Under MuJoCo 2 / mujoco-py ``cfrc_ext`` was never computed, so the original benchmark (and
     the statistics of its pretrained models) always saw zeros there (gym issue #1541).
     """
+    lead = _leading(data)
     return np.concatenate(
         [
-            data.qpos[2:],
+            data.qpos[..., 2:],
             data.qvel,
-            data.cinert.ravel(),
-            data.cvel.ravel(),
+            data.cinert.reshape(*lead, -1),
+            data.cvel.reshape(*lead, -1),
             data.qfrc_actuator,
-            np.zeros(model.nbody * 6),
-        ]
+            np.zeros((*lead, model.nbody * 6)),
+        ],
+        axis=-1,
     )
+
+
+# The derived fields (outputs of the forward stages) the problems read; the batched simulator
+# has MuJoCo copy these out after every call.
+DERIVED_FIELDS = ("xpos", "xipos", "cinert", "cvel", "qfrc_actuator")
 
 
 def derive_observed(model: Model, data: Data) -> None:
@@ -128,14 +161,20 @@ def derive_observed(model: Model, data: Data) -> None:
 # One control step, around the physics: what the env and the batched simulator both run.
 
 
-def reset_state(problem: Problem, model: Model, data: Data,
+def add_reset_noise(problem: Problem, model: Model, qpos: np.ndarray, qvel: np.ndarray,
+                    rng: np.random.Generator) -> None:
+    """Perturb a reset state in place (Humanoid only: the others reset deterministically)."""
+    noise = problem.reset_noise
+    if noise > 0.0:
+        qpos[:] += rng.uniform(-noise, noise, model.nq)
+        qvel[:] = rng.uniform(-noise, noise, model.nv)
+
+
+def reset_state(problem: Problem, model: Model, data: mujoco.MjData,
                 rng: np.random.Generator) -> np.ndarray:
     """Start an episode in ``data`` (noise from ``rng``, Humanoid only); return its observation."""
     mujoco.mj_resetData(model, data)
-    noise = problem.reset_noise
-    if noise > 0.0:
-        data.qpos[:] += rng.uniform(-noise, noise, model.nq)
-        data.qvel[:] = rng.uniform(-noise, noise, model.nv)
+    add_reset_noise(problem, model, data.qpos, data.qvel, rng)
     mujoco.mj_forward(model, data)
     return problem.observe(model, data)
 
@@ -163,13 +202,15 @@ def begin_step(problem: Problem, model: Model, data: Data, action: np.ndarray,
 
 
 def end_step(problem: Problem, model: Model, data: Data, before: np.ndarray,
-             action: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Return (observation, objective vector, terminated) once the physics has stepped."""
-    if problem.observe_needs_forward:  # derived quantities of this state, not the last
-        derive_observed(model, data)
-    objectives = problem.objectives(model, data, before, action, dt)
-    return (problem.observe(model, data), objectives,
-            bool(problem.terminated(model, data)))
+             action: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return (observation, objective vector, terminated) once the physics has stepped.
+
+    Where the problem observes derived quantities, ``data`` must hold them for the new state
+    (``derive_observed``, or the batch's forward stage).
+    """
+    return (problem.observe(model, data), problem.objectives(model, data, before, action, dt),
+            problem.terminated(model, data))
 
 
 # The discount of the benchmark's returns (paper Table 2): PPO's γ, and the γ of the
@@ -182,88 +223,89 @@ DISCOUNT = 0.995
 
 
 def objectives_swimmer(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
-    speed = (data.qpos[0] - before[0]) / dt
-    return np.array([speed, 0.3 - 0.15 * _energy(a)])
+    speed = (data.qpos[..., 0] - before[..., 0]) / dt
+    return np.stack([speed, 0.3 - 0.15 * _energy(a)], axis=-1)
 
 
 def objectives_half_cheetah(model: Model, data: Data, before: np.ndarray, a: np.ndarray,
                             dt: float):
-    speed = (data.qpos[0] - before[0]) / dt
-    return np.array([min(4.0, speed) + 1.0, 4.0 - _energy(a) + 1.0])
+    speed = (data.qpos[..., 0] - before[..., 0]) / dt
+    return np.stack([np.minimum(4.0, speed) + 1.0, 4.0 - _energy(a) + 1.0], axis=-1)
 
 
 def objectives_walker2d(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
-    speed = (data.qpos[0] - before[0]) / dt
-    return np.array([speed + 1.0, 4.0 - _energy(a) + 1.0])
+    speed = (data.qpos[..., 0] - before[..., 0]) / dt
+    return np.stack([speed + 1.0, 4.0 - _energy(a) + 1.0], axis=-1)
 
 
 def _torso_xy(model: Model, data: Data) -> np.ndarray:
-    return data.xpos[model.body("torso").id, :2].copy()
+    return data.xpos[..., model.body("torso").id, :2].copy()
 
 
 def objectives_ant(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
     velocity = (_torso_xy(model, data) - before) / dt
     common = 1.0 - 0.5 * _energy(a)
-    return velocity + common
+    return velocity + np.expand_dims(common, -1)
 
 
 def objectives_hopper_v2(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
-    speed = (data.qpos[0] - before[0]) / dt
+    speed = (data.qpos[..., 0] - before[..., 0]) / dt
     other = 1.0 - 2e-4 * _energy(a)
-    height = data.qpos[1] - model.qpos0[1]
-    return np.array([1.5 * speed + other, 12.0 * height + other])
+    height = data.qpos[..., 1] - model.qpos0[1]
+    return np.stack([1.5 * speed + other, 12.0 * height + other], axis=-1)
 
 
 def objectives_hopper_v3(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
-    speed = (data.qpos[0] - before[0]) / dt
-    height = data.qpos[1] - model.qpos0[1]
-    return np.array([1.5 * speed + 1.0, 12.0 * height + 1.0, 4.0 - _energy(a) + 1.0])
+    speed = (data.qpos[..., 0] - before[..., 0]) / dt
+    height = data.qpos[..., 1] - model.qpos0[1]
+    return np.stack([1.5 * speed + 1.0, 12.0 * height + 1.0, 4.0 - _energy(a) + 1.0], axis=-1)
 
 
 def _mass_center_x(model: Model, data: Data) -> np.ndarray:
     mass = model.body_mass
-    return np.array([np.dot(mass, data.xipos[:, 0]) / mass.sum()])
+    return np.expand_dims(_dot(data.xipos[..., 0], mass) / mass.sum(), -1)
 
 
 def objectives_humanoid(model: Model, data: Data, before: np.ndarray, a: np.ndarray, dt: float):
     """Energy on ``data.ctrl``, the unclipped action: MuJoCo clamps the force, not the control."""
-    speed = (_mass_center_x(model, data)[0] - before[0]) / dt
-    return np.array([1.25 * speed + 3.0, 3.0 - 4.0 * _energy(data.ctrl) + 3.0])
+    speed = (_mass_center_x(model, data)[..., 0] - before[..., 0]) / dt
+    return np.stack([1.25 * speed + 3.0, 3.0 - 4.0 * _energy(data.ctrl) + 3.0], axis=-1)
 
 
 # ---------------------------------------------------------------------------------------------
-# Terminations.
+# Terminations: a bool, or one per copy.  Written as `~(x < bound)` throughout so that a NaN
+# state terminates.
 
 
-def _never(model: Model, data: Data) -> bool:
-    return False
+def _never(model: Model, data: Data) -> np.ndarray:
+    return np.zeros(_leading(data), dtype=bool)
 
 
-# Written as `not (x < bound)` throughout so that a NaN state terminates.
 _MAX_PITCH = float(np.deg2rad(50))
 _MAX_HOPPER_ANGLE = float(np.deg2rad(90))
 
 
-def terminated_half_cheetah(model: Model, data: Data) -> bool:
-    return not abs(data.qpos[2]) < _MAX_PITCH
+def terminated_half_cheetah(model: Model, data: Data) -> np.ndarray:
+    return ~(np.abs(data.qpos[..., 2]) < _MAX_PITCH)
 
 
-def terminated_walker2d(model: Model, data: Data) -> bool:
-    height, angle = data.qpos[1], data.qpos[2]
-    return not (0.8 < height < 2.0 and -1.0 < angle < 1.0)
+def terminated_walker2d(model: Model, data: Data) -> np.ndarray:
+    height, angle = data.qpos[..., 1], data.qpos[..., 2]
+    return ~((0.8 < height) & (height < 2.0) & (-1.0 < angle) & (angle < 1.0))
 
 
-def terminated_ant(model: Model, data: Data) -> bool:
-    return not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
+def terminated_ant(model: Model, data: Data) -> np.ndarray:
+    return ~(np.isfinite(data.qpos).all(-1) & np.isfinite(data.qvel).all(-1))
 
 
-def terminated_hopper(model: Model, data: Data) -> bool:
-    upright = np.abs(data.qpos[2:6]).max() < _MAX_HOPPER_ANGLE
-    return not (data.qpos[1] > 0.4 and upright)
+def terminated_hopper(model: Model, data: Data) -> np.ndarray:
+    upright = np.abs(data.qpos[..., 2:6]).max(-1) < _MAX_HOPPER_ANGLE
+    return ~((data.qpos[..., 1] > 0.4) & upright)
 
 
-def terminated_humanoid(model: Model, data: Data) -> bool:
-    return not 1.0 <= data.qpos[2] <= 2.0
+def terminated_humanoid(model: Model, data: Data) -> np.ndarray:
+    height = data.qpos[..., 2]
+    return ~((1.0 <= height) & (height <= 2.0))
 
 
 _SPEED_ENERGY = ("speed", "energy efficiency")

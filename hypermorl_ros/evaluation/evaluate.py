@@ -23,7 +23,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
@@ -47,16 +47,21 @@ class RolloutResult:
 
 def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
                           obs_mean: np.ndarray, obs_var: np.ndarray, seed: int = 0,
-                          gamma: float = 1.0) -> RolloutResult:
+                          gamma: float = 1.0, simulator: Callable | None = None
+                          ) -> RolloutResult:
     """
     One deterministic episode per θ, all in lockstep in this process.
 
     ``obs_mean``/``obs_var`` are one set of statistics ``(S,)`` or one per θ ``(P, S)`` (an
     archive of separately trained policies); ``gamma`` < 1 discounts the returns.
+    ``simulator(env_id, count)`` builds the envs (default: :func:`make_simulator` on one
+    thread, since the evaluation's worker processes already use every core).
     """
     count = len(thetas)
-    # One thread: the evaluation's worker processes already use every core.
-    sim = make_simulator(env_id, count, num_threads=1)
+    if simulator is None:
+        sim = make_simulator(env_id, count, num_threads=1)
+    else:
+        sim = simulator(env_id, count)
     obs = np.stack([sim.reset(i, seed=seed) for i in range(count)])
     mean = np.broadcast_to(np.asarray(obs_mean, dtype=np.float64), obs.shape)
     var = np.broadcast_to(np.asarray(obs_var, dtype=np.float64), obs.shape)

@@ -276,16 +276,17 @@ class ShardedSimulator:
 
     def get_state(self) -> dict:
         states = self.ray.get([shard.get_state.remote() for shard in self.shards])
-        return {"physics": np.concatenate([s["physics"] for s in states]),
-                "episode_steps": np.concatenate([s["episode_steps"] for s in states]),
-                "rngs": [rng for s in states for rng in s["rngs"]]}
+        merged = {key: np.concatenate([s[key] for s in states]) for key in states[0]
+                  if key != "rngs"}
+        return {**merged, "rngs": [rng for s in states for rng in s["rngs"]]}
 
     def set_state(self, state: dict) -> None:
-        self.ray.get([shard.set_state.remote({
-            "physics": np.asarray(state["physics"])[start:end],
-            "episode_steps": np.asarray(state["episode_steps"])[start:end],
-            "rngs": list(state["rngs"][start:end])})
-            for shard, (start, end) in zip(self.shards, self.bounds)])
+        def part(key: str, start: int, end: int):
+            return list(state[key][start:end]) if key == "rngs" else \
+                np.asarray(state[key])[start:end]
+
+        self.ray.get([shard.set_state.remote({key: part(key, start, end) for key in state})
+                      for shard, (start, end) in zip(self.shards, self.bounds)])
 
     def close(self) -> None:
         for shard in self.shards:

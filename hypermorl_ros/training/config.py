@@ -33,6 +33,16 @@ SPEED_ONLY = frozenset({"num_workers"})
 
 UPDATE_DTYPES = ("float64", "float32")
 
+# The ways Pareto-set learning can keep its normalization statistics.
+PSL_STATISTICS = {
+    "shared": "one set for all K x E envs, updated with their raw observations every step",
+    "per-slot": "each slot normalizes with its own copy, updated every step, and the shared "
+                "set takes in every slot's raw observations after the iteration (the "
+                "reference's collectors)",
+    "per-slot-normalized": "per-slot, but the shared set takes in the normalized "
+                           "observations (the reference's code exactly, bug included)",
+}
+
 
 def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     """
@@ -64,8 +74,8 @@ class TrainConfig:
     num_steps: int = 2048
     """steps each env collects per iteration: 8,192 samples per preference (Humanoid 16,384)"""
     num_workers: int = 0
-    """physics threads of the batched simulator (0: one per core where measured faster than
-    one); changes speed, not results"""
+    """physics threads of the batched simulator (0: one per core); changes speed, not
+    results"""
 
     # PPO, as the reference's multi-objective PPO (MOPG) runs it.
     gamma: float = DISCOUNT
@@ -111,6 +121,12 @@ class TrainConfig:
     # Normalization (observations are always clipped to ±10: the model format relies on it).
     reward_clip: float = 10.0
     """scaled rewards are clipped to ± this"""
+    psl_statistics: str = "shared"
+    """how Pareto-set learning keeps the observation and reward statistics, one of
+    PSL_STATISTICS (the warm-up always updates its one set every step)"""
+    shared_noise: bool = False
+    """give the K slots of a PSL iteration one exploration-noise stream, as the reference's
+    collectors (all seeded alike) have"""
 
     # Bookkeeping.
     eval_interval: int = 10
@@ -142,6 +158,9 @@ class TrainConfig:
         if self.update_dtype not in UPDATE_DTYPES:
             raise ConfigError(f"update_dtype must be one of {', '.join(UPDATE_DTYPES)}, "
                               f"not {self.update_dtype!r}")
+        if self.psl_statistics not in PSL_STATISTICS:
+            raise ConfigError(f"psl_statistics must be one of {', '.join(PSL_STATISTICS)}, "
+                              f"not {self.psl_statistics!r}")
         if not 0.0 <= self.warmup_fraction < 1.0:
             raise ConfigError(f"warmup_fraction must be in [0, 1), not {self.warmup_fraction}")
         _, psl = self.iterations(obj_dim)

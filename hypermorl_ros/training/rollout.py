@@ -7,10 +7,16 @@ of the raw observations and the per-objective reward scaling by the standard dev
 discounted return (as the reference implementation does).  Each control step is one batched
 policy forward for all slots.
 The envs keep running across iterations, as the reference's collectors do.
+
+By default the shared statistics take in every step of every slot as it happens.  The
+reference's collectors instead normalize with per-slot copies during an iteration and fold
+their data into the shared set after it, and feed it normalized observations (paper code,
+``vec_normalize.py``); ``statistics`` selects either (``TrainConfig.psl_statistics``).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass
@@ -57,6 +63,34 @@ def compute_returns(rollout: Rollout, gamma: float, gae_lambda: float) -> torch.
     return returns
 
 
+class SlotStatistics:
+    """
+    Running statistics kept per slot for one iteration: copies of a shared set.
+
+    The reference's PSL collectors each normalize with a copy of the shared statistics that
+    they update as they go; after the iteration the shared set takes in what every slot saw
+    (:meth:`fold_into`).  Rows are ``(K * E, ...)``, slot-major, as the collector's.
+    """
+
+    def __init__(self, shared: RunningMeanStd, num_slots: int, envs_per_slot: int):
+        self.slots = [copy.deepcopy(shared) for _ in range(num_slots)]
+        self.envs_per_slot = envs_per_slot
+        self.seen: list[np.ndarray] = []  # what the shared set takes in, step by step
+
+    def update(self, rows: np.ndarray) -> None:
+        for rms, part in zip(self.slots, np.split(rows, len(self.slots))):
+            rms.update(part)
+        self.seen.append(rows)
+
+    def per_row(self, name: str) -> np.ndarray:
+        """Each row's slot's ``mean`` or ``var``, ``(K * E, ...)``."""
+        return np.repeat(np.stack([getattr(rms, name) for rms in self.slots]),
+                         self.envs_per_slot, axis=0)
+
+    def fold_into(self, shared: RunningMeanStd) -> None:
+        shared.update(np.concatenate(self.seen))
+
+
 class RewardScaler:
     """Divides each objective's reward by the std of its discounted return (no mean shift)."""
 
@@ -64,12 +98,18 @@ class RewardScaler:
         self.rms = RunningMeanStd((obj_dim,))
         self.discounted = np.zeros((num_envs, obj_dim))
         self.gamma, self.clip = gamma, clip
+        self.slots: SlotStatistics | None = None  # per-slot copies, within an iteration
 
     def __call__(self, rewards: np.ndarray, done: np.ndarray) -> np.ndarray:
         """Scaled rewards ``(N, m)``; the discounted return restarts where ``done``."""
         self.discounted = self.discounted * self.gamma + rewards
-        self.rms.update(self.discounted)
-        scaled = np.clip(rewards / np.sqrt(self.rms.var + EPSILON), -self.clip, self.clip)
+        if self.slots is None:
+            self.rms.update(self.discounted)
+            var = self.rms.var
+        else:
+            self.slots.update(self.discounted.copy())  # (zeroed below where done)
+            var = self.slots.per_row("var")
+        scaled = np.clip(rewards / np.sqrt(var + EPSILON), -self.clip, self.clip)
         self.discounted[done] = 0.0
         return scaled
 
@@ -79,19 +119,51 @@ class RolloutCollector:
 
     def __init__(self, env_id: str, layout: PolicyLayout, num_slots: int, envs_per_slot: int,
                  num_steps: int, gamma: float, reward_clip: float, seed: int,
-                 num_workers: int = 0, simulator_factory: SimulatorFactory | None = None):
+                 num_workers: int = 0, simulator_factory: SimulatorFactory | None = None,
+                 statistics: str = "shared", shared_noise: bool = False):
         self.layout, self.num_steps = layout, num_steps
         self.num_slots, self.envs_per_slot = num_slots, envs_per_slot
         self.num_envs = num_slots * envs_per_slot
+        # How the statistics are kept (``TrainConfig.psl_statistics``) and whether the slots
+        # share one noise stream (``TrainConfig.shared_noise``).
+        self.statistics, self.shared_noise = statistics, shared_noise
         self.envs = ParallelEnvs(env_id, self.num_envs, seed, num_workers, simulator_factory)
         self.obs_rms = RunningMeanStd((layout.obs_dim,))
         self.rewards = RewardScaler(self.num_envs, layout.obj_dim, gamma, reward_clip)
+        self._obs_slots: SlotStatistics | None = None
         self._raw_obs = self.envs.reset()  # also waits until every worker is up
 
-    def _observe(self, raw: np.ndarray) -> np.ndarray:
-        """Fold raw observations into the running statistics, then normalize them."""
-        self.obs_rms.update(raw)
-        return normalize_observation(raw, self.obs_rms.mean, self.obs_rms.var)
+    def _observe(self, raw: np.ndarray, first: bool = False) -> np.ndarray:
+        """
+        Fold raw observations into the running statistics, then normalize them.
+
+        ``first``: the iteration's first observations, which the last step of the previous
+        iteration saw.  Shared statistics take them in again (as they always have); per-slot
+        ones only normalize them, with the shared set the slots start from.
+        """
+        slots = self._obs_slots
+        if slots is None:
+            self.obs_rms.update(raw)
+            return normalize_observation(raw, self.obs_rms.mean, self.obs_rms.var)
+        if first:
+            return normalize_observation(raw, self.obs_rms.mean, self.obs_rms.var)
+        slots.update(raw)
+        normalized = normalize_observation(raw, slots.per_row("mean"), slots.per_row("var"))
+        if self.statistics == "per-slot-normalized":  # the reference's bug: normalized in
+            slots.seen[-1] = normalized
+        return normalized
+
+    def _begin_statistics(self) -> None:
+        if self.statistics != "shared":
+            K, E = self.num_slots, self.envs_per_slot
+            self._obs_slots = SlotStatistics(self.obs_rms, K, E)
+            self.rewards.slots = SlotStatistics(self.rewards.rms, K, E)
+
+    def _end_statistics(self) -> None:
+        if self._obs_slots is not None:
+            self._obs_slots.fold_into(self.obs_rms)
+            self.rewards.slots.fold_into(self.rewards.rms)
+            self._obs_slots = self.rewards.slots = None
 
     @torch.no_grad()
     def collect(self, thetas: torch.Tensor, generator: torch.Generator) -> Rollout:
@@ -110,13 +182,16 @@ class RolloutCollector:
         masks = np.ones((T + 1, K, E))
         bad_masks = np.ones((T + 1, K, E))
         # All exploration noise at once: one call instead of one per step.
-        noise = torch.randn(T, K, E, A, generator=generator, dtype=torch.float64)
+        slots = 1 if self.shared_noise else K
+        noise = torch.randn(T, slots, E, A, generator=generator,
+                            dtype=torch.float64).expand(T, K, E, A)
         exploration = (std * noise).numpy()
         raw_sums = np.zeros((K, m))
 
         obs_t = torch.from_numpy(obs_buf)
         actor = mlp_layers(self.layout, params, "actor")
-        obs_buf[0] = self._observe(self._raw_obs).reshape(K, E, S)
+        self._begin_statistics()
+        obs_buf[0] = self._observe(self._raw_obs, first=True).reshape(K, E, S)
         step_s = policy_s = 0.0
         for t in range(T):
             started = time.perf_counter()
@@ -133,6 +208,7 @@ class RolloutCollector:
             raw_sums += result.rewards.reshape(K, E, m).sum(axis=1)
             self._raw_obs = result.obs
             obs_buf[t + 1] = self._observe(result.obs).reshape(K, E, S)
+        self._end_statistics()
 
         # Values do not influence the actions, so they are computed once for the whole rollout
         # (including the bootstrap row), in one batched forward per preference.
@@ -156,8 +232,8 @@ class RolloutCollector:
         if envs is None:
             return None
         # Arrays as tensors: what a weights-only torch.load reads back.
-        envs = {**envs, "physics": torch.as_tensor(envs["physics"]),
-                "episode_steps": torch.as_tensor(envs["episode_steps"])}
+        envs = {key: torch.as_tensor(value) if isinstance(value, np.ndarray) else value
+                for key, value in envs.items()}
         return {"num_slots": self.num_slots, "envs": envs,
                 "raw_obs": torch.as_tensor(self._raw_obs),
                 "discounted": torch.as_tensor(self.rewards.discounted)}

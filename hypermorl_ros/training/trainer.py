@@ -267,10 +267,13 @@ class Trainer:
             if self._collector is not None:
                 self._collector.close()
             config = self.config
+            psl = self.stage == "psl"  # (the warm-up keeps the reference's one set)
             self._collector = RolloutCollector(
                 config.env_id, self.layout, num_slots, config.num_envs, config.num_steps,
                 config.gamma, config.reward_clip, config.seed, config.num_workers,
-                self.simulator_factory)
+                self.simulator_factory,
+                statistics=config.psl_statistics if psl else "shared",
+                shared_noise=psl and config.shared_noise)
             # The shared statistics carry over between stages and across a resume.
             self._collector.obs_rms = self.obs_rms
             self._collector.rewards.rms = self.obj_rms
