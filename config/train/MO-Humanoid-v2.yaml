@@ -11,3 +11,4 @@ psl_lr: 5.0e-5
 gamma: 0.995
 gae_lambda: 0.95
 seed: 470241  # the first seed of the reference runs
+update_dtype: float32  # the PPO update only (README: the precision A/B); rollouts, statistics and the model stay float64

@@ -114,7 +114,9 @@ class TrainConfig:
     """widths of the actor's and the critic's hidden tanh layers"""
     update_dtype: str = "float64"
     """precision of the PPO update: the θ network, its Adam state and the minibatches
-    (``float64`` or ``float32``); rollouts, statistics and the model file stay float64"""
+    (``float64`` or ``float32``); rollouts, statistics and the model file stay float64.  The
+    per-problem configs choose float32 (measured: the same HV, a faster update); float64 here
+    is what a config written before the option existed trained with"""
     reset_logstd: bool = True
     """Bias-HyperInit resets the warm-up policy's log-std to 0 before PSL, as the reference"""
 
