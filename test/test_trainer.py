@@ -142,9 +142,20 @@ def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
     assert len(json.loads(results.read_text())["objectives"]) == 5
 
 
-def test_float32_update_trains_resumes_exactly_and_saves_float64(tmp_path: Path) -> None:
-    """update_dtype=float32: a run stopped in PSL and resumed ends as the uninterrupted one."""
-    config = TrainConfig(**{**SMALL, "update_dtype": "float32"})
+# The per-problem configs' float32 update, and with it every option that carries state or
+# changes how a PSL iteration runs (the Hopper study's and the scalarization comparison's).
+OPTION_RUNS = {
+    "float32": {"update_dtype": "float32"},
+    "reference-statistics-tchebycheff": {
+        "update_dtype": "float32", "psl_statistics": "per-slot-normalized",
+        "shared_noise": True, "scalarization": "tchebycheff"},
+}
+
+
+@pytest.mark.parametrize("name", sorted(OPTION_RUNS))
+def test_option_runs_resume_exactly_and_save_float64(tmp_path: Path, name: str) -> None:
+    """A run stopped in PSL and resumed ends as the uninterrupted one, bit for bit."""
+    config = TrainConfig(**{**SMALL, **OPTION_RUNS[name]})
     whole = Trainer(config, tmp_path / "whole").run()
     assert whole.training_config["update_dtype"] == "float32"
     assert all(v.dtype == torch.float64 for v in whole.hypernet.state_dict().values())

@@ -17,6 +17,7 @@ from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.training.rollout import (Rollout, RolloutCollector, RewardScaler,
                                             compute_returns)
 from hypermorl_ros.training.sampler import sample_preferences
+from hypermorl_ros.training.scalarization import TchebycheffWeights
 
 
 def test_sampler_statistics_two_objectives() -> None:
@@ -145,6 +146,39 @@ def test_shared_noise_gives_every_slot_the_same_exploration(shared: bool) -> Non
     assert torch.equal(rollout.log_probs[:, 0], rollout.log_probs[:, 1]) == shared
 
 
+def test_tchebycheff_weights_reach_a_concave_front_where_linear_weights_cannot() -> None:
+    """
+    Gradient ascent on the front J(t) = (t², (1 − t)²), which bends towards the origin.
+
+    ω·J is convex in t, so linear scalarization drives every preference to an end of the
+    front; the Tchebycheff weights hold each one inside it, in the preferences' order.
+    """
+    prefs = np.array([[0.4, 0.6], [0.5, 0.5], [0.6, 0.4]])
+
+    def front(t: np.ndarray) -> np.ndarray:
+        return np.stack([t ** 2, (1 - t) ** 2], -1)
+
+    def slope(t: np.ndarray) -> np.ndarray:
+        return np.stack([2 * t, -2 * (1 - t)], -1)
+
+    ends = {}
+    for name in ("linear", "tchebycheff"):
+        t, tchebycheff = np.array([0.45, 0.45, 0.55]), TchebycheffWeights(2, 0.1)
+        for _ in range(3000):
+            weights = prefs if name == "linear" else tchebycheff(prefs, front(t))
+            np.testing.assert_allclose(weights.sum(1), 1.0)
+            t = np.clip(t + 0.01 * (weights * slope(t)).sum(-1), 0.0, 1.0)
+        ends[name] = t
+    np.testing.assert_array_equal(ends["linear"], [0.0, 0.0, 1.0])
+    t = ends["tchebycheff"]
+    assert 0.1 < t[0] < t[1] < t[2] < 0.9
+    # An end preference keeps its one objective, as ω does.
+    np.testing.assert_array_equal(tchebycheff(np.array([[1.0, 0.0]]), front(t[:1])), [[1, 0]])
+    restored = TchebycheffWeights(2, 0.1)
+    restored.load_state_dict(tchebycheff.state_dict())
+    np.testing.assert_array_equal(restored.best, tchebycheff.best)
+
+
 def test_hypernet_gradient_is_the_average_of_per_preference_gradients() -> None:
     """Backprop of mean_k L_k(θ(ω_k)) equals the reference's surrogate Σ_k g_k·θ(ω_k) / K."""
     torch.manual_seed(0)
@@ -248,6 +282,8 @@ def test_config_validation() -> None:
         from_dict({"total_steps": "lots"})
     with pytest.raises(ConfigError, match="update_dtype must be one of float64, float32"):
         TrainConfig(env_id="x", total_steps=10**7, update_dtype="half").validate(obj_dim=2)
+    with pytest.raises(ConfigError, match="scalarization must be one of linear, tchebycheff"):
+        TrainConfig(env_id="x", total_steps=10**7, scalarization="pd").validate(obj_dim=2)
     with pytest.raises(ConfigError, match="psl_statistics must be one of shared, per-slot"):
         TrainConfig(env_id="x", total_steps=10**7, psl_statistics="own").validate(obj_dim=2)
     # A checkpoint's config from before an option existed trained with its default.

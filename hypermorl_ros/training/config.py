@@ -22,6 +22,7 @@ import yaml
 
 from hypermorl_ros.core.preferences import grid_size
 from hypermorl_ros.envs.problems import DISCOUNT
+from hypermorl_ros.training.scalarization import SCALARIZATIONS
 
 
 class ConfigError(ValueError):
@@ -123,6 +124,12 @@ class TrainConfig:
     # Normalization (observations are always clipped to ±10: the model format relies on it).
     reward_clip: float = 10.0
     """scaled rewards are clipped to ± this"""
+    scalarization: str = "linear"
+    """how PSL weighs the objectives' advantages for preference ω: "linear" (ω, the paper) or
+    "tchebycheff" (the smooth Tchebycheff gradient's weights, which reach concave parts of the
+    front; ``hypermorl_ros/training/scalarization.py``)"""
+    tchebycheff_temperature: float = 0.1
+    """μ of the smooth Tchebycheff scalarization: smaller is closer to the plain max"""
     psl_statistics: str = "shared"
     """how Pareto-set learning keeps the observation and reward statistics, one of
     PSL_STATISTICS (the warm-up always updates its one set every step)"""
@@ -160,6 +167,12 @@ class TrainConfig:
         if self.update_dtype not in UPDATE_DTYPES:
             raise ConfigError(f"update_dtype must be one of {', '.join(UPDATE_DTYPES)}, "
                               f"not {self.update_dtype!r}")
+        if self.scalarization not in SCALARIZATIONS:
+            raise ConfigError(f"scalarization must be one of {', '.join(SCALARIZATIONS)}, "
+                              f"not {self.scalarization!r}")
+        if not self.tchebycheff_temperature > 0.0:
+            raise ConfigError(f"tchebycheff_temperature must be > 0, not "
+                              f"{self.tchebycheff_temperature}")
         if self.psl_statistics not in PSL_STATISTICS:
             raise ConfigError(f"psl_statistics must be one of {', '.join(PSL_STATISTICS)}, "
                               f"not {self.psl_statistics!r}")

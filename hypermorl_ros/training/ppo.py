@@ -50,18 +50,24 @@ class Batch:
                                              self.values, self.returns, self.advantages)))
 
 
-def scalarized_batch(rollout: Rollout, returns: torch.Tensor, preferences: torch.Tensor,
+def raw_scale(obj_var: torch.Tensor) -> torch.Tensor:
+    """Return the factor that turns scaled rewards, values and returns into raw units."""
+    return torch.sqrt(obj_var + EPSILON)
+
+
+def scalarized_batch(rollout: Rollout, returns: torch.Tensor, weights: torch.Tensor,
                      obj_var: torch.Tensor) -> Batch:
     """
-    Linear scalarization in raw reward units, normalized jointly over the K preferences.
+    Scalarize the advantages in raw reward units, normalized jointly over the K preferences.
 
-    Returns and values are in scaled units; multiplying by ``sqrt(obj_var + 1e-8)`` undoes the
-    reward scaling so that ω weighs the objectives as the user means them.
+    ``weights`` ``(K, m)`` are the preferences themselves (linear scalarization) or the
+    Tchebycheff gradient's weights (:mod:`hypermorl_ros.training.scalarization`).  Returns and
+    values are in scaled units; multiplying by ``sqrt(obj_var + 1e-8)`` undoes the reward
+    scaling so that the weights weigh the objectives as the user means them.
     """
     T, K, E = rollout.log_probs.shape
-    scale = torch.sqrt(obj_var + EPSILON)
-    vector_advantage = (returns - rollout.values[:-1]) * scale           # (T, K, E, m)
-    advantage = (vector_advantage * preferences[None, :, None, :]).sum(-1)
+    vector_advantage = (returns - rollout.values[:-1]) * raw_scale(obj_var)  # (T, K, E, m)
+    advantage = (vector_advantage * weights[None, :, None, :]).sum(-1)
     advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-5)
 
     def per_preference(x: torch.Tensor) -> torch.Tensor:

@@ -46,9 +46,10 @@ from hypermorl_ros.core.normalization import RunningMeanStd
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import ConfigError, TrainConfig, training_differences
 from hypermorl_ros.training.parallel_envs import SimulatorFactory
-from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, scalarized_batch
+from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, raw_scale, scalarized_batch
 from hypermorl_ros.training.rollout import RolloutCollector, compute_returns
 from hypermorl_ros.training.sampler import sample_preferences
+from hypermorl_ros.training.scalarization import TchebycheffWeights
 
 CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_FORMAT = "hypermorl_ros/checkpoint"
@@ -132,6 +133,8 @@ class Trainer:
         self.obs_rms = RunningMeanStd((self.env.obs_dim,))
         self.obj_rms = RunningMeanStd((self.env.obj_dim,))
         self._collector: RolloutCollector | None = None
+        self.tchebycheff = (TchebycheffWeights(self.env.obj_dim, config.tchebycheff_temperature)
+                            if config.scalarization == "tchebycheff" else None)
         self._pool = None
         self._tensorboard_writer: Any = None
         self._tensorboard_tried = False
@@ -194,8 +197,13 @@ class Trainer:
         rollout_s = time.perf_counter() - start
 
         returns = compute_returns(rollout, config.gamma, config.gae_lambda)
-        batch = scalarized_batch(rollout, returns, preferences,
-                                 torch.as_tensor(self.obj_rms.var)).to(self.dtype)
+        obj_var = torch.as_tensor(self.obj_rms.var)
+        weights = preferences
+        if self.stage == "psl" and self.tchebycheff is not None:
+            # Each slot's return estimate: its discounted returns over the rollout, raw units.
+            estimates = (returns * raw_scale(obj_var)).mean((0, 2))
+            weights = torch.as_tensor(self.tchebycheff(preferences.numpy(), estimates.numpy()))
+        batch = scalarized_batch(rollout, returns, weights, obj_var).to(self.dtype)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         torch.set_num_threads(_update_threads(config.num_workers))  # the physics idles now
@@ -397,6 +405,7 @@ class Trainer:
             # The envs mid-episode, so that a resumed run continues exactly as if never
             # stopped (None before the first rollout, or for envs that cannot save a state).
             "collector": self._collector.get_state() if self._collector else None,
+            "tchebycheff": self.tchebycheff.state_dict() if self.tchebycheff else None,
         }
 
     def _save_checkpoint(self) -> None:
@@ -439,6 +448,8 @@ class Trainer:
         self.obs_rms, self.obj_rms = _rms_from(state["obs_rms"]), _rms_from(state["obj_rms"])
         self.torch_rng.set_state(state["torch_rng"])
         self.np_rng.bit_generator.state = state["numpy_rng"]
+        if self.tchebycheff is not None:
+            self.tchebycheff.load_state_dict(state["tchebycheff"])
         collector = state.get("collector")  # (checkpoints from before exact resume: none)
         if collector is not None and self.stage != "done":
             self._rollout_collector(collector["num_slots"]).set_state(collector)
