@@ -15,9 +15,12 @@ import numpy as np
 import pytest
 
 from hypermorl_ros.shipped import shipped_model_path
+from hypermorl_ros.analysis.plots import demo_figure
 from hypermorl_ros.analysis.rendering import frame_plan, render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.demo import sweep_preferences
+
+from reference_data import reference_path
 
 BIN = Path(sys.executable).parent
 
@@ -59,6 +62,37 @@ def test_demo_with_ramp_stays_close_to_the_evaluation(tmp_path: Path) -> None:
     np.testing.assert_allclose(achieved[0], predicted[0], rtol=1e-6)  # no ramp into the first
     assert not np.allclose(achieved[1], predicted[1], rtol=1e-6)      # a 2 s ramp shows
     assert np.linalg.norm(achieved[1] - predicted[1]) < 0.2 * np.linalg.norm(predicted[1])
+
+
+def _three_objective_model(tmp_path: Path) -> Path:
+    """The shipped MO-Hopper-v3 model, else the authors' checkpoint imported (reference data)."""
+    shipped = shipped_model_path("MO-Hopper-v3")
+    if shipped is not None:
+        return shipped
+    from hypermorl_ros.evaluation.importer import import_reference
+
+    checkpoint = reference_path("upstream-checkpoints", "MO-Hopper-v3")
+    return import_reference(checkpoint).save(tmp_path / "model.pt")
+
+
+def test_demo_sweeps_three_objectives_over_the_simplex(tmp_path: Path) -> None:
+    """Six preferences over the triangle, each episode the evaluation's, a 3-D picture."""
+    model = _three_objective_model(tmp_path)
+    result = demo("--model", str(model), "--num-prefs", "6", "--ramp-time", "0", "--no-gif",
+                  "--out", str(tmp_path / "out"), timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads((tmp_path / "out" / "demo.json").read_text())
+    preferences = np.array(summary["preferences"])
+    assert preferences.shape == (6, 3)
+    assert {tuple(p) for p in np.eye(3)} <= {tuple(p) for p in preferences}
+    achieved, predicted = np.array(summary["achieved"]), np.array(summary["predicted"])
+    assert achieved.shape == (6, 3)
+    np.testing.assert_allclose(achieved, predicted, rtol=1e-6)
+    assert len(summary["objective_names"]) == 3
+    assert (tmp_path / "out" / "demo.png").stat().st_size > 10_000
+    picture = demo_figure(None, preferences, achieved, predicted, summary["objective_names"],
+                          "three objectives")
+    assert picture.axes[0].name == "3d"
 
 
 def test_demo_bad_input_is_one_line(tmp_path: Path) -> None:

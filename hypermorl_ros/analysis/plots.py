@@ -202,25 +202,32 @@ def ablation_figure(study: str, values: Sequence[float], means: np.ndarray, stds
 
 def demo_figure(front: dict | None, preferences: np.ndarray, achieved: np.ndarray,
                 predicted: np.ndarray, names: Iterable[str], title: str) -> Figure:
-    """Draw the points a ROS run achieved over the model's evaluated front (first two objs)."""
+    """Draw the points a ROS run achieved over the model's evaluated front (3-D for m = 3)."""
     names = list(names)
+    m = achieved.shape[1]
     colors = preference_colors(preferences)
     figure = Figure(figsize=(7, 5))
-    axes = figure.add_subplot()
+    axes = _objective_axes(figure, 111, m)
+    flat = {"depthshade": False} if m == 3 else {}
     if front is not None:
         objectives = np.asarray(front["objectives"])
-        axes.scatter(objectives[:, 0], objectives[:, 1], s=8, color="0.75",
-                     label=f"evaluated front ({len(objectives)} preferences)")
-    axes.scatter(predicted[:, 0], predicted[:, 1], s=90, facecolors="none", edgecolors=colors,
-                 linewidths=1.5, label="predicted by evaluation")
-    axes.scatter(achieved[:, 0], achieved[:, 1], s=60, marker="*", c=colors,
-                 edgecolors="black", linewidths=0.5, label="achieved in the ROS loop")
+        axes.scatter(*objectives[:, :m].T, s=8, color="0.75",
+                     label=f"evaluated front ({len(objectives)} preferences)", **flat)
+    axes.scatter(*predicted.T, s=90, facecolors="none", edgecolors=colors,
+                 linewidths=1.5, label="predicted by evaluation", **flat)
+    axes.scatter(*achieved.T, s=60, marker="*", c=colors,
+                 edgecolors="black", linewidths=0.5, label="achieved in the ROS loop", **flat)
     for preference, point in zip(preferences, achieved):
-        axes.annotate("ω=(" + ", ".join(f"{w:.2f}" for w in preference) + ")", point[:2],
-                      textcoords="offset points", xytext=(6, 4), fontsize=8)
+        text = "ω=(" + ", ".join(f"{w:.2f}" for w in preference) + ")"
+        if m == 3:
+            axes.text(*point, text, fontsize=7)
+        else:
+            axes.annotate(text, point, textcoords="offset points", xytext=(6, 4), fontsize=8)
     axes.set_xlabel(names[0])
     axes.set_ylabel(names[1])
+    if m == 3:
+        axes.set_zlabel(names[2])
     axes.set_title(title)
-    axes.legend(loc="lower left", fontsize=8)
+    axes.legend(loc="upper left" if m == 3 else "lower left", fontsize=8)
     axes.grid(alpha=0.3)
     return figure
