@@ -65,7 +65,7 @@ def test_demo_with_ramp_stays_close_to_the_evaluation(tmp_path: Path) -> None:
 
 
 def _three_objective_model(tmp_path: Path) -> Path:
-    """The shipped MO-Hopper-v3 model, else the authors' checkpoint imported (reference data)."""
+    """Return the shipped MO-Hopper-v3 model, else the authors' checkpoint imported."""
     shipped = shipped_model_path("MO-Hopper-v3")
     if shipped is not None:
         return shipped
