@@ -17,6 +17,7 @@ interface over gym envs stepped one after the other; :func:`make_simulator` pick
 from __future__ import annotations
 
 import os
+from types import SimpleNamespace
 
 import mujoco
 import mujoco.batch
@@ -44,8 +45,10 @@ class BatchedSimulator:
         self.model = build_model(problem.robot)
         threads = min(num_threads or len(os.sched_getaffinity(0)), num_envs)
         self.batch = mujoco.batch.Batch(self.model, num_envs, nthread=threads)
-        for name in DERIVED_FIELDS:  # copied out from the first call on (zeros before it)
-            self.batch.bind(name)
+        # The fields the problems read, bound once (derived ones are copied out from the first
+        # call on): making a state field's view costs ~3 µs, and a control step reads a dozen.
+        self.fields = SimpleNamespace(**{name: self.batch.bind(name)
+                                         for name in ("qpos", "qvel", "ctrl", *DERIVED_FIELDS)})
         self.dt = float(self.model.opt.timestep * problem.frame_skip)
         self.low, self.high = self.model.actuator_ctrlrange.T.copy()
         self.obs_dim = problem.observe(self.model, mujoco.MjData(self.model)).shape[0]
@@ -54,7 +57,7 @@ class BatchedSimulator:
         # Each copy's `progress` (the position its speed is the difference of), as the last
         # call left it.  Ant's and Humanoid's are derived fields from before the last substep,
         # which no state row holds, so the simulator keeps them to save them with the state.
-        self.progress = np.zeros((num_envs, len(problem.progress(self.model, self.batch)[0])))
+        self.progress = np.zeros((num_envs, len(problem.progress(self.model, self.fields)[0])))
         # Humanoid observes derived quantities of the new state: one mj_forward after each step.
         self._stage = (mujoco.mjtStage.mjSTAGE_ACC if problem.observe_needs_forward
                        else mujoco.mjtStage.mjSTAGE_NONE)
@@ -64,13 +67,13 @@ class BatchedSimulator:
         if seed is not None:
             self.rngs[index] = seeding.np_random(seed)[0]
         self.episode_steps[index] = 0
-        batch, ids = self.batch, [index]
-        batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        add_reset_noise(self.problem, self.model, batch.qpos[index], batch.qvel[index],
+        fields, ids = self.fields, [index]
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        add_reset_noise(self.problem, self.model, fields.qpos[index], fields.qvel[index],
                         self.rngs[index])
-        batch.forward(ids)
-        self.progress[index] = self.problem.progress(self.model, batch)[index]
-        return self.problem.observe(self.model, batch)[index]
+        self.batch.forward(ids)
+        self.progress[index] = self.problem.progress(self.model, fields)[index]
+        return self.problem.observe(self.model, fields)[index]
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -80,18 +83,18 @@ class BatchedSimulator:
         Returns (observations, objectives, terminated, truncated) for all copies; inactive
         rows are zero/False.  ``truncated`` is the time limit, as gymnasium's ``TimeLimit``.
         """
-        problem, batch = self.problem, self.batch
+        problem, fields = self.problem, self.fields
         ids = None if active is None else np.flatnonzero(active)
         applied = limit_action(problem, np.asarray(actions, dtype=np.float64), self.low,
                                self.high)
         if ids is None:
-            batch.ctrl[:] = applied
+            fields.ctrl[:] = applied
         else:
-            batch.ctrl[ids] = applied[ids]
-        batch.step(ids, nstep=problem.frame_skip, stage=self._stage)
-        obs, objectives, terminated = end_step(problem, self.model, batch, self.progress,
+            fields.ctrl[ids] = applied[ids]
+        self.batch.step(ids, nstep=problem.frame_skip, stage=self._stage)
+        obs, objectives, terminated = end_step(problem, self.model, fields, self.progress,
                                                applied, self.dt)
-        progress = problem.progress(self.model, batch)
+        progress = problem.progress(self.model, fields)
         if ids is None:
             self.progress[:] = progress
             self.episode_steps += 1
@@ -142,7 +145,7 @@ class BatchedSimulator:
         if "progress" in state:
             self.progress[:] = np.asarray(state["progress"])
         else:  # (older checkpoints: the progress of the state itself, close but not exact)
-            self.progress[:] = self.problem.progress(self.model, self.batch)
+            self.progress[:] = self.problem.progress(self.model, self.fields)
 
     def close(self) -> None:
         """Nothing to release: the batch's threads end with it."""

@@ -14,6 +14,7 @@ Hopper's frame skip 5, no contact forces in Ant's observation, HalfCheetah's pit
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Callable
 
 import mujoco
@@ -21,8 +22,9 @@ import mujoco.batch
 import numpy as np
 
 Model = mujoco.MjModel
-# One robot, or the copies of a batch: their fields carry one more (leading) axis.
-Data = mujoco.MjData | mujoco.batch.Batch
+# One robot, or the copies of a batch (a mujoco.batch.Batch, or its fields as the batched
+# simulator binds them): their fields carry one more (leading) axis.
+Data = mujoco.MjData | mujoco.batch.Batch | SimpleNamespace
 
 
 @dataclass(frozen=True)
