@@ -101,6 +101,27 @@ def test_results_table_groups_seeds_and_adds_the_paper(tmp_path: Path) -> None:
         load_results(tmp_path / "partial.json")
 
 
+def test_gap_table_reports_each_front_and_the_spread(tmp_path: Path) -> None:
+    """Each run's widest gap with its two ends, then mean ± std; bad input is one line."""
+    runs = []
+    fronts = ([[0, 100], [10, 95], [60, 20], [100, 0]], [[0, 100], [40, 90], [50, 80], [100, 0]])
+    for i, (hv, front) in enumerate(zip((10.0, 20.0), fronts)):
+        entry = {**fake_results("MO-HalfCheetah-v2", hv), "ref_point": [0.0, 0.0],
+                 "num_nondominated": 4, "objectives": front}
+        runs.append(tmp_path / f"seed={i}.json")
+        runs[-1].write_text(json.dumps(entry))
+    result = run("hypermorl-report", "gaps", *map(str, runs))
+    assert result.returncode == 0, result.stderr
+    rows = result.stdout.strip().splitlines()[2:]
+    # Run 0: (10, 95) -> (60, 20) is the widest, 90.1; run 1: (50, 80) -> (100, 0), 94.3.
+    assert rows[0].endswith("| 1.0000e+01 | 4 | 90 | (10, 95) | (60, 20) |")
+    assert rows[1].endswith("| 2.0000e+01 | 4 | 94 | (50, 80) | (100, 0) |")
+    assert rows[2] == "| mean ± std (2 runs) | 1.500e+01 ± 5.000e+00 | | 92 ± 2 | | |"
+    (tmp_path / "three.json").write_text(json.dumps(fake_results("MO-Hopper-v3", 1.0, m=3)))
+    result = run("hypermorl-report", "gaps", str(tmp_path / "three.json"))
+    assert result.returncode == 2 and "needs 2 objectives" in result.stderr
+
+
 def test_results_table_never_pools_a_model_twice_or_two_grids(tmp_path: Path) -> None:
     """
     Count one run per model, and keep grid sizes apart.

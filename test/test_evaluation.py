@@ -9,7 +9,8 @@ import torch
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.core.preferences import (covering_grid, evaluation_preferences, grid_size,
                                             preference_grid)
-from hypermorl_ros.evaluation.metrics import expected_utility, hypervolume, pareto_front, sparsity
+from hypermorl_ros.evaluation.metrics import (expected_utility, hypervolume, pareto_front,
+                                              sparsity, widest_gap)
 from hypermorl_ros.evaluation.evaluate import (PROTOCOLS, evaluate_model, evaluate_thetas,
                                                front_report, rollout_deterministic)
 from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
@@ -57,6 +58,20 @@ def test_sparsity_by_hand() -> None:
     # Sorted gaps: objective 1 (1, 2), objective 2 (2, 2): (1 + 4 + 4 + 4) / 2
     assert sparsity(points) == pytest.approx(6.5)
     assert sparsity(points[:1]) == 0.0
+
+
+def test_widest_gap_by_hand() -> None:
+    """The gap is between front neighbours: dominated points and points below ref don't count."""
+    points = np.array([[0.0, 10.0], [1.0, 9.0], [5.0, 6.0], [6.0, 0.0], [2.0, 2.0], [-1.0, 12.0]])
+    gap, low, high = widest_gap(points, ref=[-0.5, -0.5])
+    assert gap == pytest.approx(37 ** 0.5)
+    assert low.tolist() == [5.0, 6.0] and high.tolist() == [6.0, 0.0]
+    gap, low, high = widest_gap(points[:3])
+    assert gap == 5.0 and low.tolist() == [1.0, 9.0]
+    with pytest.raises(ValueError, match="needs 2 objectives"):
+        widest_gap(np.ones((3, 3)))
+    with pytest.raises(ValueError, match="has no gap"):
+        widest_gap(points[:1])
 
 
 def test_running_mean_std_matches_numpy() -> None:

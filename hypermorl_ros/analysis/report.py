@@ -1,6 +1,9 @@
 """
 Results tables: HV mean ± std per problem and method, next to the published numbers.
 
+Also each two-objective front's widest gap (:func:`gap_table`): how much of a concave stretch
+a scalarization leaves unreached.
+
 The published rows are the Hyper-MORL paper's (IJCAI 2024, Table 3): Hyper-MORL's
 own nine runs, and PG-MORL and PD-MORL as the paper reports them, all at the paper's env-step
 budget (``config/train/<problem>.yaml``).  They use the PGMORL protocol (undiscounted returns,
@@ -15,6 +18,8 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+
+from hypermorl_ros.evaluation.metrics import widest_gap
 
 from hypermorl_ros.core.preferences import default_num_prefs
 
@@ -150,3 +155,29 @@ def results_table(results: list[dict], paper_rows: bool = True) -> str:
                 lines.append(f"| {problem} | {method} (paper) | pgmorl | {_hv(mean, std, 9)} | "
                              f"9 | {budget} | {wall} |")
     return "\n".join(lines)
+
+
+def gap_table(results: list[dict]) -> str:
+    """
+    Markdown: each run's HV and its front's widest gap (two objectives), then mean ± std.
+
+    The gap is the distance between the two neighbouring front points that are farthest
+    apart, with their objective vectors, in the results' reference point.
+    """
+    header = ("| run | HV | non-dominated | widest gap | from | to |\n"
+              "|---|---|---|---|---|---|")
+    lines, hvs, gaps = [header], [], []
+    for entry in results:
+        gap, low, high = widest_gap(np.array(entry["objectives"]), entry.get("ref_point"))
+        hvs.append(entry["hv"])
+        gaps.append(gap)
+        lines.append(f"| {entry['source']} | {entry['hv']:.4e} | {entry['num_nondominated']} | "
+                     f"{gap:,.0f} | {_point(low)} | {_point(high)} |")
+    if len(results) > 1:
+        lines.append(f"| mean ± std ({len(results)} runs) | {_hv(np.mean(hvs), np.std(hvs), 2)} | "
+                     f"| {np.mean(gaps):,.0f} ± {np.std(gaps):,.0f} | | |")
+    return "\n".join(lines)
+
+
+def _point(objectives: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:,.0f}" for x in objectives) + ")"

@@ -1,6 +1,8 @@
 """
 The measures of a learned Pareto front (paper §4.3): hypervolume, sparsity, expected utility.
 
+Also the widest hole of a two-objective front, which shows where a scalarization falls short.
+
 All maximise; the hypervolume's reference point defaults to 0, as PGMORL and the paper use it.
 """
 
@@ -49,6 +51,26 @@ def sparsity(points: np.ndarray, ref: Iterable[float] | None = None) -> float:
         return 0.0
     gaps = np.diff(np.sort(front, axis=0), axis=0)
     return float(np.square(gaps).sum() / (len(front) - 1))
+
+
+def widest_gap(points: np.ndarray, ref: Iterable[float] | None = None
+               ) -> tuple[float, np.ndarray, np.ndarray]:
+    """
+    Return the largest distance between neighbouring points of a 2-objective front above ref.
+
+    Returns (distance, one end, the other end), the ends ordered by the first objective.  A
+    linear scalarization cannot reach a concave stretch of a front (paper §4.3): its points
+    pile up at the stretch's two ends, and this is the hole left between them.
+    """
+    front = _front_above(points, ref)
+    if front.shape[-1] != 2:
+        raise ValueError(f"a front's widest gap needs 2 objectives, not {front.shape[-1]}")
+    if len(front) < 2:
+        raise ValueError(f"a front of {len(front)} point(s) has no gap")
+    front = front[np.argsort(front[:, 0])]
+    distances = np.linalg.norm(np.diff(front, axis=0), axis=1)
+    i = int(np.argmax(distances))
+    return float(distances[i]), front[i], front[i + 1]
 
 
 def expected_utility(points: np.ndarray, weights: np.ndarray) -> float:
