@@ -122,6 +122,38 @@ def test_gap_table_reports_each_front_and_the_spread(tmp_path: Path) -> None:
     assert result.returncode == 2 and "needs 2 objectives" in result.stderr
 
 
+def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) -> None:
+    """A stop inside an iteration shows in the clock; the summary takes it out."""
+    (tmp_path / "run").mkdir()
+    with open(tmp_path / "run" / "log.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=["stage", "iteration", "env_steps",
+                                                    "wall_time_s", "rollout_s", "update_s",
+                                                    "steps_per_s", "hv"])
+        writer.writeheader()
+        clock, steps = 0.0, 0
+        # warm-up: 1 + 1 s each, one of them stopped for 100 s; PSL: 3 + 1 s each.
+        for stage, iteration, rollout, update, hv in (
+                ("warmup", 1, 1, 1, ""), ("warmup", 2, 101, 1, ""), ("warmup", 3, 1, 1, ""),
+                ("psl", 1, 3, 1, "5.0"), ("psl", 2, 3, 1, "7.0"), ("psl", 3, 3, 1, "6.0")):
+            clock, steps = clock + rollout + update, steps + 100
+            writer.writerow({"stage": stage, "iteration": iteration, "env_steps": steps,
+                             "wall_time_s": clock, "rollout_s": rollout, "update_s": update,
+                             "steps_per_s": 100 / (rollout + update), "hv": hv})
+    result = run("hypermorl-report", "summary", str(tmp_path / "run"))
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == "env steps            600 (3 warm-up + 3 PSL iterations)"
+    assert lines[1].startswith("last HV              6.00000e+00 at PSL iteration 3")
+    assert lines[2].startswith("peak HV              7.00000e+00 at PSL iteration 2")
+    assert lines[3] == "trainer clock        118 s (0.03 h)"
+    assert lines[4].startswith("slowdowns taken out  18 s (0.01 h): 1 iterations over 3x")
+    assert lines[5] == "median throughput    50 env steps/s in warm-up, 25 env steps/s in PSL"
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "log.csv").write_text("stage,iteration\n")
+    result = run("hypermorl-report", "summary", str(tmp_path / "empty"))
+    assert result.returncode == 2 and "no training iterations logged yet" in result.stderr
+
+
 def test_results_table_never_pools_a_model_twice_or_two_grids(tmp_path: Path) -> None:
     """
     Count one run per model, and keep grid sizes apart.

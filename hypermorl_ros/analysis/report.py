@@ -2,7 +2,8 @@
 Results tables: HV mean ± std per problem and method, next to the published numbers.
 
 Also each two-objective front's widest gap (:func:`gap_table`): how much of a concave stretch
-a scalarization leaves unreached.
+a scalarization leaves unreached; and a training run's summary from its ``log.csv``
+(:func:`run_summary`), with the time a shared machine cost taken out.
 
 The published rows are the Hyper-MORL paper's (IJCAI 2024, Table 3): Hyper-MORL's
 own nine runs, and PG-MORL and PD-MORL as the paper reports them, all at the paper's env-step
@@ -13,7 +14,9 @@ only rows of the same protocol are comparable.
 
 from __future__ import annotations
 
+import csv
 import json
+import statistics
 from collections import defaultdict
 from pathlib import Path
 
@@ -181,3 +184,58 @@ def gap_table(results: list[dict]) -> str:
 
 def _point(objectives: np.ndarray) -> str:
     return "(" + ", ".join(f"{x:,.0f}" for x in objectives) + ")"
+
+
+# An iteration over this many times its stage's median was slowed by something else (a stop,
+# other jobs on the cores); run_summary counts it at the median.
+SLOW_ITERATION_FACTOR = 3.0
+
+
+def run_summary(run: str | Path) -> str:
+    """
+    Summarize a training run from its ``log.csv``: steps, HV, clock, throughput.
+
+    The trainer's clock holds every pause and every slowdown from sharing the machine.  The
+    clock with slowdowns taken out sums the iterations' rollout and update seconds, counting
+    each iteration over ``SLOW_ITERATION_FACTOR`` x its stage's median at that median: what the
+    run would have taken alone, to the precision of one iteration's variation.
+    """
+    path = Path(run) / "log.csv" if Path(run).is_dir() else Path(run)
+    if not path.is_file():
+        raise FileNotFoundError(f"{run}: no log.csv (is it a hypermorl-train run folder?)")
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    timed = [row for row in rows if row.get("rollout_s")]
+    if not timed:
+        raise ValueError(f"{path}: no training iterations logged yet")
+    seconds: dict[str, list[float]] = defaultdict(list)
+    rates: dict[str, list[float]] = defaultdict(list)
+    for row in timed:
+        seconds[row["stage"]].append(float(row["rollout_s"]) + float(row["update_s"]))
+        rates[row["stage"]].append(float(row["steps_per_s"]))
+    alone, slow = 0.0, 0
+    for times in seconds.values():
+        median = statistics.median(times)
+        alone += sum(median if t > SLOW_ITERATION_FACTOR * median else t
+                     for t in times)
+        slow += sum(t > SLOW_ITERATION_FACTOR * median for t in times)
+    stage_names = {"warmup": "warm-up", "psl": "PSL"}
+    clock = float(rows[-1]["wall_time_s"])
+    lines = [f"env steps            {int(rows[-1]['env_steps']):,} ("
+             + " + ".join(f"{len(t)} {stage_names.get(s, s)}" for s, t in seconds.items())
+             + " iterations)"]
+    evaluated = [row for row in rows if row.get("hv")]
+    if evaluated:
+        last = evaluated[-1]
+        peak = max(evaluated, key=lambda row: float(row["hv"]))
+        for label, row in (("last HV", last), ("peak HV", peak)):
+            lines.append(f"{label:20} {float(row['hv']):.5e} at "
+                         f"{stage_names.get(row['stage'], row['stage'])} iteration "
+                         f"{row['iteration']} (the trainer's evaluation)")
+    lines += [f"trainer clock        {clock:,.0f} s ({clock / 3600:.2f} h)",
+              f"slowdowns taken out  {alone:,.0f} s ({alone / 3600:.2f} h): {slow} iterations "
+              f"over {SLOW_ITERATION_FACTOR:g}x their stage's median counted at it",
+              "median throughput    " + ", ".join(
+                  f"{statistics.median(r):,.0f} env steps/s in {stage_names.get(s, s)}"
+                  for s, r in rates.items())]
+    return "\n".join(lines)

@@ -3,6 +3,7 @@
 
     hypermorl-report table RESULTS... [--out table.md] [--no-paper]
     hypermorl-report gaps RESULTS...
+    hypermorl-report summary RUN
     hypermorl-report front RESULTS --out front.png [--svg]
     hypermorl-report tsne --model PATH --out tsne.png [--num-prefs 2000] [--runs 10]
     hypermorl-report curves [LABEL=]RUN... --out curves.png
@@ -11,7 +12,9 @@ RESULTS are ``hypermorl-evaluate`` (or ``bench/compare_pgmorl.py``) JSON files, 
 holding a ``results.json``.  ``table`` groups them by problem, method and protocol and prints
 HV mean ± std over the runs with the paper's published rows (PGMORL protocol) beside them.
 ``gaps`` gives each two-objective run's widest front gap (where a linear scalarization leaves
-a concave stretch unreached) and the runs' mean ± std.
+a concave stretch unreached) and the runs' mean ± std.  ``summary`` reads a training run's
+``log.csv``: steps, last and peak HV, the trainer's clock, and that clock with the slowdowns of
+a shared machine taken out.
 ``curves`` draws HV over env steps from each run's ``log.csv``; runs given the same LABEL are
 drawn as their mean ± std.
 """
@@ -36,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     table.add_argument("--no-paper", action="store_true", help="leave out the paper's rows")
     gaps = commands.add_parser("gaps", help="each two-objective front's widest gap")
     gaps.add_argument("results", nargs="+")
+    summary = commands.add_parser("summary", help="a training run's steps, HV and clock")
+    summary.add_argument("run")
     front = commands.add_parser("front", help="the Pareto front of one results JSON")
     front.add_argument("results")
     front.add_argument("--out", required=True)
@@ -57,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     from hypermorl_ros.analysis import plots
     from hypermorl_ros.analysis.report import (distinct_runs, gap_table, load_results,
-                                               results_table)
+                                               results_table, run_summary)
 
     try:
         if args.command == "table":
@@ -70,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
                 Path(args.out).write_text(table + "\n")
         elif args.command == "gaps":
             print(gap_table([load_results(path) for path in args.results]))
+        elif args.command == "summary":
+            print(run_summary(args.run))
         elif args.command == "front":
             written = plots.save(plots.front_figure(load_results(args.results)), args.out,
                                  svg=args.svg)
