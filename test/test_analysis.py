@@ -104,7 +104,9 @@ def test_results_table_groups_seeds_and_adds_the_paper(tmp_path: Path) -> None:
 def test_gap_table_reports_each_front_and_the_spread(tmp_path: Path) -> None:
     """Each run's widest gap with its two ends, then mean ± std; bad input is one line."""
     runs = []
-    fronts = ([[0, 100], [10, 95], [60, 20], [100, 0]], [[0, 100], [40, 90], [50, 80], [100, 0]])
+    # Run 1's (45, 45) is dominated: not a front point, but a preference below the gap.
+    fronts = ([[0, 100], [10, 95], [60, 20], [100, 0]],
+              [[0, 100], [40, 90], [50, 80], [45, 45], [100, 0]])
     for i, (hv, front) in enumerate(zip((10.0, 20.0), fronts)):
         entry = {**fake_results("MO-HalfCheetah-v2", hv), "ref_point": [0.0, 0.0],
                  "num_nondominated": 4, "objectives": front}
@@ -114,9 +116,9 @@ def test_gap_table_reports_each_front_and_the_spread(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     rows = result.stdout.strip().splitlines()[2:]
     # Run 0: (10, 95) -> (60, 20) is the widest, 90.1; run 1: (50, 80) -> (100, 0), 94.3.
-    assert rows[0].endswith("| 1.0000e+01 | 4 | 90 | (10, 95) | (60, 20) |")
-    assert rows[1].endswith("| 2.0000e+01 | 4 | 94 | (50, 80) | (100, 0) |")
-    assert rows[2] == "| mean ± std (2 runs) | 1.500e+01 ± 5.000e+00 | | 92 ± 2 | | |"
+    assert rows[0].endswith("| 1.0000e+01 | 4 | 90 | (10, 95) | (60, 20) | 2 / 2 |")
+    assert rows[1].endswith("| 2.0000e+01 | 4 | 94 | (50, 80) | (100, 0) | 4 / 1 |")
+    assert rows[2] == "| mean ± std (2 runs) | 1.500e+01 ± 5.000e+00 | | 92 ± 2 | | | |"
     (tmp_path / "three.json").write_text(json.dumps(fake_results("MO-Hopper-v3", 1.0, m=3)))
     result = run("hypermorl-report", "gaps", str(tmp_path / "three.json"))
     assert result.returncode == 2 and "needs 2 objectives" in result.stderr

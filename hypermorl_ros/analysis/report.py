@@ -165,20 +165,24 @@ def gap_table(results: list[dict]) -> str:
     Markdown: each run's HV and its front's widest gap (two objectives), then mean ± std.
 
     The gap is the distance between the two neighbouring front points that are farthest
-    apart, with their objective vectors, in the results' reference point.
+    apart, with their objective vectors, in the results' reference point.  "preferences
+    below / above" count the evaluated preferences whose first objective lands at or below
+    the gap's lower end and at or above its upper end: where a scalarization piles them up.
     """
-    header = ("| run | HV | non-dominated | widest gap | from | to |\n"
-              "|---|---|---|---|---|---|")
+    header = ("| run | HV | non-dominated | widest gap | from | to | preferences below / above |"
+              "\n|---|---|---|---|---|---|---|")
     lines, hvs, gaps = [header], [], []
     for entry in results:
-        gap, low, high = widest_gap(np.array(entry["objectives"]), entry.get("ref_point"))
+        objectives = np.array(entry["objectives"])
+        gap, low, high = widest_gap(objectives, entry.get("ref_point"))
         hvs.append(entry["hv"])
         gaps.append(gap)
+        below, above = (objectives[:, 0] <= low[0]).sum(), (objectives[:, 0] >= high[0]).sum()
         lines.append(f"| {entry['source']} | {entry['hv']:.4e} | {entry['num_nondominated']} | "
-                     f"{gap:,.0f} | {_point(low)} | {_point(high)} |")
+                     f"{gap:,.0f} | {_point(low)} | {_point(high)} | {below} / {above} |")
     if len(results) > 1:
         lines.append(f"| mean ± std ({len(results)} runs) | {_hv(np.mean(hvs), np.std(hvs), 2)} | "
-                     f"| {np.mean(gaps):,.0f} ± {np.std(gaps):,.0f} | | |")
+                     f"| {np.mean(gaps):,.0f} ± {np.std(gaps):,.0f} | | | |")
     return "\n".join(lines)
 
 
