@@ -11,6 +11,7 @@ average through the generator is exactly the reference's surrogate ``Σ_k g_k·�
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import torch
@@ -206,32 +207,42 @@ def _tie_split(a: torch.Tensor, b: torch.Tensor, *, smaller: bool) -> torch.Tens
     return wins.to(a.dtype) + 0.5 * (a == b).to(a.dtype)
 
 
+def minibatches(batch: Batch, *, epochs: int, num_minibatches: int,
+                rng: torch.Generator) -> Iterator[Batch]:
+    """
+    Yield ``epochs`` x ``num_minibatches`` minibatches ``(K, B / num_minibatches, ...)``.
+
+    Each epoch shuffles every preference's samples into a fresh random order of its own; the
+    minibatches are then consecutive slices, so each sample is in one minibatch per epoch.
+    """
+    K, B = batch.log_probs.shape
+    size = B // num_minibatches
+    rows = torch.arange(K)[:, None]
+    fields = (batch.obs, batch.actions, batch.log_probs, batch.values, batch.returns,
+              batch.advantages)
+    for _ in range(epochs):
+        order = torch.argsort(torch.rand(K, B, generator=rng, dtype=torch.float64), dim=1)
+        shuffled = [x[rows, order] for x in fields]
+        for i in range(num_minibatches):
+            yield Batch(*(x[:, i * size:(i + 1) * size] for x in shuffled))
+
+
 def ppo_update(generator: nn.Module, optimizer: torch.optim.Optimizer,
                preferences: torch.Tensor, layout: PolicyLayout, batch: Batch, *, epochs: int,
                num_minibatches: int, clip: float, value_coef: float, entropy_coef: float,
                max_grad_norm: float, rng: torch.Generator) -> UpdateStats:
     """``epochs`` x ``num_minibatches`` Adam steps, each on the mean of the K losses."""
-    K, B = batch.log_probs.shape
-    size = B // num_minibatches
-    rows = torch.arange(K)[:, None]
     totals = dict.fromkeys(("policy_loss", "value_loss", "approx_kl", "clip_fraction"), 0.0)
     parameters = [p for p in generator.parameters() if p.requires_grad]
-    fields = (batch.obs, batch.actions, batch.log_probs, batch.values, batch.returns,
-              batch.advantages)
-    for _ in range(epochs):
-        # Each preference's samples in a fresh random order; minibatches are then slices.
-        order = torch.argsort(torch.rand(K, B, generator=rng, dtype=torch.float64), dim=1)
-        shuffled = [x[rows, order] for x in fields]
-        for i in range(num_minibatches):
-            minibatch = Batch(*(x[:, i * size:(i + 1) * size] for x in shuffled))
-            losses, diagnostics = ppo_losses(layout, generator(preferences), minibatch,
-                                             clip=clip, value_coef=value_coef,
-                                             entropy_coef=entropy_coef)
-            optimizer.zero_grad(set_to_none=True)
-            losses.mean().backward()
-            nn.utils.clip_grad_norm_(parameters, max_grad_norm)
-            optimizer.step()
-            for key, value in diagnostics.items():
-                totals[key] += float(value)
+    for minibatch in minibatches(batch, epochs=epochs, num_minibatches=num_minibatches,
+                                 rng=rng):
+        losses, diagnostics = ppo_losses(layout, generator(preferences), minibatch, clip=clip,
+                                         value_coef=value_coef, entropy_coef=entropy_coef)
+        optimizer.zero_grad(set_to_none=True)
+        losses.mean().backward()
+        nn.utils.clip_grad_norm_(parameters, max_grad_norm)
+        optimizer.step()
+        for key, value in diagnostics.items():
+            totals[key] += float(value)
     steps = epochs * num_minibatches
     return UpdateStats(**{key: value / steps for key, value in totals.items()})
