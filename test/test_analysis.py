@@ -141,6 +141,7 @@ def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) ->
             writer.writerow({"stage": stage, "iteration": iteration, "env_steps": steps,
                              "wall_time_s": clock, "rollout_s": rollout, "update_s": update,
                              "steps_per_s": 100 / (rollout + update), "hv": hv})
+        handle.write("psl,4,700,122,3,1,25,9.0")  # a row cut short by a kill: left out
     result = run("hypermorl-report", "summary", str(tmp_path / "run"))
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
@@ -154,6 +155,9 @@ def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) ->
     (tmp_path / "empty" / "log.csv").write_text("stage,iteration\n")
     result = run("hypermorl-report", "summary", str(tmp_path / "empty"))
     assert result.returncode == 2 and "no training iterations logged yet" in result.stderr
+    (tmp_path / "empty" / "log.csv").write_bytes(b"\x89PNG\r\n\x1a\n\xff")
+    result = run("hypermorl-report", "summary", str(tmp_path / "empty"))
+    assert result.returncode == 2 and "log.csv: not a training log" in result.stderr
 
 
 def test_results_table_never_pools_a_model_twice_or_two_grids(tmp_path: Path) -> None:

@@ -10,7 +10,6 @@ asked, SVG.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -20,6 +19,7 @@ from matplotlib import colormaps
 from matplotlib.figure import Figure
 
 from hypermorl_ros.evaluation.metrics import pareto_front
+from hypermorl_ros.evaluation.results import read_training_log
 
 COLOR_MAP = "viridis"
 
@@ -147,13 +147,9 @@ def tsne_figure(thetas: np.ndarray, preferences: np.ndarray, title: str = "",
 
 def read_hv_curve(run: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(env steps, HV) of every evaluation in a run's ``log.csv``."""
-    path = Path(run) / "log.csv" if Path(run).is_dir() else Path(run)
-    if not path.is_file():
-        raise FileNotFoundError(f"{run}: no log.csv (is it a hypermorl-train run folder?)")
-    with open(path, newline="") as handle:
-        rows = [row for row in csv.DictReader(handle) if row.get("hv")]
+    rows = [row for row in read_training_log(run) if row.get("hv")]
     if not rows:
-        raise ValueError(f"{path}: no HV evaluations logged yet")
+        raise ValueError(f"{run}: no HV evaluations logged yet")
     return (np.array([int(row["env_steps"]) for row in rows]),
             np.array([float(row["hv"]) for row in rows]))
 

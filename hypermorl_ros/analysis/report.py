@@ -14,7 +14,6 @@ only rows of the same protocol are comparable.
 
 from __future__ import annotations
 
-import csv
 import json
 import statistics
 from collections import defaultdict
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from hypermorl_ros.evaluation.metrics import widest_gap
+from hypermorl_ros.evaluation.results import read_training_log
 
 from hypermorl_ros.core.preferences import default_num_prefs
 
@@ -204,14 +204,10 @@ def run_summary(run: str | Path) -> str:
     each iteration over ``SLOW_ITERATION_FACTOR`` x its stage's median at that median: what the
     run would have taken alone, to the precision of one iteration's variation.
     """
-    path = Path(run) / "log.csv" if Path(run).is_dir() else Path(run)
-    if not path.is_file():
-        raise FileNotFoundError(f"{run}: no log.csv (is it a hypermorl-train run folder?)")
-    with open(path, newline="") as handle:
-        rows = list(csv.DictReader(handle))
+    rows = read_training_log(run)
     timed = [row for row in rows if row.get("rollout_s")]
     if not timed:
-        raise ValueError(f"{path}: no training iterations logged yet")
+        raise ValueError(f"{run}: no training iterations logged yet")
     seconds: dict[str, list[float]] = defaultdict(list)
     rates: dict[str, list[float]] = defaultdict(list)
     for row in timed:

@@ -11,6 +11,7 @@ and wall time from the ``log.csv`` beside it.
 from __future__ import annotations
 
 import csv
+import io
 import os
 from pathlib import Path
 
@@ -28,14 +29,34 @@ def results_of_run(model_path: str | os.PathLike, model: HyperMORLModel,
             "model_source": model.source, "training": training_summary(path), **report}
 
 
+def read_training_log(run: str | os.PathLike) -> list[dict[str, str]]:
+    """
+    Return the complete rows of a run's ``log.csv`` (a run folder or the file itself).
+
+    A run killed while writing a row leaves it cut short, without its line end; that row is
+    left out.  A missing or unreadable log raises an error that names the file.
+    """
+    path = Path(run) / "log.csv" if Path(run).is_dir() else Path(run)
+    if not path.is_file():
+        raise FileNotFoundError(f"{run}: no log.csv (is it a hypermorl-train run folder?)")
+    try:
+        text = path.read_bytes().decode()
+        complete = text[:text.rfind("\n") + 1]
+        rows = list(csv.DictReader(io.StringIO(complete, newline="")))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{path}: not a training log ({exc})") from None
+    return [row for row in rows if None not in row.values()]
+
+
 def training_summary(model_path: Path) -> dict | None:
     """Env steps and wall time of the run that wrote the model, from its log.csv."""
     folder = model_path if model_path.is_dir() else model_path.parent
-    log = folder / "log.csv"
-    if not log.is_file():
+    if not (folder / "log.csv").is_file():
         return None
-    with open(log, newline="") as handle:
-        rows = list(csv.DictReader(handle))
+    try:
+        rows = read_training_log(folder)
+    except ValueError:
+        return None
     if not rows:
         return None
     return {"env_steps": int(rows[-1]["env_steps"]),
