@@ -23,11 +23,10 @@ median wall time (theirs on a 256-core server, evaluations included).
 from __future__ import annotations
 
 import argparse
-import csv
 import tempfile
-from pathlib import Path
 
 from env_throughput import steps_per_second  # bench/ is on sys.path when run as a script
+from hypermorl_ros.core.training_log import read_training_log
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.training.config import default_config_path, load_config
@@ -56,8 +55,7 @@ def trainer_stages(env_id: str, iterations: int,
                             eval_num_prefs=3 if k > 6 else 2, eval_interval=10**6)
     with tempfile.TemporaryDirectory() as out:
         Trainer(config, out).run()
-        with open(Path(out) / "log.csv") as handle:
-            rows = [r for r in csv.DictReader(handle) if r["rollout_s"]]
+        rows = [r for r in read_training_log(out) if r["rollout_s"]]
     stages = {}
     for stage, per_iteration in (("warmup", spi), ("psl", k * spi)):
         measured = [r for r in rows if r["stage"] == stage][1:]

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from hypermorl_ros.core.preferences import evaluation_preferences
+from hypermorl_ros.core.training_log import LOG_FIELDS
 from hypermorl_ros.shipped import shipped_model_path
 from hypermorl_ros.analysis.plots import front_figure, learning_curve_figure, save, tsne_embedding
 from hypermorl_ros.analysis.report import PAPER_HV, load_results, results_table
@@ -57,11 +58,13 @@ def test_learning_curves_from_training_logs(tmp_path: Path) -> None:
         run_dir = tmp_path / f"seed{seed}"
         run_dir.mkdir()
         with open(run_dir / "log.csv", "w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=["stage", "env_steps", "hv"])
+            writer = csv.DictWriter(handle, fieldnames=LOG_FIELDS, restval="")
             writer.writeheader()
-            for step in (0, 100, 200):
-                writer.writerow({"stage": "psl", "env_steps": step, "hv": step + offset})
-                writer.writerow({"stage": "psl", "env_steps": step + 50, "hv": ""})
+            for i, step in enumerate((0, 100, 200)):
+                writer.writerow({"stage": "psl", "iteration": i, "env_steps": step,
+                                 "wall_time_s": i, "hv": step + offset})
+                writer.writerow({"stage": "psl", "iteration": i, "env_steps": step + 50,
+                                 "wall_time_s": i})
     figure = learning_curve_figure({"both": [tmp_path / "seed1", tmp_path / "seed2"]})
     line = figure.axes[0].lines[0]
     np.testing.assert_allclose(line.get_ydata(), [5.0, 105.0, 205.0])  # the mean of two runs
@@ -116,12 +119,14 @@ def test_gap_table_reports_each_front_and_the_spread(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     rows = result.stdout.strip().splitlines()[2:]
     # Run 0: (10, 95) -> (60, 20) is the widest, 90.1; run 1: (50, 80) -> (100, 0), 94.3.
-    assert rows[0].endswith("| 1.0000e+01 | 4 | 90 | (10, 95) | (60, 20) | 2 / 2 |")
-    assert rows[1].endswith("| 2.0000e+01 | 4 | 94 | (50, 80) | (100, 0) | 4 / 1 |")
-    assert rows[2] == "| mean ± std (2 runs) | 1.500e+01 ± 5.000e+00 | | 92 ± 2 | | | |"
+    assert rows[0].endswith("| 1.0000e+01 | 4 | 90.1 | (10, 95) | (60, 20) | 2 / 2 |")
+    assert rows[1].endswith("| 2.0000e+01 | 4 | 94.3 | (50, 80) | (100, 0) | 4 / 1 |")
+    assert rows[2] == ("| MO-HalfCheetah-v2, Hyper-MORL, pgmorl: mean ± std (2 runs) | "
+                       "1.500e+01 ± 5.000e+00 | | 92.2 ± 2.1 | | | |")
     (tmp_path / "three.json").write_text(json.dumps(fake_results("MO-Hopper-v3", 1.0, m=3)))
     result = run("hypermorl-report", "gaps", str(tmp_path / "three.json"))
-    assert result.returncode == 2 and "needs 2 objectives" in result.stderr
+    assert result.returncode == 2 and "three.json: a front's widest gap needs 2 objectives" \
+        in result.stderr
 
 
 def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) -> None:
@@ -149,15 +154,18 @@ def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) ->
     assert lines[1].startswith("last HV              6.00000e+00 at PSL iteration 3")
     assert lines[2].startswith("peak HV              7.00000e+00 at PSL iteration 2")
     assert lines[3] == "trainer clock        118 s (0.03 h)"
-    assert lines[4].startswith("slowdowns taken out  18 s (0.01 h): 1 iterations over 3x")
+    assert lines[4].startswith("slowdowns taken out  18 s (0.01 h): 1 iteration over 3x")
     assert lines[5] == "median throughput    50 env steps/s in warm-up, 25 env steps/s in PSL"
     (tmp_path / "empty").mkdir()
-    (tmp_path / "empty" / "log.csv").write_text("stage,iteration\n")
+    (tmp_path / "empty" / "log.csv").write_text("stage,iteration,env_steps,wall_time_s\n")
     result = run("hypermorl-report", "summary", str(tmp_path / "empty"))
     assert result.returncode == 2 and "no training iterations logged yet" in result.stderr
-    (tmp_path / "empty" / "log.csv").write_bytes(b"\x89PNG\r\n\x1a\n\xff")
-    result = run("hypermorl-report", "summary", str(tmp_path / "empty"))
-    assert result.returncode == 2 and "log.csv: not a training log" in result.stderr
+    for text, message in ((b"\x89PNG\r\n\x1a\n\xff", "can't decode"),
+                          (b"epoch,loss\n1,0.5\n", "no stage, iteration, env_steps")):
+        (tmp_path / "empty" / "log.csv").write_bytes(text)
+        result = run("hypermorl-report", "summary", str(tmp_path / "empty"))
+        assert result.returncode == 2 and "log.csv: not a training log" in result.stderr
+        assert message in result.stderr
 
 
 def test_results_table_never_pools_a_model_twice_or_two_grids(tmp_path: Path) -> None:

@@ -116,12 +116,18 @@ def _start_small_run(tmp_path: Path, rows: int) -> tuple[subprocess.Popen, Path]
 
 
 def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
-    """Kill a run in Pareto-set learning, resume it: the model is the uninterrupted run's."""
+    """
+    Kill a run in Pareto-set learning, resume it: the model is the uninterrupted run's.
+
+    The kill also cuts the log's last row short: the resume leaves it out.
+    """
     process, run = _start_small_run(tmp_path, rows=6)  # 3 warm-up rows, 2 evaluations, PSL 1
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
     assert not (run / "model.pt").exists()
     assert any(row["stage"] == "psl" and row["rollout_s"] for row in _rows(run))
+    with open(run / "log.csv", "a") as handle:
+        handle.write("ps")  # a kill while the log's row is written leaves it cut short
     resumed = _start(["--out", str(run), "--resume"])
     out, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err

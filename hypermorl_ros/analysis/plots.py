@@ -18,8 +18,8 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
+from hypermorl_ros.core.training_log import read_training_log
 from hypermorl_ros.evaluation.metrics import pareto_front
-from hypermorl_ros.evaluation.results import read_training_log
 
 COLOR_MAP = "viridis"
 

@@ -21,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hypermorl_ros.evaluation.metrics import widest_gap
-from hypermorl_ros.evaluation.results import read_training_log
-
 from hypermorl_ros.core.preferences import default_num_prefs
+from hypermorl_ros.core.training_log import read_training_log
+from hypermorl_ros.evaluation.metrics import widest_gap
 
 # problem -> method -> (HV mean, HV std) over 9 runs, reference point 0.
 PAPER_HV: dict[str, dict[str, tuple[float, float]]] = {
@@ -162,32 +161,51 @@ def results_table(results: list[dict], paper_rows: bool = True) -> str:
 
 def gap_table(results: list[dict]) -> str:
     """
-    Markdown: each run's HV and its front's widest gap (two objectives), then mean ± std.
+    Markdown: each run's HV and its front's widest gap (two objectives), mean ± std per group.
 
-    The gap is the distance between the two neighbouring front points that are farthest
-    apart, with their objective vectors, in the results' reference point.  "preferences
-    below / above" count the evaluated preferences whose first objective lands at or below
-    the gap's lower end and at or above its upper end: where a scalarization piles them up.
+    Runs are grouped by problem, method and protocol, as in :func:`results_table` (pass them
+    through :func:`distinct_runs` first).  The gap is the Euclidean distance, in raw objective
+    units, between the two neighbouring points of the front above the results' reference
+    point that lie farthest apart.  "points below / above" count the evaluated points (one per
+    preference for Hyper-MORL) whose first objective lands at or below the gap's lower end and
+    at or above its upper end: where a scalarization piles them up.
     """
-    header = ("| run | HV | non-dominated | widest gap | from | to | preferences below / above |"
-              "\n|---|---|---|---|---|---|---|")
-    lines, hvs, gaps = [header], [], []
+    groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
     for entry in results:
-        objectives = np.array(entry["objectives"])
-        gap, low, high = widest_gap(objectives, entry.get("ref_point"))
-        hvs.append(entry["hv"])
-        gaps.append(gap)
-        below, above = (objectives[:, 0] <= low[0]).sum(), (objectives[:, 0] >= high[0]).sum()
-        lines.append(f"| {entry['source']} | {entry['hv']:.4e} | {entry['num_nondominated']} | "
-                     f"{gap:,.0f} | {_point(low)} | {_point(high)} | {below} / {above} |")
-    if len(results) > 1:
-        lines.append(f"| mean ± std ({len(results)} runs) | {_hv(np.mean(hvs), np.std(hvs), 2)} | "
-                     f"| {np.mean(gaps):,.0f} ± {np.std(gaps):,.0f} | | | |")
+        groups[(entry["env_id"], entry.get("method", "Hyper-MORL"), _protocol_cell(entry))
+               ].append(entry)
+    lines = ["| run | HV | non-dominated | widest gap | from | to | points below / above |",
+             "|---|---|---|---|---|---|---|"]
+    for (env_id, method, protocol), entries in groups.items():
+        hvs, gaps = [], []
+        for entry in entries:
+            objectives = np.array(entry["objectives"], dtype=np.float64)
+            try:
+                gap, low, high = widest_gap(objectives.reshape(len(objectives), -1),
+                                            entry.get("ref_point"))
+            except ValueError as exc:
+                raise ValueError(f"{entry['source']}: {exc}") from None
+            hvs.append(entry["hv"])
+            gaps.append(gap)
+            below = int((objectives[:, 0] <= low[0]).sum())
+            above = int((objectives[:, 0] >= high[0]).sum())
+            lines.append(f"| {entry['source']} | {entry['hv']:.4e} | "
+                         f"{entry['num_nondominated']} | {_number(gap)} | {_point(low)} | "
+                         f"{_point(high)} | {below} / {above} |")
+        if len(entries) > 1:
+            lines.append(f"| {env_id}, {method}, {protocol}: mean ± std ({len(entries)} runs) | "
+                         f"{_hv(np.mean(hvs), np.std(hvs), len(hvs))} | | "
+                         f"{_number(np.mean(gaps))} ± {_number(np.std(gaps))} | | | |")
     return "\n".join(lines)
 
 
+def _number(x: float) -> str:
+    """Return ``x`` with thousands separators, or to 3 digits where it is small."""
+    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
+
 def _point(objectives: np.ndarray) -> str:
-    return "(" + ", ".join(f"{x:,.0f}" for x in objectives) + ")"
+    return "(" + ", ".join(_number(x) for x in objectives) + ")"
 
 
 # An iteration over this many times its stage's median was slowed by something else (a stop,
@@ -201,13 +219,21 @@ def run_summary(run: str | Path) -> str:
 
     The trainer's clock holds every pause and every slowdown from sharing the machine.  The
     clock with slowdowns taken out sums the iterations' rollout and update seconds, counting
-    each iteration over ``SLOW_ITERATION_FACTOR`` x its stage's median at that median: what the
-    run would have taken alone, to the precision of one iteration's variation.
+    each iteration over ``SLOW_ITERATION_FACTOR`` x its stage's median at that median.  It
+    takes out stops and heavy sharing, not a mild or stage-long slowdown (which moves the
+    median itself), so it is an upper bound on what the run would have taken alone.
     """
     rows = read_training_log(run)
+    try:
+        return _summary(rows)
+    except ValueError as exc:  # a number the log cannot hold
+        raise ValueError(f"{run}: {exc}") from None
+
+
+def _summary(rows: list[dict[str, str]]) -> str:
     timed = [row for row in rows if row.get("rollout_s")]
     if not timed:
-        raise ValueError(f"{run}: no training iterations logged yet")
+        raise ValueError("no training iterations logged yet")
     seconds: dict[str, list[float]] = defaultdict(list)
     rates: dict[str, list[float]] = defaultdict(list)
     for row in timed:
@@ -216,15 +242,14 @@ def run_summary(run: str | Path) -> str:
     alone, slow = 0.0, 0
     for times in seconds.values():
         median = statistics.median(times)
-        alone += sum(median if t > SLOW_ITERATION_FACTOR * median else t
-                     for t in times)
+        alone += sum(median if t > SLOW_ITERATION_FACTOR * median else t for t in times)
         slow += sum(t > SLOW_ITERATION_FACTOR * median for t in times)
     stage_names = {"warmup": "warm-up", "psl": "PSL"}
     clock = float(rows[-1]["wall_time_s"])
     lines = [f"env steps            {int(rows[-1]['env_steps']):,} ("
              + " + ".join(f"{len(t)} {stage_names.get(s, s)}" for s, t in seconds.items())
              + " iterations)"]
-    evaluated = [row for row in rows if row.get("hv")]
+    evaluated = [row for row in rows if row.get("hv") and np.isfinite(float(row["hv"]))]
     if evaluated:
         last = evaluated[-1]
         peak = max(evaluated, key=lambda row: float(row["hv"]))
@@ -233,8 +258,9 @@ def run_summary(run: str | Path) -> str:
                          f"{stage_names.get(row['stage'], row['stage'])} iteration "
                          f"{row['iteration']} (the trainer's evaluation)")
     lines += [f"trainer clock        {clock:,.0f} s ({clock / 3600:.2f} h)",
-              f"slowdowns taken out  {alone:,.0f} s ({alone / 3600:.2f} h): {slow} iterations "
-              f"over {SLOW_ITERATION_FACTOR:g}x their stage's median counted at it",
+              f"slowdowns taken out  {alone:,.0f} s ({alone / 3600:.2f} h): {slow} "
+              f"iteration{'' if slow == 1 else 's'} over {SLOW_ITERATION_FACTOR:g}x their "
+              "stage's median counted at it",
               "median throughput    " + ", ".join(
                   f"{statistics.median(r):,.0f} env steps/s in {stage_names.get(s, s)}"
                   for s, r in rates.items())]

@@ -26,7 +26,6 @@ import sys
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, strip_ros_args
-from hypermorl_ros.evaluation.importer import load_model_or_fail
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,44 +59,51 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    from hypermorl_ros.analysis import plots
     from hypermorl_ros.analysis.report import (distinct_runs, gap_table, load_results,
                                                results_table, run_summary)
 
     try:
-        if args.command == "table":
+        if args.command in ("table", "gaps"):
             runs, dropped = distinct_runs([load_results(path) for path in args.results])
             for line in dropped:
                 print(line, file=sys.stderr)
-            table = results_table(runs, paper_rows=not args.no_paper)
+            table = (results_table(runs, paper_rows=not args.no_paper)
+                     if args.command == "table" else gap_table(runs))
             print(table)
-            if args.out:
+            if getattr(args, "out", None):
                 Path(args.out).write_text(table + "\n")
-        elif args.command == "gaps":
-            print(gap_table([load_results(path) for path in args.results]))
         elif args.command == "summary":
             print(run_summary(args.run))
-        elif args.command == "front":
-            written = plots.save(plots.front_figure(load_results(args.results)), args.out,
-                                 svg=args.svg)
-            print("wrote " + ", ".join(map(str, written)))
-        elif args.command == "tsne":
-            from hypermorl_ros.core.preferences import evaluation_preferences
-            model = load_model_or_fail(args.model)
-            prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
-            figure = plots.tsne_figure(model.generate(prefs), prefs, model.env_id,
-                                       seed=args.seed, runs=args.runs)
-            print("wrote " + ", ".join(map(str, plots.save(figure, args.out))))
         else:
-            groups: dict[str, list[str]] = {}
-            for item in args.runs:
-                label, _, run = item.rpartition("=")
-                groups.setdefault(label or Path(run).name, []).append(run)
-            figure = plots.learning_curve_figure(groups)
-            print("wrote " + ", ".join(map(str, plots.save(figure, args.out))))
+            _picture(args)
     except (OSError, ValueError) as exc:
         fail(str(exc))
     return 0
+
+
+def _picture(args: argparse.Namespace) -> None:
+    """Draw the ``front``, ``tsne`` or ``curves`` picture (matplotlib loads only for these)."""
+    from hypermorl_ros.analysis import plots
+    from hypermorl_ros.analysis.report import load_results
+
+    if args.command == "front":
+        written = plots.save(plots.front_figure(load_results(args.results)), args.out,
+                             svg=args.svg)
+    elif args.command == "tsne":
+        from hypermorl_ros.core.preferences import evaluation_preferences
+        from hypermorl_ros.evaluation.importer import load_model_or_fail
+
+        model = load_model_or_fail(args.model)
+        prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
+        written = plots.save(plots.tsne_figure(model.generate(prefs), prefs, model.env_id,
+                                               seed=args.seed, runs=args.runs), args.out)
+    else:
+        groups: dict[str, list[str]] = {}
+        for item in args.runs:
+            label, _, run = item.rpartition("=")
+            groups.setdefault(label or Path(run).name, []).append(run)
+        written = plots.save(plots.learning_curve_figure(groups), args.out)
+    print("wrote " + ", ".join(map(str, written)))
 
 
 if __name__ == "__main__":

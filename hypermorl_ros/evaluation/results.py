@@ -10,12 +10,11 @@ and wall time from the ``log.csv`` beside it.
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from pathlib import Path
 
 from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, file_sha256
+from hypermorl_ros.core.training_log import read_training_log
 from hypermorl_ros.evaluation.importer import is_reference_checkpoint
 
 
@@ -27,25 +26,6 @@ def results_of_run(model_path: str | os.PathLike, model: HyperMORLModel,
                 else file_sha256(path if path.is_file() else path / MODEL_FILENAME))
     return {"method": "Hyper-MORL", "model": str(path), "model_sha256": identity,
             "model_source": model.source, "training": training_summary(path), **report}
-
-
-def read_training_log(run: str | os.PathLike) -> list[dict[str, str]]:
-    """
-    Return the complete rows of a run's ``log.csv`` (a run folder or the file itself).
-
-    A run killed while writing a row leaves it cut short, without its line end; that row is
-    left out.  A missing or unreadable log raises an error that names the file.
-    """
-    path = Path(run) / "log.csv" if Path(run).is_dir() else Path(run)
-    if not path.is_file():
-        raise FileNotFoundError(f"{run}: no log.csv (is it a hypermorl-train run folder?)")
-    try:
-        text = path.read_bytes().decode()
-        complete = text[:text.rfind("\n") + 1]
-        rows = list(csv.DictReader(io.StringIO(complete, newline="")))
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise ValueError(f"{path}: not a training log ({exc})") from None
-    return [row for row in rows if None not in row.values()]
 
 
 def training_summary(model_path: Path) -> dict | None:

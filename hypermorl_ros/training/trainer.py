@@ -44,6 +44,7 @@ from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, atomic_write_bytes
 from hypermorl_ros.core.normalization import RunningMeanStd
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
+from hypermorl_ros.core.training_log import LOG_FIELDS, read_training_log
 from hypermorl_ros.training.config import ConfigError, TrainConfig, training_differences
 from hypermorl_ros.training.parallel_envs import SimulatorFactory
 from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, raw_scale, scalarized_batch
@@ -53,9 +54,6 @@ from hypermorl_ros.training.scalarization import TchebycheffWeights
 
 CHECKPOINT = "checkpoint.pt"
 CHECKPOINT_FORMAT = "hypermorl_ros/checkpoint"
-LOG_FIELDS = ["stage", "iteration", "env_steps", "wall_time_s", "lr", "policy_loss",
-              "value_loss", "approx_kl", "clip_fraction", "rollout_s", "update_s",
-              "step_s", "policy_s", "steps_per_s", "mean_reward", "hv", "eval_objectives"]
 STAGES = ("warmup", "psl", "done")
 
 
@@ -460,8 +458,7 @@ class Trainer:
         path = self.out / "log.csv"
         if not path.exists():
             return
-        with open(path, newline="") as handle:
-            rows = list(csv.DictReader(handle))
+        rows = read_training_log(path)
         order = STAGES.index(self.stage)
         keep = [row for row in rows
                 if (STAGES.index(row["stage"]), int(row["iteration"]))
