@@ -210,10 +210,11 @@ def _tie_split(a: torch.Tensor, b: torch.Tensor, *, smaller: bool) -> torch.Tens
 def minibatches(batch: Batch, *, epochs: int, num_minibatches: int,
                 rng: torch.Generator) -> Iterator[Batch]:
     """
-    Yield ``epochs`` x ``num_minibatches`` minibatches ``(K, B / num_minibatches, ...)``.
+    Yield ``epochs`` x ``num_minibatches`` minibatches ``(K, B // num_minibatches, ...)``.
 
     Each epoch shuffles every preference's samples into a fresh random order of its own; the
-    minibatches are then consecutive slices, so each sample is in one minibatch per epoch.
+    minibatches are then consecutive slices, so each sample is in at most one minibatch per
+    epoch (the last ``B % num_minibatches`` of each order in none).
     """
     K, B = batch.log_probs.shape
     size = B // num_minibatches
