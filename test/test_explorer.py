@@ -150,14 +150,16 @@ def test_the_page_steers_the_robot(hopper: str, browser, tmp_path: Path) -> None
     wait_for(lambda: element(browser, "connection").text == "live", 30, "the live channel")
     wait_for(lambda: browser.execute_script(
         FRONT_POINTS) == 2000, 30, "the front")
-    # The robot view updates at 10 frames a second or more.
-    start, t0 = frames(browser), time.monotonic()
-    time.sleep(3.0)
-    rate = (frames(browser) - start) / (time.monotonic() - t0)
-    assert rate >= 10.0, f"{rate:.1f} frames/s"
     # (a frame that has just arrived reads 0 until the browser has decoded it)
     wait_for(lambda: browser.execute_script(
         "return document.getElementById('robot').naturalWidth") == 320, 10, "a 320-px frame")
+    # Once frames show, the robot view updates at 10 frames a second or more (the renderer aims
+    # at 15).  Measured over 5 s from the first shown frame: over 3 s from the front's arrival,
+    # a suite run beside two training runs once read 9.67.
+    start, t0 = frames(browser), time.monotonic()
+    time.sleep(5.0)
+    rate = (frames(browser) - start) / (time.monotonic() - t0)
+    assert rate >= 10.0, f"{rate:.1f} frames/s"
     assert http(f"{hopper}/api/state")[1]["robot_view"]["fps"] >= 10.0
 
     # Drag the slider towards speed: the controller takes the new preference.
