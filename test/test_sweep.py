@@ -9,7 +9,6 @@ their checkpoints.
 
 from __future__ import annotations
 
-import csv
 import json
 import re
 import subprocess
@@ -20,6 +19,8 @@ from pathlib import Path
 import pytest
 
 from ray_cluster import two_node_cluster
+
+from hypermorl_ros.core.training_log import read_training_log
 
 pytest.importorskip("ray")
 SWEEP = str(Path(sys.executable).parent / "hypermorl-sweep")
@@ -32,11 +33,7 @@ TINY = ["--total-steps", str(BUDGET), "--config", "num_steps=128",
 
 
 def _rows(folder: Path) -> list[dict]:
-    log = folder / "log.csv"
-    if not log.is_file():
-        return []
-    with open(log, newline="") as handle:
-        return list(csv.DictReader(handle))
+    return read_training_log(folder) if (folder / "log.csv").is_file() else []
 
 
 def _wait(condition, timeout: float, what: str, log: Path) -> None:

@@ -7,7 +7,6 @@ and a larger learning rate than the paper; everything else is the real algorithm
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import shutil
@@ -25,14 +24,14 @@ import yaml
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.training.config import TrainConfig
+from hypermorl_ros.core.training_log import read_training_log
 from hypermorl_ros.training.trainer import Trainer, TrainingStopped
 
 BIN = Path(sys.executable).parent
 
 
 def _rows(run: Path) -> list[dict]:
-    with open(run / "log.csv", newline="") as handle:
-        return list(csv.DictReader(handle))
+    return read_training_log(run)
 
 
 def test_warmup_improves_and_psl_learns_the_trade_off(tmp_path: Path) -> None:

@@ -122,6 +122,11 @@ def _protocol_cell(entry: dict) -> str:
         f"{protocol}, {size} prefs"
 
 
+def _group_key(entry: dict) -> tuple[str, str, str]:
+    """Return the row a result pools into: its problem, method and protocol (with grid)."""
+    return entry["env_id"], entry.get("method", "Hyper-MORL"), _protocol_cell(entry)
+
+
 def results_table(results: list[dict], paper_rows: bool = True) -> str:
     """
     Markdown: one row per (problem, method, protocol, grid), mean ± std (ddof 0) over runs.
@@ -130,8 +135,7 @@ def results_table(results: list[dict], paper_rows: bool = True) -> str:
     """
     groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
     for entry in results:
-        key = (entry["env_id"], entry.get("method", "Hyper-MORL"), _protocol_cell(entry))
-        groups[key].append(entry)
+        groups[_group_key(entry)].append(entry)
     header = ("| problem | method | protocol | HV mean ± std | runs | env steps | wall time |\n"
               "|---|---|---|---|---|---|---|")
     lines = [header]
@@ -172,8 +176,7 @@ def gap_table(results: list[dict]) -> str:
     """
     groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
     for entry in results:
-        groups[(entry["env_id"], entry.get("method", "Hyper-MORL"), _protocol_cell(entry))
-               ].append(entry)
+        groups[_group_key(entry)].append(entry)
     lines = ["| run | HV | non-dominated | widest gap | from | to | points below / above |",
              "|---|---|---|---|---|---|---|"]
     for (env_id, method, protocol), entries in groups.items():

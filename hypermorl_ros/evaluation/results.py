@@ -31,11 +31,9 @@ def results_of_run(model_path: str | os.PathLike, model: HyperMORLModel,
 def training_summary(model_path: Path) -> dict | None:
     """Env steps and wall time of the run that wrote the model, from its log.csv."""
     folder = model_path if model_path.is_dir() else model_path.parent
-    if not (folder / "log.csv").is_file():
-        return None
     try:
         rows = read_training_log(folder)
-    except ValueError:
+    except (OSError, ValueError):  # no log beside the model, or not one
         return None
     if not rows:
         return None
