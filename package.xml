@@ -15,6 +15,8 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- launch/demo.launch.py (a full ROS 2 install; not on PyPI). -->
   <exec_depend>launch</exec_depend>
@@ -23,7 +25,10 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- Not in rosdep's base keys: installed from PyPI (see README). -->
+  <exec_depend>python3-sklearn</exec_depend>
+  <exec_depend>python3-imageio</exec_depend>
+  <!-- Not in rosdep's base keys: installed from PyPI (README, "With colcon"; also mcap-ros2-support
+       and tensorboard): `pip install -e .` into the Python that runs the nodes. -->
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-gymnasium-pip</exec_depend>

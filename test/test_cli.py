@@ -49,3 +49,15 @@ def test_rollout_prints_every_problem() -> None:
     bad = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Nope-v1")
     assert bad.returncode == 2 and "unknown env id" in bad.stderr
     assert bad.stdout == ""  # no table header before the error
+
+
+def test_ros_arguments_are_stripped_as_rclpy_strips_them() -> None:
+    """``--ros-args`` sections end at ``--``: what follows is the tool's again."""
+    from rclpy.utilities import remove_ros_args
+
+    from hypermorl_ros.core.command_line import strip_ros_args
+
+    for argv in (["--num-prefs", "3"], ["--ros-args", "-r", "__ns:=/r1"],
+                 ["--ros-args", "-p", "a:=1", "--", "--num-prefs", "3"],
+                 ["-x", "--ros-args", "--", "--ros-args", "-p", "q:=1", "--", "y"]):
+        assert strip_ros_args(argv) == remove_ros_args(["tool", *argv])[1:], argv

@@ -69,3 +69,30 @@ def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Pa
                                          model.generate(np.array([preference])),
                                          model.obs_mean, model.obs_var).objectives[0]
         np.testing.assert_allclose(returns[ns], expected, rtol=1e-9)
+
+
+def test_a_command_line_clock_remap_has_its_way(untrained_model_file) -> None:
+    """In a namespace the clock is the namespace's, unless ``-r /clock:=...`` says otherwise."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from hypermorl_ros.ros.controller import Controller
+    from hypermorl_ros.ros.interfaces import clock_remap
+
+    model = Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2")))
+    for remaps, clock in (([], "/r1/clock"), (["-r", "/clock:=/sim/clock"], "/sim/clock"),
+                          (["-r", "controller:/clock:=/clock"], "/clock")):
+        argv = ["controller", "--ros-args", "-r", "__ns:=/r1", *remaps]
+        context = Context()
+        rclpy.init(context=context, args=argv)
+        try:
+            node = Controller(context=context, cli_args=clock_remap(argv),
+                              parameter_overrides=[model])
+            assert node.resolve_topic_name("/clock") == clock, remaps
+            assert node.resolve_topic_name("joint_states") == "/r1/joint_states"
+            node.close()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+    assert clock_remap(["x", "--ros-args", "-r", "a:=b", "--", "-r", "/clock:=c"]) != []

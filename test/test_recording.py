@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -123,6 +123,12 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
                 msg_type, topic,
                 lambda _, t=topic: received.__setitem__(t, received.get(t, 0) + 1),
                 QoSProfile(depth=10000))
+        # The active preference was recorded latched: a latched reader (as the preference
+        # tool's and the demo's) matches the replay only if the replay publishes it latched.
+        probe.node.create_subscription(
+            Float64MultiArray, "/controller/active_preference",
+            lambda _: received.__setitem__("latched", received.get("latched", 0) + 1),
+            QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         # Half speed: one Python subscriber takes a few thousand messages a second.
         replay = subprocess.Popen([str(BIN / "hypermorl-replay"), str(bag), "--rate", "0.5",
                                    "--wait", "30"],
@@ -133,6 +139,7 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
         out, err = replay.communicate()
     assert replay.returncode == 0, err
     listened = {"/joint_states", "/preference", "/effort_controller/commands"}
+    assert received.pop("latched") == counts["/controller/active_preference"], (out, err)
     assert received == {t: c for t, c in counts.items() if c and t in listened}, (out, err)
 
 
@@ -169,6 +176,17 @@ def test_sigkill_leaves_a_readable_recording(tmp_path, untrained_model_file) -> 
     assert [m.position.tolist() for t, m in recovered if t == "/joint_states"] == [
         list(deserialize_message(m.data, JointState).position) for m in states]
     assert not read_recording(fixed).truncated
+
+    # --topics: a relative name picks the topic in any namespace; one not there is an error.
+    info = subprocess.run([str(BIN / "hypermorl-replay"), str(fixed), "--info", "--topics",
+                           "joint_states"], capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and f"messages: {len(states)}" in info.stdout, info.stdout
+    missing = subprocess.run([str(BIN / "hypermorl-replay"), str(fixed), "--topics", "odom"],
+                             capture_output=True, text=True, timeout=60)
+    assert missing.returncode == 2
+    assert missing.stderr.strip().splitlines() == [
+        f"error: {fixed} has no topic odom (it has "
+        + ", ".join(sorted(read_recording(fixed).topics)) + ")"], missing.stderr
 
 
 def test_replay_refuses_a_file_that_is_not_mcap(tmp_path) -> None:

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
@@ -269,3 +270,76 @@ def test_stale_states_without_a_clock_say_why(tmp_path: Path, untrained_model_fi
                 error.message and "use_sim_time:=true" in error.message, error.message
     finally:
         assert stop_node(controller) == 0
+
+
+def test_a_node_that_cannot_start_says_why_on_one_line(tmp_path: Path) -> None:
+    """Wrong types, out-of-range values, NaN and bad names: exit 2 and one ``error:`` line."""
+    cases = [
+        ("controller", "state_timeout:=1", "expecting type 'DOUBLE'"),
+        ("controller", "state_timeout:=-0.5", "out of range"),
+        ("controller", "preference_ramp_time:=.nan", "out of range"),
+        ("controller", "command_topic:=a b", "Invalid topic name"),
+        ("sim-bridge", "seed:=-1", "out of range"),
+        ("sim-bridge", "command_timeout:=-1.0", "out of range"),
+    ]
+    for executable, parameter, said in cases:
+        process = start_node(executable, parameter, log=tmp_path / "node.log")
+        code = process.wait(timeout=120)
+        lines = (tmp_path / "node.log").read_text().strip().splitlines()
+        assert code == 2 and len(lines) == 1, (parameter, code, lines)
+        assert lines[0].startswith("error: ") and said in lines[0], (parameter, lines)
+        assert parameter.split(":=")[0] in lines[0] or "topic" in lines[0], lines
+
+
+def test_parameters_are_normalized_validated_then_applied(tmp_path: Path,
+                                                          untrained_model_file) -> None:
+    """
+    The controller's three parameter stages (ROS 2's pre-set, on-set and post-set callbacks).
+
+    A preference set as integers is stored normalized; a ramp time set beside a preference
+    ramps that preference; a batch with one bad value changes nothing.  A node-name remap on
+    the command line renames the controller but not its recorder, and a quoted ``-p`` string
+    stays a string (what the demo and the explorer pass).
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    from hypermorl_ros.ros.controller import Controller
+    from hypermorl_ros.ros.processes import parameter_value
+    from hypermorl_ros.serving.policy_server import PreferenceError, validate_preference
+
+    with pytest.raises(PreferenceError, match="overflows"):
+        validate_preference([1e308, 1e308], 2)
+    record = tmp_path / "2024 #1.mcap"
+    context = Context()
+    rclpy.init(context=context, args=[
+        "controller", "--ros-args", "-r", "__node:=ctrl",
+        "-p", f"record:={parameter_value(str(record))}", "-p", "use_sim_time:=false"])
+    try:
+        node = Controller(context=context, parameter_overrides=[
+            Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2")))])
+        assert node.get_name() == "ctrl" and node.recorder.node.get_name() == "ctrl_recorder"
+        assert node.get_parameter("record").value == str(record)
+
+        assert node.set_parameters([Parameter("preference", value=[1, 3])])[0].successful
+        assert list(node.get_parameter("preference").value) == [0.25, 0.75]
+        assert node.server.preference.tolist() == [0.25, 0.75]
+
+        result = node.set_parameters_atomically([Parameter("preference_ramp_time", value=2.0),
+                                                 Parameter("preference", value=[1.0, 0.0])])
+        assert result.successful
+        assert node.ramp is not None and node.ramp[3] == 2.0
+        assert node.active_target.tolist() == [1.0, 0.0]
+
+        result = node.set_parameters_atomically([Parameter("state_timeout", value=9.0),
+                                                 Parameter("preference", value=[-1.0, 2.0])])
+        assert not result.successful and "negative entry" in result.reason
+        assert node.state_timeout == 0.5 and node.get_parameter("state_timeout").value == 0.5
+        assert node.active_target.tolist() == [1.0, 0.0]
+        assert not node.set_parameters([Parameter("state_timeout", value=-1.0)])[0].successful
+        assert node.set_parameters([Parameter("state_timeout", value=3.0)])[0].successful
+        assert node.state_timeout == 3.0
+        node.close()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -17,5 +17,18 @@ def fail(message: str, code: int = 2) -> NoReturn:
 
 
 def strip_ros_args(argv: list[str]) -> list[str]:
-    """Drop a trailing ``--ros-args ...`` section (``ros2 run`` users may pass one to any tool)."""
-    return argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    """
+    Drop ``--ros-args ...`` sections (``ros2 run`` users may pass them to any tool).
+
+    A section ends at ``--`` or at the end, as rclpy reads it.  The same as rclpy's
+    ``remove_ros_args``, for tools that parse their arguments before importing rclpy.
+    """
+    kept, in_ros_args = [], False
+    for arg in argv:
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif in_ros_args and arg == "--":
+            in_ros_args = False
+        elif not in_ros_args:
+            kept.append(arg)
+    return kept

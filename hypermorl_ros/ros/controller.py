@@ -73,17 +73,19 @@ class Controller(Node):
         NodeParameter("preference", None, "the active preference ω (normalized to sum 1)",
                       shown_default="equal weights"),
         NodeParameter("preference_ramp_time", 0.0, "seconds (of joint-state stamps) over "
-                      "which ω moves linearly to a new preference (0: jump)"),
+                      "which ω moves linearly to a new preference (0: jump)", minimum=0),
         NodeParameter("state_timeout", 0.5, "joint states older than this (s, node clock) "
-                      "give zero efforts"),
+                      "give zero efforts", minimum=0),
         NodeParameter("record", "", "MCAP recording: a .mcap path, a directory (time-stamped "
                       "file) or empty (off)", read_only=True),
         NodeParameter("command_topic", COMMANDS, "where efforts are published",
                       read_only=True),
     ]
 
-    def __init__(self, **kwargs):
-        super().__init__(CONTROLLER, cli_args=CLOCK_IN_NAMESPACE, **kwargs)
+    def __init__(self, cli_args: list[str] | None = None, **kwargs):
+        # The clock in the namespace, unless ``cli_args`` (the node's own arguments) say else.
+        super().__init__(CONTROLLER, cli_args=CLOCK_IN_NAMESPACE if cli_args is None else cli_args,
+                         **kwargs)
         declare_all(self, self.PARAMETERS, skip=("preference",))
         path = self.get_parameter("model").value or self._shipped_model()
         try:
@@ -120,7 +122,9 @@ class Controller(Node):
                                                   self.on_joint_state, LATEST_QOS)
         if self.server.joints.free_qpos_adr is not None:
             self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS)
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_pre_set_parameters_callback(self.normalize_parameters)
+        self.add_on_set_parameters_callback(self.validate_parameters)
+        self.add_post_set_parameters_callback(self.apply_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_status, clock=steady)
 
@@ -196,19 +200,45 @@ class Controller(Node):
             return
         self.apply_preference(target)
 
-    def on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+    # ROS 2's three parameter stages: normalize the request, validate it, then act on what was
+    # stored, so a batch that fails changes nothing and a ramp time set beside a preference
+    # applies to it.
+
+    def normalize_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Store a requested preference normalized (integers too: ``[1, 0]``)."""
+        if self._setting_parameter:
+            return parameters
+        normalized = []
         for parameter in parameters:
-            if parameter.name == "state_timeout":
-                self.state_timeout = float(parameter.value)
-            if parameter.name == "preference" and not self._setting_parameter:
+            if parameter.name == "preference":
                 try:
                     target = validate_preference(parameter.value, self.obj_dim)
+                except PreferenceError:
+                    pass  # validate_parameters refuses it and says why
+                else:
+                    parameter = Parameter("preference", Parameter.Type.DOUBLE_ARRAY,
+                                          [float(x) for x in target])
+            normalized.append(parameter)
+        return normalized
+
+    def validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name == "preference" and not self._setting_parameter:
+                try:
+                    validate_preference(parameter.value, self.obj_dim)
                 except PreferenceError as exc:
                     self.rejected_preferences += 1
                     self.log.warning(f"rejected parameter preference {parameter.value}: {exc}")
                     return SetParametersResult(successful=False, reason=str(exc))
-                self.apply_preference(target, mirror_parameter=False)
         return SetParametersResult(successful=True)
+
+    def apply_parameters(self, parameters: list[Parameter]) -> None:
+        for parameter in parameters:
+            if parameter.name == "state_timeout":
+                self.state_timeout = float(parameter.value)
+            if parameter.name == "preference" and not self._setting_parameter:
+                self.apply_preference(np.array(parameter.value, dtype=np.float64),
+                                      mirror_parameter=False)
 
     # -- control ----------------------------------------------------------------------------
 

@@ -286,13 +286,13 @@ def main(argv: list[str] | None = None) -> int:
     conductor = None
     try:
         processes.start("sim_bridge", "hypermorl_ros.ros.sim_bridge", {
-            "problem": problem.env_id, "lockstep": str(not args.real_time).lower(),
-            "real_time_factor": 1.0, "start_paused": "true", "pause_at_episode_end": "true",
+            "problem": problem.env_id, "lockstep": not args.real_time,
+            "real_time_factor": 1.0, "start_paused": True, "pause_at_episode_end": True,
             "republish_period": 0.1, "seed": args.seed})
         processes.start("controller", "hypermorl_ros.ros.controller", {
-            "model": str(path), "use_sim_time": "true", "record": str(recording),
-            "preference_ramp_time": args.ramp_time,
-            "preference": "[" + ", ".join(repr(float(w)) for w in preferences[0]) + "]"})
+            "model": str(path), "use_sim_time": True, "record": str(recording),
+            "preference_ramp_time": float(args.ramp_time),
+            "preference": [float(w) for w in preferences[0]]})
         conductor = Conductor(processes)
         conductor.wait_ready()
         episodes = []

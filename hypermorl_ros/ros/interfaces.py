@@ -5,8 +5,9 @@ Topic, service and node names are relative, so ``--ros-args -r __ns:=/robot1`` m
 and controller pair as a whole, and two robots share a domain in two namespaces.  They follow
 ros2_control's conventions (``joint_states``, ``effort_controller/commands``).  Each robot's
 sim time is published on its own ``clock`` too: every node remaps the ``/clock`` subscription
-that ``use_sim_time`` creates to the relative name (:data:`CLOCK_IN_NAMESPACE`); outside a
-namespace that is ``/clock`` as usual.
+that ``use_sim_time`` creates to the relative name (:func:`clock_remap`); outside a namespace
+that is ``/clock`` as usual, and a command line that remaps the clock itself
+(``-r /clock:=/clock`` for a simulator's global clock) has its way.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 BRIDGE, CONTROLLER = "sim_bridge", "controller"  # node names
@@ -32,19 +33,39 @@ ACTIVE_PREFERENCE = f"{CONTROLLER}/active_preference"
 STATUS = f"{CONTROLLER}/status"
 CLOCK_IN_NAMESPACE = ["--ros-args", "-r", f"/clock:={CLOCK}"]
 
+
 # Reliable, volatile, depth 10: SystemDefaultsQoS, as ros2_control uses for states and commands.
 STATE_QOS = QoSProfile(depth=10)
 # Control inputs (the controller's joint states and odometry, the bridge's commands): only the
 # newest one matters.  A node that fell behind acts on the newest, not on a queue of stale ones
 # (measured: a controller stalled for 0.2 s answered the next ten states 100 ms late each).
 LATEST_QOS = QoSProfile(depth=1)
-# Publishers of topics the controller records: a reliable writer resends only what its history
-# still holds, so one second at 1 kHz lets a recorder that was descheduled catch up.
+# Publishers of topics the controller records, and the recorder's and the replay's readers and
+# writers: a reliable writer resends only what its history still holds, so one second at
+# 1 kHz lets a recorder that was descheduled catch up, on either side.
 RECORDED_QOS = QoSProfile(depth=1000)
-# The recorder's own subscriptions: the same second of backlog on the reader side.
-RECORD_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST)
 # Latched: a late subscriber still gets the last message (the active preference).
 LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def clock_remap(argv: list[str]) -> list[str]:
+    """
+    Return a node's own arguments: the clock in its namespace, unless ``argv`` remaps it.
+
+    A node's own remap rules win over the command line's, so the rule is left out where the
+    command line has one for ``/clock`` (``-r /clock:=...``, also ``clock:=`` or
+    ``node:/clock:=``); rclpy reads that one then.
+    """
+    in_ros_args, rules = False, []
+    for arg, following in zip(argv, [*argv[1:], ""]):
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg in ("-r", "--remap"):
+            rules.append(following)
+    sources = {rule.partition(":=")[0].rpartition(":")[2] for rule in rules if ":=" in rule}
+    return [] if sources & {"/clock", CLOCK} else CLOCK_IN_NAMESPACE
 
 
 def is_topic(resolved: str, name: str) -> bool:

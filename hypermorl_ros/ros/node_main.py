@@ -9,9 +9,11 @@ import time
 from typing import Callable
 
 import rclpy
+from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from hypermorl_ros.ros.interfaces import clock_remap
 from hypermorl_ros.ros.parameters import parameter_help
 
 
@@ -41,12 +43,27 @@ class RateLimitedLog:
         self.logger.warning(text)
 
 
+def start_up_error(exc: Exception) -> str:
+    """
+    Say on one line why a node could not start: a parameter that cannot work, a bad name.
+
+    rclpy's type error names the expected type; ROS parameters are typed by their default, so
+    ``-p state_timeout:=1`` (an integer) is refused for a double, which a hint says.
+    """
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    text = " ".join(lines[:2])  # a name error's second line quotes the name
+    if "expecting type 'DOUBLE'" in text:
+        text += " (a double needs a decimal point: 1.0, not 1)"
+    return text
+
+
 def run_node(factory: Callable[..., Node], name: str, description: str,
              args: list[str] | None = None) -> int:
     """
-    Spin ``factory()`` until Ctrl-C or shutdown; a bad parameter is a one-line error.
+    Spin ``factory()`` until Ctrl-C or shutdown; a node that cannot start says why on one line.
 
-    ``--ros-args ...`` (parameters, ``--params-file``, remaps) go to rclpy as usual.
+    ``--ros-args ...`` (parameters, ``--params-file``, remaps) go to rclpy as usual; the node
+    gets its own arguments from :func:`clock_remap`.
     ``--help`` lists the parameters of ``factory.PARAMETERS``.
     """
     argv = sys.argv if args is None else [name, *args]
@@ -62,7 +79,11 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
     rclpy.init(args=argv)
     node = None
     try:
-        node = factory()
+        try:
+            node = factory(cli_args=clock_remap(argv))
+        except (ValueError, ParameterException, NameValidationException) as exc:
+            print(f"error: {start_up_error(exc)}", file=sys.stderr)
+            return 2
         # Everything the start-up allocated (torch, MuJoCo, rclpy) moves out of the garbage
         # collector's sight: a full collection over it paused a control loop for ~50 ms.
         gc.collect()
@@ -70,9 +91,6 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:  # a parameter that cannot work: say so on one line
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     except RuntimeError:
         # Ctrl-C shuts the context down from rclpy's signal handler; a spin that was just
         # building its wait set then fails on the dead context.  That is a clean stop.

@@ -10,8 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+
+_INT64_MAX = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -24,12 +26,24 @@ class NodeParameter:
     read_only: bool = False
     shown_default: str | None = None
     """What ``--help`` prints as the default, where the value is only known at start-up."""
+    minimum: float | None = None
+    """The smallest value a number may take (rclpy then refuses less, and NaN, with a reason)."""
+
+    def descriptor(self) -> ParameterDescriptor:
+        """Return the descriptor rclpy enforces: description, read-only, range."""
+        descriptor = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        if self.minimum is not None and isinstance(self.default, int):
+            descriptor.integer_range = [IntegerRange(from_value=int(self.minimum),
+                                                     to_value=_INT64_MAX)]
+        elif self.minimum is not None:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(self.minimum), to_value=float("inf"))]
+        return descriptor
 
     def declare(self, node: Node, default: Any = None) -> None:
         """Declare on ``node``; ``default`` replaces the table's (a value known at start-up)."""
         node.declare_parameter(self.name, self.default if default is None else default,
-                               ParameterDescriptor(description=self.description,
-                                                   read_only=self.read_only))
+                               self.descriptor())
 
 
 def declare_all(node: Node, table: list[NodeParameter], skip: tuple[str, ...] = ()) -> None:
@@ -46,7 +60,8 @@ def parameter_help(table: list[NodeParameter]) -> str:
     for p in table:
         default = p.shown_default if p.shown_default is not None else repr(p.default)
         fixed = ", read-only" if p.read_only else ""
-        lines.append(f"  {p.name:<{width}}  {p.description} (default {default}{fixed})")
+        least = f", at least {p.minimum:g}" if p.minimum is not None else ""
+        lines.append(f"  {p.name:<{width}}  {p.description} (default {default}{least}{fixed})")
     lines.append(f"  {'use_sim_time':<{width}}  (every ROS node) run on the sim time of the "
                  "namespace's clock topic (default False)")
     return "\n".join(lines)

@@ -4,9 +4,10 @@
     hypermorl-preference 0.8 0.2
     hypermorl-preference 0.2 0.3 0.5 --ns /r1 --timeout 10
 
-Publishes the preference once on ``preference`` (in the namespace ``--ns``) and waits until
-the controller's latched ``controller/active_preference`` shows it (the preference
-normalized to sum 1).  Exits 0 then, or 1 with a one-line message when no controller
+Publishes the preference on ``preference`` (in the namespace ``--ns``), again every second
+until the controller's latched ``controller/active_preference`` shows it (the preference
+normalized to sum 1): the first subscriber to match may be a recorder or a listener before
+the controller's own reader.  Exits 0 then, or 1 with a one-line message when no controller
 confirms within ``--timeout`` seconds (none running in this ROS domain and namespace, or one
 that rejected the preference: its log says why).  For users without the ``ros2`` CLI:
 ``ros2 topic pub --once preference std_msgs/msg/Float64MultiArray "{data: [0.8, 0.2]}"``
@@ -36,8 +37,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def set_preference(weights: np.ndarray, namespace: str, timeout: float) -> np.ndarray | None:
-    """Publish ``weights`` and return the active preference once it matches, else None."""
+RESEND_PERIOD = 1.0  # seconds between publications of a preference not yet confirmed
+
+
+def set_preference(target: np.ndarray, namespace: str, timeout: float) -> np.ndarray | None:
+    """Publish ``target`` (normalized) until the active preference matches; return it, or None."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -53,16 +57,17 @@ def set_preference(weights: np.ndarray, namespace: str, timeout: float) -> np.nd
     node.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE,
                              lambda msg: active.append(np.array(msg.data)), LATCHED_QOS)
     publisher = node.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
-    target = weights / weights.sum()
     deadline = time.monotonic() + timeout
-    published = False
+    last_sent = None
     try:
         while time.monotonic() < deadline:
-            if not published and publisher.get_subscription_count() > 0:
-                publisher.publish(Float64MultiArray(data=[float(w) for w in weights]))
-                published = True
+            now = time.monotonic()
+            if publisher.get_subscription_count() > 0 and (
+                    last_sent is None or now - last_sent >= RESEND_PERIOD):
+                publisher.publish(Float64MultiArray(data=[float(w) for w in target]))
+                last_sent = now
             executor.spin_once(timeout_sec=0.05)
-            if published and active and active[-1].shape == target.shape \
+            if last_sent is not None and active and active[-1].shape == target.shape \
                     and np.allclose(active[-1], target, rtol=0, atol=1e-12):
                 return active[-1]
         return None
@@ -75,20 +80,19 @@ def set_preference(weights: np.ndarray, namespace: str, timeout: float) -> np.nd
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     try:
-        weights = np.array([float(w) for w in args.weights])
-        validate_preference(weights, len(weights))
+        target = validate_preference([float(w) for w in args.weights], len(args.weights))
     except ValueError as exc:  # PreferenceError included
         reason = str(exc) if isinstance(exc, PreferenceError) else "not a list of numbers"
         fail(f"invalid preference {' '.join(args.weights)}: {reason}")
     try:
-        active = set_preference(weights, args.ns, args.timeout)
+        active = set_preference(target, args.ns, args.timeout)
     except KeyboardInterrupt:
         return 130
     if active is None:
         where = f"namespace {args.ns}" if args.ns else "the root namespace"
         print(f"error: no controller in {where} confirmed the preference within "
               f"{args.timeout:g} s (is one running in this ROS_DOMAIN_ID, for "
-              f"{len(weights)} objectives?)", file=sys.stderr)
+              f"{len(target)} objectives?)", file=sys.stderr)
         return 1
     print("active preference: (" + ", ".join(f"{w:.4f}" for w in active) + ")")
     return 0

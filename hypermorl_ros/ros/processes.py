@@ -15,6 +15,22 @@ import sys
 from pathlib import Path
 
 
+def parameter_value(value: object) -> str:
+    """
+    Return ``value`` as the YAML that ``-p name:=VALUE`` reads back as that value.
+
+    rcl parses a ``-p`` value as YAML, so a path like ``2024`` or ``true`` would turn into a
+    number or a bool and one holding `` #`` would be cut at the comment: strings go quoted.
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(parameter_value(item) for item in value) + "]"
+    return "'" + str(value).replace("'", "''") + "'"
+
+
 class NodeProcesses:
     """The sim bridge and controller processes, with their logs; stopped with Ctrl-C's signal."""
 
@@ -27,7 +43,7 @@ class NodeProcesses:
         if namespace:
             args += ["-r", f"__ns:={namespace}"]
         for key, value in parameters.items():
-            args += ["-p", f"{key}:={value}"]
+            args += ["-p", f"{key}:={parameter_value(value)}"]
         self.logs.append(open(self.out / f"{name}.log", "w"))
         self.processes[name] = subprocess.Popen(args, stdout=self.logs[-1],
                                                 stderr=subprocess.STDOUT,

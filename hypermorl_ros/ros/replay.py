@@ -1,15 +1,18 @@
 """
 ``replay``: play an MCAP recording back onto ROS topics, or summarise it.
 
-    replay FILE [--rate R] [--loop] [--topics T ...] [--clock] [--wait S]
-    replay FILE --info
-    replay FILE --recover OUT.mcap
+    hypermorl-replay FILE [--rate R] [--loop] [--topics T ...] [--clock] [--wait S]
+    hypermorl-replay FILE --info
+    hypermorl-replay FILE --recover OUT.mcap
 
 Messages are republished as recorded (raw CDR bytes) with their recorded timing, scaled by
-``--rate``, like ``ros2 bag play``; ``--clock`` also publishes ``/clock`` from the recording's
-time.  ``--info`` prints the topics, types, counts and duration, and for every preference the
-controller served (from one ``controller/active_preference`` to the next: rejected requests
-start no segment) the steps and the summed objectives, by name.  A recording cut short by a
+``--rate``, like ``ros2 bag play``: topics recorded latched (``controller/active_preference``)
+are published latched again, and ``--topics joint_states`` picks that topic in any namespace.
+``--clock`` also publishes ``clock`` from the time each message was recorded (as ``ros2 bag
+play --clock``; the joint states' own stamps are the bridge's sim time).  ``--info`` prints
+the topics, types, counts and duration, and for every preference the controller served (from
+one ``controller/active_preference`` to the next: rejected requests start no segment) the
+steps and the summed objectives, by name.  A recording cut short by a
 crash replays what it holds and says it was truncated; ``--recover`` writes what it holds as a
 finalized, indexed MCAP that every reader opens (``ros2 bag reindex`` does the same for
 rosbag2).  A file that is not MCAP is a one-line error.
@@ -26,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CLOCK, OBJECTIVES, PREFERENCE,
-                                          STATE_QOS, is_topic, time_from_ns)
+                                          RECORDED_QOS, STATE_QOS, is_topic, time_from_ns)
 from hypermorl_ros.ros.recording.bag import (Recording, RecordingError, read_recording,
                                              write_recovered)
 
@@ -119,29 +122,59 @@ def print_info(recording: Recording) -> None:
               + "".join(f"  {x:>18.3f}" for x in totals))
 
 
-def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float) -> int:
+def select_topics(recording: Recording, requested: list[str]) -> set[str]:
+    """
+    Resolve ``--topics``: a name as recorded, or a relative one in any namespace.
+
+    ``joint_states`` picks ``/joint_states`` and ``/r1/joint_states``; a name that picks
+    nothing is an error that lists what the recording holds.
+    """
+    chosen: set[str] = set()
+    for name in requested:
+        matches = {topic for topic in recording.topics
+                   if topic == name or (not name.startswith("/") and is_topic(topic, name))}
+        if not matches:
+            raise RecordingError(f"{recording.path} has no topic {name} (it has "
+                                 f"{', '.join(sorted(recording.topics)) or 'none'})")
+        chosen |= matches
+    return chosen
+
+
+def recorded_qos(recording: Recording, topic: str):
+    """Return a publisher QoS for ``topic``: the recorder's, latched where it was latched."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    offered = recording.channels[topic][1].get("offered_qos_profiles", "")
+    if "durability: transient_local" not in offered:
+        return RECORDED_QOS
+    return QoSProfile(depth=RECORDED_QOS.depth, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float,
+         ros_args: list[str]) -> int:
     """Publish every message with its recorded timing; returns the number published."""
     import rclpy
-    from rclpy.qos import QoSProfile
     from rosgraph_msgs.msg import Clock
 
     from hypermorl_ros.ros.recording.message_definitions import message_class
 
-    rclpy.init()
+    rclpy.init(args=ros_args)
     node = rclpy.create_node("replay")
-    qos = QoSProfile(depth=1000)
-    publishers = {topic: node.create_publisher(message_class(type_name), topic, qos)
-                  for topic, type_name in recording.topics.items()}
-    clock_pub = node.create_publisher(Clock, CLOCK, STATE_QOS) if clock else None
-    # Discovery takes up to seconds: give every topic that has messages time to find its
-    # subscribers before the first message goes out (messages are volatile).
+    # Publishers for the topics that have messages only: a filtered-out topic of a type this
+    # installation lacks is no reason to fail.
     used = {message.topic for message in recording.messages}
-    deadline = time.monotonic() + wait
-    while time.monotonic() < deadline and not all(publishers[t].get_subscription_count()
-                                                  for t in used):
-        time.sleep(0.05)
+    publishers = {topic: node.create_publisher(message_class(recording.topics[topic]), topic,
+                                               recorded_qos(recording, topic))
+                  for topic in sorted(used)}
+    clock_pub = node.create_publisher(Clock, CLOCK, STATE_QOS) if clock else None
     published = 0
     try:
+        # Discovery takes up to seconds: give every topic time to find its subscribers
+        # before the first message goes out (volatile messages are not kept for later ones).
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and not all(publishers[t].get_subscription_count()
+                                                      for t in used):
+            time.sleep(0.05)
         while True:
             start_wall = time.monotonic()
             start_log = recording.messages[0].log_time if recording.messages else 0
@@ -169,19 +202,20 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
 
     argv = sys.argv[1:] if argv is None else argv
-    parser = argparse.ArgumentParser(prog="replay", description=__doc__,
+    parser = argparse.ArgumentParser(prog="hypermorl-replay", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", help="an .mcap recording")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
     parser.add_argument("--loop", action="store_true", help="play again and again")
-    parser.add_argument("--topics", nargs="+", help="only these topics")
+    parser.add_argument("--topics", nargs="+",
+                        help="only these topics (relative names: in any namespace)")
     parser.add_argument("--clock", action="store_true", help="also publish /clock")
     parser.add_argument("--info", action="store_true", help="summarise instead of playing")
     parser.add_argument("--recover", metavar="OUT",
                         help="write what the file holds as a finalized, indexed MCAP")
     parser.add_argument("--wait", type=float, default=2.0,
                         help="seconds to wait for subscribers on every recorded topic")
-    args = parser.parse_args(rclpy.utilities.remove_ros_args(["replay", *argv])[1:])
+    args = parser.parse_args(rclpy.utilities.remove_ros_args(["hypermorl-replay", *argv])[1:])
     path = Path(args.file)
     if not path.is_file():
         print(f"error: no such recording: {path}", file=sys.stderr)
@@ -190,7 +224,10 @@ def main(argv: list[str] | None = None) -> int:
         print("error: --rate must be > 0", file=sys.stderr)
         return 2
     try:
-        recording = read_recording(path, set(args.topics) if args.topics else None)
+        recording = read_recording(path)
+        if args.topics:
+            chosen = select_topics(recording, args.topics)
+            recording.messages = [m for m in recording.messages if m.topic in chosen]
     except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -210,7 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     if recording.truncated:
         print(f"warning: {path} was truncated; replaying the {len(recording.messages)} "
               "messages it holds", file=sys.stderr)
-    published = play(recording, args.rate, args.loop, args.clock, args.wait)
+    published = play(recording, args.rate, args.loop, args.clock, args.wait,
+                     ["hypermorl-replay", *argv])
     print(f"published {published} messages from {path}")
     return 0
 

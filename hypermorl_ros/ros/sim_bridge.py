@@ -86,16 +86,16 @@ class SimBridge(Node):
         NodeParameter("problem", "MO-Hopper-v2", "benchmark problem to simulate, e.g. "
                       "MO-Swimmer-v2", read_only=True),
         NodeParameter("real_time_factor", 1.0, "real-time mode: simulate at this multiple of "
-                      "real time (> 0)", read_only=True),
+                      "real time (> 0)", read_only=True, minimum=0),
         NodeParameter("lockstep", False, "step one control period per command that answers "
                       "the current state, instead of on a wall-clock schedule", read_only=True),
         NodeParameter("command_timeout", 0.5, "real-time mode: seconds without a command "
-                      "before efforts drop to 0"),
+                      "before efforts drop to 0", minimum=0),
         NodeParameter("answer_wait", 0.25, "real-time mode: seconds a due step waits for the "
                       "command that answers its state before it applies the held one (0: never "
-                      "wait, as a hardware loop)", read_only=True),
+                      "wait, as a hardware loop)", read_only=True, minimum=0),
         NodeParameter("seed", 0, "reset seed (only Humanoid's reset noise uses it)",
-                      read_only=True),
+                      read_only=True, minimum=0),
         NodeParameter("command_topic", COMMANDS, "Float64MultiArray effort commands, one per "
                       "actuator", read_only=True),
         NodeParameter("start_paused", False, "start paused; ~/pause (std_srvs/SetBool) false "
@@ -105,11 +105,13 @@ class SimBridge(Node):
                       "episodes"),
         NodeParameter("republish_period", 0.5, "while waiting for a command, publish the "
                       "current state again after this many seconds without one, so a "
-                      "controller that starts late gets going"),
+                      "controller that starts late gets going", minimum=0),
     ]
 
-    def __init__(self, **kwargs):
-        super().__init__(BRIDGE, cli_args=CLOCK_IN_NAMESPACE, **kwargs)
+    def __init__(self, cli_args: list[str] | None = None, **kwargs):
+        # The clock in the namespace, unless ``cli_args`` (the node's own arguments) say else.
+        super().__init__(BRIDGE, cli_args=CLOCK_IN_NAMESPACE if cli_args is None else cli_args,
+                         **kwargs)
         declare_all(self, self.PARAMETERS)
         problem_id = self.get_parameter("problem").value
         self.problem = problem_for(problem_id)

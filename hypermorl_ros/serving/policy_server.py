@@ -37,9 +37,13 @@ def validate_preference(values, obj_dim: int) -> np.ndarray:
         raise PreferenceError("non-finite entry")
     if (w < 0).any():
         raise PreferenceError("negative entry")
-    if w.sum() <= 0:
+    with np.errstate(over="ignore"):
+        total = w.sum()
+    if total <= 0:
         raise PreferenceError("all entries are zero")
-    return w / w.sum()
+    if not np.isfinite(total):
+        raise PreferenceError("entries too large: their sum overflows")
+    return w / total
 
 
 class PolicyServer:

@@ -79,11 +79,11 @@ def listen(host: str, port: int) -> socket.socket:
 
 def start_nodes(processes, args, model_path: Path, env_id: str) -> None:
     processes.start("sim_bridge", "hypermorl_ros.ros.sim_bridge", {
-        "problem": env_id, "lockstep": str(not args.real_time).lower(),
-        "real_time_factor": 1.0, "start_paused": "false", "pause_at_episode_end": "false",
+        "problem": env_id, "lockstep": not args.real_time,
+        "real_time_factor": 1.0, "start_paused": False, "pause_at_episode_end": False,
         "seed": args.seed}, namespace=args.ns)
     processes.start("controller", "hypermorl_ros.ros.controller", {
-        "model": str(model_path), "use_sim_time": "true"}, namespace=args.ns)
+        "model": str(model_path), "use_sim_time": True}, namespace=args.ns)
 
 
 def main(argv: list[str] | None = None) -> int:

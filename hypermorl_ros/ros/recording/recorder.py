@@ -34,7 +34,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
-from hypermorl_ros.ros.interfaces import RECORD_QOS
+from hypermorl_ros.ros.interfaces import RECORDED_QOS
 
 from hypermorl_ros.ros.recording.message_definitions import message_definition, type_hash
 
@@ -177,15 +177,18 @@ class TopicRecorder:
 
         self.file = McapRecorder(path, metadata)
         self.path = self.file.path
+        # The command line's remaps reach every node of the process; a node-name remap meant
+        # for the controller would give this node the controller's name too.
         self.node = Node(name, namespace=namespace, context=context,
+                         cli_args=["--ros-args", "-r", f"__node:={name}"],
                          start_parameter_services=False, enable_rosout=False)
         self._subscriptions = []
         self._gaps: dict[str, _SequenceGaps] = {}
         for topic, msg_type, offered_qos in topics:
-            qos = RECORD_QOS
+            qos = RECORDED_QOS
             if offered_qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
                 # a latched topic: its last message, published before the recorder, counts
-                qos = QoSProfile(depth=RECORD_QOS.depth, durability=offered_qos.durability)
+                qos = QoSProfile(depth=RECORDED_QOS.depth, durability=offered_qos.durability)
             subscription = self.node.create_subscription(msg_type, topic, _never_called,
                                                          qos, raw=True)
             resolved = subscription.topic_name
