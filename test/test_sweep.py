@@ -121,8 +121,8 @@ def test_an_unreachable_cluster_is_a_one_line_error_within_seconds(tmp_path: Pat
 
 
 def test_bad_sweep_options_are_one_line_errors(tmp_path: Path) -> None:
-    from hypermorl_ros.training.config import ConfigError
-    from hypermorl_ros.training.sweep import parse_overrides, plan_trials
+    from hypermorl_ros.training.config import ConfigError, parse_overrides
+    from hypermorl_ros.training.sweep import plan_trials
 
     for items, words in ((["ppo_epoch=5"], "unknown option(s) ppo_epoch"),
                          (["ppo_epochs"], "is not KEY=VALUE"),

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -231,3 +232,24 @@ def test_bad_config_and_occupied_out_dir(tmp_path: Path) -> None:
                              str(occupied)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "not empty" in result.stderr
     assert (occupied / "notes.txt").read_text() == "keep me"
+
+
+def test_set_changes_single_keys_of_the_problems_config(tmp_path: Path) -> None:
+    from hypermorl_ros.cli.train import build_parser, resolve_config
+    from hypermorl_ros.training.config import ConfigError, default_config_path, load_config
+
+    paper = load_config(default_config_path("MO-Swimmer-v2"))
+    args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out", str(tmp_path / "r"),
+                                      "--set", "ppo_epochs=5",
+                                      "--set", "scalarization=tchebycheff"])
+    config = resolve_config(args)
+    assert (config.ppo_epochs, config.scalarization) == (5, "tchebycheff")
+    assert config.replace(ppo_epochs=paper.ppo_epochs,
+                          scalarization=paper.scalarization) == paper.replace(
+                              env_id=config.env_id)
+    for item, said in (("ppo_epoch=5", "unknown option(s) ppo_epoch"),
+                       ("ppo_epochs", "--set 'ppo_epochs' is not KEY=VALUE")):
+        args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out",
+                                          str(tmp_path / "r"), "--set", item])
+        with pytest.raises(ConfigError, match=re.escape(said)):
+            resolve_config(args)

@@ -57,8 +57,8 @@ def main(argv: list[str] | None = None) -> int:
 def sweep(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     from hypermorl_ros.training.cluster import ClusterError, connect, run_trials
-    from hypermorl_ros.training.config import ConfigError
-    from hypermorl_ros.training.sweep import parse_overrides, plan_trials, trial_state
+    from hypermorl_ros.training.config import ConfigError, parse_overrides
+    from hypermorl_ros.training.sweep import plan_trials, trial_state
 
     seeds = list(range(args.seeds)) if args.seeds is not None else args.seed
     if args.cpus_per_trial < 1 or (args.seeds is not None and args.seeds < 1):

@@ -1,11 +1,12 @@
 """
 ``hypermorl-train``: learn a Hyper-MORL hypernet for one problem.
 
-    hypermorl-train --env MO-Hopper-v2 --out runs/hopper [--config FILE] [--total-steps N]
-                    [--seed S] [--resume] [--quiet]
+    hypermorl-train --env MO-Hopper-v2 --out runs/hopper [--config FILE] [--set K=V ...]
+                    [--total-steps N] [--seed S] [--resume] [--quiet]
                     [--ray local|auto|HOST:PORT [--ray-shards N] [--ray-cpus-per-shard C]]
 
-Without --config the problem's ``config/train/<problem>.yaml`` (the paper's settings) is used.
+Without --config the problem's ``config/train/<problem>.yaml`` (the paper's settings) is used;
+``--set K=V`` changes single keys of it (``--set scalarization=tchebycheff``).
 DIR receives config.yaml, checkpoint.pt (every iteration, written atomically), log.csv,
 tensorboard/, evaluations/ and, at the end, model.pt.  A run stopped at any moment (Ctrl-C
 saves and exits 0; even SIGKILL) continues with --resume.
@@ -28,7 +29,7 @@ from hypermorl_ros.core.command_line import fail, strip_ros_args
 from hypermorl_ros.core.model_file import MODEL_FILENAME
 from hypermorl_ros.training.progress import ProgressReporter
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
-                                           load_config)
+                                           load_config, parse_overrides)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,7 +38,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", "--problem", dest="env",
                         help="env id (default: the config's env_id)")
     parser.add_argument("--out", required=True, help="run folder")
-    parser.add_argument("--config", help="training config YAML")
+    parser.add_argument("--config", help="a whole training config YAML instead of the "
+                        "problem's (keys it leaves out take the built-in defaults; to change "
+                        "a few keys of the problem's config, use --set)")
+    parser.add_argument("--set", action="append", default=[], metavar="K=V", dest="overrides",
+                        help="change one config key (V is YAML), e.g. --set ppo_epochs=5 "
+                        "--set scalarization=tchebycheff; repeatable")
     parser.add_argument("--total-steps", type=int, help="env-step budget (overrides config)")
     parser.add_argument("--seed", type=int, help="seed (overrides config)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
@@ -57,9 +63,10 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
         saved = Path(args.out) / "config.yaml"
         if not saved.is_file():
             raise ConfigError(f"{args.out}: nothing to resume (no config.yaml)")
-        if args.config or args.total_steps is not None or args.seed is not None:
+        if args.config or args.overrides or args.total_steps is not None \
+                or args.seed is not None:
             raise ConfigError("--resume continues a run with its own config; drop --config, "
-                              "--total-steps and --seed")
+                              "--set, --total-steps and --seed")
         return load_config(saved)
     if args.config:
         config = load_config(args.config)
@@ -69,7 +76,8 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
         path = default_config_path(args.env)
         config = load_config(path) if path else TrainConfig()
     changes = {"env_id": args.env, "total_steps": args.total_steps, "seed": args.seed}
-    config = config.replace(**{k: v for k, v in changes.items() if v is not None})
+    config = config.replace(**parse_overrides(args.overrides, "--set"),
+                            **{k: v for k, v in changes.items() if v is not None})
     if config.total_steps <= 0:
         raise ConfigError(f"no budget for {config.env_id or 'this env'}: pass --total-steps")
     out = Path(args.out)

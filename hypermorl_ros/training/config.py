@@ -228,6 +228,20 @@ def load_config(path: str | os.PathLike) -> TrainConfig:
     return from_dict(values, str(path))
 
 
+def parse_overrides(items: list[str], option: str = "--config") -> dict[str, Any]:
+    """Parse ``K=V`` options (V is YAML: ``ppo_epochs=5``, ``policy_hidden=[64,64]``)."""
+    overrides = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"{option} {item!r} is not KEY=VALUE (e.g. ppo_epochs=5)")
+        try:
+            overrides[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"{option} {item!r}: the value is not YAML") from None
+    return overrides
+
+
 def default_config_path(env_id: str) -> Path | None:
     """
     ``config/train/<problem>.yaml`` for a benchmark problem, wherever the package lives.

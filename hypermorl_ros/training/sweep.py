@@ -18,8 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import yaml
-
 from hypermorl_ros.core.model_file import atomic_write_bytes
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.evaluation.evaluate import evaluate_model
@@ -43,20 +41,6 @@ class Trial:
     @property
     def name(self) -> str:
         return f"{self.env_id}/seed={self.seed}"
-
-
-def parse_overrides(items: list[str]) -> dict[str, Any]:
-    """Parse ``K=V`` options (V is YAML: ``ppo_epochs=5``, ``policy_hidden=[64,64]``)."""
-    overrides = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"--config {item!r} is not KEY=VALUE (e.g. ppo_epochs=5)")
-        try:
-            overrides[key.strip()] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ConfigError(f"--config {item!r}: the value is not YAML") from None
-    return overrides
 
 
 def plan_trials(env_ids: list[str], seeds: list[int], out: str | Path,
