@@ -66,3 +66,22 @@ def test_the_serving_example_moves_the_robot_and_follows_the_preference(tmp_path
     # had discovered the bridge's clock got zero efforts.
     assert "following that sim clock" in done.stderr
     assert done.stderr.count("zero efforts") < 5, done.stderr
+
+
+@pytest.mark.skipif(shipped_model_path("MO-Hopper-v2") is None, reason="no shipped model")
+def test_the_python_example_reproduces_a_point_of_the_evaluated_front() -> None:
+    import ast
+    import json
+
+    text = README.read_text()
+    start = text.index("\n## Models, evaluation and analysis\n")
+    block = re.search(r"```python\n(.*?)```", text[start:], re.S).group(1)
+    done = subprocess.run([sys.executable, "-c", block], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    printed = ast.literal_eval(done.stdout.strip().splitlines()[-1])  # the dict it prints
+    results = json.loads((shipped_model_path("MO-Hopper-v2").parent
+                          / "results.json").read_text())
+    index = results["preferences"].index([1.0, 0.0])
+    assert list(printed.values()) == results["objectives"][index], (printed, index)
+    assert list(printed) == results["objective_names"]

@@ -257,8 +257,8 @@ class Controller(Node):
             # The bridge sends the root's odometry with the same stamp; topics arrive in
             # either order, so a state waits for its odometry (an exact-time pairing).
             if self.pending_state is not None:
-                self.get_logger().warning("joint states without odometry of the same stamp: "
-                                          "waiting for odometry", throttle_duration_sec=2.0)
+                self.log.warning("joint states without odometry of the same stamp: waiting "
+                                 "for odometry")
             self.pending_state = msg
             return
         self.advance_ramp(stamp_ns * 1e-9)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import re
 import sys
 import time
 from typing import Callable
@@ -54,6 +55,11 @@ def start_up_error(exc: Exception) -> str:
     text = " ".join(lines[:2])  # a name error's second line quotes the name
     if "expecting type 'DOUBLE'" in text:
         text += " (a double needs a decimal point: 1.0, not 1)"
+    below = re.search(r"Parameter (\w+) out of range\.? Min: ([^,]+), Max: ([^,]+), "
+                      r"value: ([^:]+)", text)
+    if below and below.group(3) in ("inf", str(2**63 - 1)):  # the ranges NodeParameter sets
+        name, least, _, value = below.groups()
+        text = f"parameter {name} must be at least {least}, not {value} (out of range)"
     return text
 
 
