@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
@@ -33,6 +34,9 @@ def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Pa
         with probe_node() as probe:
             node = probe.node
             publishers, clients = {}, {}
+            # Every node's health on the one /diagnostics topic, named by the node's full name.
+            health = probe.collect(DiagnosticArray, "/diagnostics",
+                                   lambda msg: (msg.status[0].name, msg.status[0].hardware_id))
             for ns in ROBOTS:
                 node.create_subscription(
                     Float64MultiArray, f"{ns}/controller/active_preference",
@@ -55,6 +59,10 @@ def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Pa
             for client in clients.values():
                 client.call_async(SetBool.Request(data=False))
             assert probe.spin_until(lambda: len(returns) == len(ROBOTS), timeout=180), returns
+            reporting = {(f"{ns}/{name}", problem) for ns, (problem, _) in ROBOTS.items()
+                         for name in ("controller", "sim_bridge")}
+            assert probe.spin_until(lambda: reporting <= {(name, hardware.removeprefix(
+                "hypermorl_ros/")) for name, hardware in health}, timeout=30), health[-8:]
             topics = {name for name, _ in node.get_topic_names_and_types()}
     finally:
         for process in nodes:

@@ -11,10 +11,10 @@ are relative, so ``-r __ns:=/robot1`` serves the bridge in that namespace.
 θ(ω) is generated once per preference change, not per step; with ``preference_ramp_time`` > 0
 the preference moves linearly to the new one over that time and θ follows it.  The ramp runs on
 the joint states' stamps (the bridge's sim time), from the first state after the preference
-came, so a lockstep run ramps the same way every time.  The active
-preference is published latched on ``~/active_preference`` and is also the ``preference``
-parameter; ``~/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz) reports the model, the
-preference, control latency and rejected messages.  Bad input never stops the controller:
+came, so a lockstep run ramps the same way every time.  The active preference is published
+latched on ``~/active_preference`` and is also the ``preference`` parameter; ``~/status`` and
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) report the model, the preference,
+control latency and rejected messages.  Bad input never stops the controller:
 invalid preferences are rejected (the last valid one stays), unusable joint states give zero
 efforts, efforts are clamped to the actuator ranges as the training env clamps them (Humanoid:
 by the actuator) and are never non-finite.
@@ -32,7 +32,7 @@ import time
 from collections import deque
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -47,8 +47,8 @@ from hypermorl_ros.shipped import (DEFAULT_PROBLEM, default_model_path, shipped_
                                    shipped_problems)
 from hypermorl_ros.ros.interfaces import (CLOCK, CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER,
                                           JOINT_STATES, LATCHED_QOS, LATEST_QOS, OBJECTIVES, ODOM,
-                                          PREFERENCE, RECORDED_QOS, STATE_QOS, command_message,
-                                          diagnostics, ns_from_time, root_from_odometry)
+                                          PREFERENCE, RECORDED_QOS, STATE_QOS, StatusPublisher,
+                                          command_message, ns_from_time, root_from_odometry)
 from hypermorl_ros.serving.joints import StateError, problems_with_joints
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
@@ -115,7 +115,7 @@ class Controller(Node):
         self.command_pub = self.create_publisher(Float64MultiArray, command_topic, RECORDED_QOS)
         self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
                                                 LATCHED_QOS)
-        self.status_pub = self.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
+        self.status = StatusPublisher(self, model.env_id)
         self.create_subscription(Float64MultiArray, PREFERENCE, self.on_preference,
                                  STATE_QOS)
         self.state_sub = self.create_subscription(JointState, JOINT_STATES,
@@ -342,8 +342,7 @@ class Controller(Node):
             values["recording_lost"] = str(self.recorder.lost)
         level, message = self.health()
         self.window = _Window()
-        self.status_pub.publish(diagnostics(self, "hypermorl_ros/controller", level, message,
-                                            values))
+        self.status.publish(level, message, values)
 
     def health(self) -> tuple[bytes, str]:
         """Return (diagnostic level, message) for the second since the last status."""

@@ -26,6 +26,7 @@ ODOM = "odom"
 OBJECTIVES = "objectives"
 COMMANDS = "effort_controller/commands"
 CLOCK = "clock"
+DIAGNOSTICS = "/diagnostics"  # absolute, as diagnostic_updater's: one topic for all robots
 EPISODE_RETURN = f"{BRIDGE}/episode_return"
 PAUSE = f"{BRIDGE}/pause"
 BRIDGE_STATUS = f"{BRIDGE}/status"
@@ -107,14 +108,28 @@ def answered_stamp(msg: Float64MultiArray) -> int | None:
     return None
 
 
-def diagnostics(node, name: str, level: bytes, message: str,
-                values: dict[str, str]) -> DiagnosticArray:
-    """Return one node's ``~/status``: a DiagnosticArray with one status, stamped now."""
-    status = DiagnosticStatus(name=name, hardware_id="", level=level, message=message,
-                              values=[KeyValue(key=k, value=v) for k, v in values.items()])
-    msg = DiagnosticArray(status=[status])
-    msg.header.stamp = node.get_clock().now().to_msg()
-    return msg
+class StatusPublisher:
+    """
+    A node's health (1 Hz): on its own ``~/status`` and on ``/diagnostics``.
+
+    ``/diagnostics`` is where ROS 2's diagnostic tools (diagnostic_aggregator,
+    rqt_robot_monitor) look, for every node of every namespace; a status there is named by its
+    node's full name (``/r1/controller``) and carries the robot (the problem) as hardware id.
+    """
+
+    def __init__(self, node, hardware_id: str):
+        self.node, self.hardware_id = node, hardware_id
+        self.own = node.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
+        self.shared = node.create_publisher(DiagnosticArray, DIAGNOSTICS, STATE_QOS)
+
+    def publish(self, level: bytes, message: str, values: dict[str, str]) -> None:
+        status = DiagnosticStatus(name=self.node.get_fully_qualified_name(),
+                                  hardware_id=self.hardware_id, level=level, message=message,
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.own.publish(msg)
+        self.shared.publish(msg)
 
 
 Root = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]

@@ -5,9 +5,9 @@ Publishes ``joint_states`` (every named 1-DoF joint: position, velocity, applied
 effort), ``odom`` (the free root body of Ant and Humanoid, REP-105), ``clock`` (sim time,
 continuous across episodes) and ``objectives`` (the reward vector of each control step), all
 stamped with sim time; at the end of an episode also ``~/episode_return`` (the summed
-objectives).  ``~/status`` (diagnostic_msgs/DiagnosticArray, 1 Hz) says whether it keeps real
-time, how many steps used a late command and why commands were dropped.  The services
-``~/reset`` and ``~/pause`` restart the episode and hold the simulation; with
+objectives).  ``~/status`` and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) say
+whether it keeps real time, how many steps used a late command and why commands were dropped.
+The services ``~/reset`` and ``~/pause`` restart the episode and hold the simulation; with
 ``pause_at_episode_end`` every episode ends paused, the next one already reset.  Subscribes to
 ``effort_controller/commands`` (std_msgs/Float64MultiArray, one value per actuator, in the
 order of :attr:`JointMap.command_joints`).  Every name is relative (``--ros-args -r
@@ -34,7 +34,7 @@ import sys
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock as NodeClock, ClockType
 from rclpy.node import Node
@@ -47,8 +47,8 @@ from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.ros.interfaces import (BRIDGE, CLOCK, CLOCK_IN_NAMESPACE, COMMANDS,
                                           JOINT_STATES, LATEST_QOS, OBJECTIVES, ODOM,
-                                          RECORDED_QOS, STATE_QOS, answered_stamp, diagnostics,
-                                          odometry_message, time_from_ns)
+                                          RECORDED_QOS, STATE_QOS, StatusPublisher,
+                                          answered_stamp, odometry_message, time_from_ns)
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.serving.joints import JointMap, problems_with_actuators
@@ -159,7 +159,7 @@ class SimBridge(Node):
         self.objectives_pub = self.create_publisher(Float64MultiArray, OBJECTIVES, RECORDED_QOS)
         self.episode_pub = self.create_publisher(Float64MultiArray, "~/episode_return",
                                                  STATE_QOS)
-        self.status_pub = self.create_publisher(DiagnosticArray, "~/status", STATE_QOS)
+        self.status = StatusPublisher(self, self.problem.env_id)
         self.create_subscription(Float64MultiArray, self.get_parameter("command_topic").value,
                                  self.on_command, LATEST_QOS)
         self.create_service(Trigger, "~/reset", self.on_reset)
@@ -356,8 +356,7 @@ class SimBridge(Node):
         }
         self.window = _Window(self.sim_time_ns)
         self.window.interrupted = self.paused or self.awaiting_answer
-        self.status_pub.publish(diagnostics(self, "hypermorl_ros/sim_bridge", level, message,
-                                            values))
+        self.status.publish(level, message, values)
 
     def health(self) -> tuple[bytes, str]:
         """Return (diagnostic level, message) for the window since the last status."""
