@@ -343,3 +343,62 @@ def test_parameters_are_normalized_validated_then_applied(tmp_path: Path,
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_a_robot_that_names_its_joints_otherwise(untrained_model_file) -> None:
+    """
+    Map the robot's joint names onto the model's with the ``joints`` parameter.
+
+    The same state under the robot's names gets the same efforts; other names are refused with
+    the fix, a wrong count at start-up.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from hypermorl_ros.ros.controller import Controller
+
+    model = Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2")))
+    robot = [f"robot_{name}" for name in SWIMMER_JOINTS]
+    context = Context()
+    rclpy.init(context=context)
+    nodes = []
+    try:
+        plain = Controller(context=context, namespace="/plain", parameter_overrides=[
+            model, Parameter("use_sim_time", value=False)])
+        renamed = Controller(context=context, namespace="/renamed", parameter_overrides=[
+            model, Parameter("use_sim_time", value=False), Parameter("joints", value=robot)])
+        probe = rclpy.create_node("probe", context=context)
+        nodes = [plain, renamed, probe]
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        got: dict[str, list[float]] = {}
+        for ns in ("/plain", "/renamed"):
+            probe.create_subscription(Float64MultiArray, f"{ns}/effort_controller/commands",
+                                      lambda msg, ns=ns: got.__setitem__(ns, list(msg.data)),
+                                      QoSProfile(depth=10))
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not all(
+                node.command_pub.get_subscription_count() for node in (plain, renamed)):
+            executor.spin_once(timeout_sec=0.05)
+
+        state = valid_state(np.random.default_rng(3))
+        state.header.stamp = plain.get_clock().now().to_msg()
+        plain.on_joint_state(state)
+        state.name = robot
+        renamed.on_joint_state(state)
+        while time.monotonic() < deadline and len(got) < 2:
+            executor.spin_once(timeout_sec=0.05)
+        assert got["/plain"] == got["/renamed"] and any(got["/plain"]), got
+
+        state.name = [f"other_{name}" for name in SWIMMER_JOINTS]
+        renamed.on_joint_state(state)
+        assert "robot_rot" in renamed.window.reason and "-p joints:=" in renamed.window.reason
+        with pytest.raises(ValueError, match="parameter joints: 2 names"):
+            nodes.append(Controller(context=context, namespace="/wrong", parameter_overrides=[
+                model, Parameter("joints", value=["a", "b"])]))
+    finally:
+        for node in nodes:
+            getattr(node, "close", lambda: None)()
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -80,6 +80,10 @@ class Controller(Node):
                       "file) or empty (off)", read_only=True),
         NodeParameter("command_topic", COMMANDS, "where efforts are published",
                       read_only=True),
+        NodeParameter("joints", [""], "the robot's names for the model's joints, in the order "
+                      "the start-up log lists them, for a robot whose URDF names them otherwise "
+                      "(empty: the model's own names)", read_only=True,
+                      shown_default="the model's names"),
     ]
 
     def __init__(self, cli_args: list[str] | None = None, **kwargs):
@@ -93,6 +97,10 @@ class Controller(Node):
         except ModelFileError as exc:
             raise ValueError(str(exc)) from None
         self.server = PolicyServer(model)
+        self.robot_names = self._robot_names()
+        to_robot = {model_name: name for name, model_name in self.robot_names.items()}
+        self.expected_names = tuple(to_robot.get(n, n) for n in self.server.joints.names)
+        self.command_names = tuple(to_robot.get(n, n) for n in self.server.joints.command_joints)
         self.model_path = str(path)
         self.obj_dim = model.obj_dim
         parameter = next(p for p in self.PARAMETERS if p.name == "preference")
@@ -136,9 +144,22 @@ class Controller(Node):
         self.apply_preference(initial, ramp=False)
         self.recorder = self.start_recording(command_topic)
         self.get_logger().info(
-            f"serving {model.env_id} from {self.model_path}; commands on {command_topic} for "
-            f"[{', '.join(self.server.joints.command_joints)}]"
+            f"serving {model.env_id} from {self.model_path}; joints "
+            f"[{', '.join(self.expected_names)}]; commands on {command_topic} for "
+            f"[{', '.join(self.command_names)}]"
             + (f"; recording to {self.recorder.path}" if self.recorder else ""))
+
+    def _robot_names(self) -> dict[str, str]:
+        """Return the ``joints`` parameter as robot name -> model name (empty: no renaming)."""
+        names = [name for name in self.get_parameter("joints").value if name]
+        model = self.server.joints.names
+        if not names:
+            return {}
+        if len(names) != len(model) or len(set(names)) != len(names):
+            raise ValueError(f"parameter joints: {len(names)} names ({', '.join(names)}), the "
+                             f"model has {len(model)} joints ({', '.join(model)}), each named "
+                             "once")
+        return dict(zip(names, model))
 
     def _shipped_model(self) -> str:
         problem = self.get_parameter("problem").value
@@ -266,7 +287,9 @@ class Controller(Node):
         efforts = np.zeros(len(self.server.low))
         try:
             self.check_age(stamp_ns)
-            efforts = self.server.act(msg.name, msg.position, msg.velocity, msg.effort,
+            names = ([self.robot_names.get(name, name) for name in msg.name]
+                     if self.robot_names else msg.name)
+            efforts = self.server.act(names, msg.position, msg.velocity, msg.effort,
                                       self.odometry)
         except (StateError, ValueError, TypeError, IndexError) as exc:
             self.rejected_states += 1
@@ -310,17 +333,19 @@ class Controller(Node):
 
     def explain(self, msg: JointState, exc: Exception) -> str:
         """Say why a state was rejected, naming both problems when it is another robot's."""
-        missing = [n for n in self.server.joints.names if n not in set(msg.name)]
+        missing = [n for n in self.expected_names if n not in set(msg.name)]
         if not missing:
             return str(exc)
         model_problem = self.server.model.env_id.removeprefix("hypermorl_ros/")
         others = problems_with_joints(msg.name)
         source = (f"come from {' or '.join(others)}" if others
                   else "name other joints")
+        fix = (f"serve a model of the bridge's problem or run a {model_problem} bridge" if others
+               else "if the robot names the model's joints otherwise, give its names in the "
+               f"model's order ({', '.join(self.server.joints.names)}) as -p joints:=[...]")
         return (f"the model is for {model_problem}, but the joint states on "
                 f"{self.state_sub.topic_name} {source} ({len(msg.name)} joints: "
-                f"{', '.join(list(msg.name)[:8])}); they lack {', '.join(missing)}: serve a "
-                f"model of the bridge's problem or run a {model_problem} bridge")
+                f"{', '.join(list(msg.name)[:8])}); they lack {', '.join(missing)}: {fix}")
 
     # -- status and recording ---------------------------------------------------------------
 
