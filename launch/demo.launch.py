@@ -22,6 +22,8 @@ ARGUMENTS = {
     "problem": ("MO-Hopper-v2", "the benchmark problem the bridge simulates"),
     "model": ("", "model file or run folder (empty: the shipped model of the problem)"),
     "lockstep": ("false", "true: one control step per command instead of real time"),
+    "real_time_factor": ("1.0", "real time: simulate at this multiple of real time"),
+    "preference_ramp_time": ("0.0", "seconds over which a new preference is ramped in"),
     "record": ("", "MCAP recording: a .mcap path or a directory (empty: off)"),
 }
 
@@ -33,12 +35,14 @@ def generate_launch_description() -> LaunchDescription:
         package="hypermorl_ros", executable="sim_bridge", name="sim_bridge",
         namespace=arg["namespace"], output="screen",
         parameters=[PathJoinSubstitution([config, "sim_bridge.yaml"]),
-                    {"problem": arg["problem"], "lockstep": arg["lockstep"]}])
+                    {"problem": arg["problem"], "lockstep": arg["lockstep"],
+                     "real_time_factor": arg["real_time_factor"]}])
     controller = Node(
         package="hypermorl_ros", executable="controller", name="controller",
         namespace=arg["namespace"], output="screen",
         parameters=[PathJoinSubstitution([config, "controller.yaml"]),
                     {"model": arg["model"], "problem": arg["problem"], "record": arg["record"],
+                     "preference_ramp_time": arg["preference_ramp_time"],
                      "use_sim_time": True}])
     declared = [DeclareLaunchArgument(name, default_value=default, description=text)
                 for name, (default, text) in ARGUMENTS.items()]
