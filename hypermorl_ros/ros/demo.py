@@ -58,7 +58,7 @@ from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOCK,
                                           EPISODE_RETURN, JOINT_STATES, LATCHED_QOS, ODOM, PAUSE,
                                           PREFERENCE, STATE_QOS, ns_from_time,
-                                          root_from_odometry)
+                                          publish_until_confirmed, root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap
 from hypermorl_ros.ros.processes import NodeProcesses
 
@@ -142,17 +142,21 @@ class Conductor:
     def run_episode(self, preference: np.ndarray, timeout: float) -> Episode:
         """Publish ω, wait until the controller has it, run one episode, return its result."""
         message = Float64MultiArray(data=[float(w) for w in preference])
-        self.preference_pub.publish(message)
-        first = published = time.monotonic()
-        while self.active is None or not np.allclose(self.active, preference, atol=1e-12):
-            if time.monotonic() - published > 1.0:  # re-send: discovery may lose the first
-                self.preference_pub.publish(message)
-                published = time.monotonic()
-            if time.monotonic() - first > STARTUP_TIMEOUT_S:
-                raise TimeoutError("the controller never took the preference "
-                                   f"{message.data.tolist()}")
+
+        def publish() -> bool:
+            self.preference_pub.publish(message)
+            return True
+
+        def spin_once() -> None:
             self.processes.check_alive()
             self.executor.spin_once(timeout_sec=0.02)
+        if not publish_until_confirmed(
+                publish,
+                lambda: self.active is not None and np.allclose(self.active, preference,
+                                                                atol=1e-12),
+                spin_once, STARTUP_TIMEOUT_S):
+            raise TimeoutError("the controller never took the preference "
+                               f"{message.data.tolist()}")
         start_ns, count = self.clock_ns, len(self.returns)
         unpaused = time.monotonic()
         self.set_paused(False)

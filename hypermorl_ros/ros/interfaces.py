@@ -12,6 +12,9 @@ that is ``/clock`` as usual, and a command line that remaps the clock itself
 
 from __future__ import annotations
 
+import time
+from typing import Callable
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -67,6 +70,32 @@ def clock_remap(argv: list[str]) -> list[str]:
             rules.append(following)
     sources = {rule.partition(":=")[0].rpartition(":")[2] for rule in rules if ":=" in rule}
     return [] if sources & {"/clock", CLOCK} else CLOCK_IN_NAMESPACE
+
+
+# A preference not yet confirmed on the controller's latched active preference is published
+# again after this long: the first publication can go to a reader that matched first (a
+# recorder, a listener) before the controller's own.
+RESEND_PERIOD_S = 1.0
+
+
+def publish_until_confirmed(publish: Callable[[], bool], confirmed: Callable[[], bool],
+                            spin_once: Callable[[], None], timeout: float) -> bool:
+    """
+    Publish every :data:`RESEND_PERIOD_S` until ``confirmed()``; False on timeout.
+
+    ``publish`` returns whether the message went out (a caller may hold it back until a
+    subscriber has matched); one that did not is tried again at the next spin.
+    """
+    start = time.monotonic()
+    last = None
+    while not confirmed():
+        now = time.monotonic()
+        if now - start > timeout:
+            return False
+        if (last is None or now - last >= RESEND_PERIOD_S) and publish():
+            last = now
+        spin_once()
+    return True
 
 
 def is_topic(resolved: str, name: str) -> bool:

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 import numpy as np
 
 from hypermorl_ros.core.command_line import fail, strip_ros_args
-from hypermorl_ros.ros.interfaces import ACTIVE_PREFERENCE, LATCHED_QOS, PREFERENCE, STATE_QOS
+from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, LATCHED_QOS, PREFERENCE, STATE_QOS,
+                                          publish_until_confirmed)
 from hypermorl_ros.serving.policy_server import PreferenceError, validate_preference
 
 
@@ -35,9 +35,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--timeout", type=float, default=10.0,
                         help="seconds to wait for the controller to confirm")
     return parser
-
-
-RESEND_PERIOD = 1.0  # seconds between publications of a preference not yet confirmed
 
 
 def set_preference(target: np.ndarray, namespace: str, timeout: float) -> np.ndarray | None:
@@ -57,20 +54,24 @@ def set_preference(target: np.ndarray, namespace: str, timeout: float) -> np.nda
     node.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE,
                              lambda msg: active.append(np.array(msg.data)), LATCHED_QOS)
     publisher = node.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
-    deadline = time.monotonic() + timeout
-    last_sent = None
+    message = Float64MultiArray(data=[float(w) for w in target])
+    published: list[bool] = []
+
+    def publish() -> bool:  # once the controller (or any reader) has matched
+        if publisher.get_subscription_count() == 0:
+            return False
+        publisher.publish(message)
+        published.append(True)
+        return True
+
+    def confirmed() -> bool:  # ours went out, and the controller's active preference is it
+        return bool(published and active and active[-1].shape == target.shape
+                    and np.allclose(active[-1], target, rtol=0, atol=1e-12))
     try:
-        while time.monotonic() < deadline:
-            now = time.monotonic()
-            if publisher.get_subscription_count() > 0 and (
-                    last_sent is None or now - last_sent >= RESEND_PERIOD):
-                publisher.publish(Float64MultiArray(data=[float(w) for w in target]))
-                last_sent = now
-            executor.spin_once(timeout_sec=0.05)
-            if last_sent is not None and active and active[-1].shape == target.shape \
-                    and np.allclose(active[-1], target, rtol=0, atol=1e-12):
-                return active[-1]
-        return None
+        if not publish_until_confirmed(publish, confirmed,
+                                       lambda: executor.spin_once(timeout_sec=0.05), timeout):
+            return None
+        return active[-1]
     finally:
         executor.shutdown()
         node.destroy_node()
