@@ -8,5 +8,5 @@
     state_timeout: 0.5             # joint states older than this (s) give zero efforts
     record: ""                     # MCAP: a .mcap path, a directory (stamped file), or "" (off)
     command_topic: effort_controller/commands   # relative: follows the namespace
-    # joints: [hip, knee, ankle]   # the robot's names for the model's joints, in the model's order
+    # joints: [x, z, pitch, hip, knee, ankle]  # the robot's names for all the model's joints, in its order (MO-Hopper-v2's 6)
     use_sim_time: true             # follow the sim_bridge clock of this namespace

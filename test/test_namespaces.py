@@ -35,8 +35,8 @@ def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Pa
             node = probe.node
             publishers, clients = {}, {}
             # Every node's health on the one /diagnostics topic, named by the node's full name.
-            health = probe.collect(DiagnosticArray, "/diagnostics",
-                                   lambda msg: (msg.status[0].name, msg.status[0].hardware_id))
+            health = probe.collect(DiagnosticArray, "/diagnostics", lambda msg: [
+                (status.name, status.hardware_id) for status in msg.status])
             for ns in ROBOTS:
                 node.create_subscription(
                     Float64MultiArray, f"{ns}/controller/active_preference",
@@ -61,8 +61,9 @@ def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Pa
             assert probe.spin_until(lambda: len(returns) == len(ROBOTS), timeout=180), returns
             reporting = {(f"{ns}/{name}", problem) for ns, (problem, _) in ROBOTS.items()
                          for name in ("controller", "sim_bridge")}
-            assert probe.spin_until(lambda: reporting <= {(name, hardware.removeprefix(
-                "hypermorl_ros/")) for name, hardware in health}, timeout=30), health[-8:]
+            assert probe.spin_until(lambda: reporting <= {pair for statuses in health
+                                                          for pair in statuses},
+                                    timeout=30), health[-8:]
             topics = {name for name, _ in node.get_topic_names_and_types()}
     finally:
         for process in nodes:
@@ -90,12 +91,13 @@ def test_a_command_line_clock_remap_has_its_way(untrained_model_file) -> None:
 
     model = Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2")))
     for remaps, clock in (([], "/r1/clock"), (["-r", "/clock:=/sim/clock"], "/sim/clock"),
-                          (["-r", "controller:/clock:=/clock"], "/clock")):
+                          (["-r", "controller:/clock:=/clock"], "/clock"),
+                          (["-r", "clock:=/other"], "/r1/clock")):  # a rule for /r1/clock
         argv = ["controller", "--ros-args", "-r", "__ns:=/r1", *remaps]
         context = Context()
         rclpy.init(context=context, args=argv)
         try:
-            node = Controller(context=context, cli_args=clock_remap(argv),
+            node = Controller(context=context, cli_args=clock_remap(argv, "controller"),
                               parameter_overrides=[model])
             assert node.resolve_topic_name("/clock") == clock, remaps
             assert node.resolve_topic_name("joint_states") == "/r1/joint_states"
@@ -103,4 +105,5 @@ def test_a_command_line_clock_remap_has_its_way(untrained_model_file) -> None:
             node.destroy_node()
         finally:
             rclpy.try_shutdown(context=context)
-    assert clock_remap(["x", "--ros-args", "-r", "a:=b", "--", "-r", "/clock:=c"]) != []
+    assert clock_remap(["x", "--ros-args", "-r", "a:=b", "--", "-r", "/clock:=c"], "x") != []
+    assert clock_remap(["x", "--ros-args", "-r", "other:/clock:=c"], "controller") != []

@@ -285,10 +285,11 @@ def test_a_node_that_cannot_start_says_why_on_one_line(tmp_path: Path) -> None:
     for executable, parameter, said in cases:
         process = start_node(executable, parameter, log=tmp_path / "node.log")
         code = process.wait(timeout=120)
-        lines = (tmp_path / "node.log").read_text().strip().splitlines()
-        assert code == 2 and len(lines) == 1, (parameter, code, lines)
-        assert lines[0].startswith("error: ") and said in lines[0], (parameter, lines)
-        assert parameter.split(":=")[0] in lines[0] or "topic" in lines[0], lines
+        text = (tmp_path / "node.log").read_text()
+        errors = [line for line in text.splitlines() if line.startswith("error: ")]
+        assert code == 2 and len(errors) == 1 and "Traceback" not in text, (parameter, text)
+        assert said in errors[0], (parameter, errors)
+        assert parameter.split(":=")[0] in errors[0] or "topic" in errors[0], errors
 
 
 def test_parameters_are_normalized_validated_then_applied(tmp_path: Path,
@@ -364,10 +365,12 @@ def test_a_robot_that_names_its_joints_otherwise(untrained_model_file) -> None:
     rclpy.init(context=context)
     nodes = []
     try:
-        plain = Controller(context=context, namespace="/plain", parameter_overrides=[
-            model, Parameter("use_sim_time", value=False)])
+        # Stamped once, answered whenever: a long state_timeout keeps the test off the clock.
+        settings = [model, Parameter("use_sim_time", value=False),
+                    Parameter("state_timeout", value=600.0)]
+        plain = Controller(context=context, namespace="/plain", parameter_overrides=settings)
         renamed = Controller(context=context, namespace="/renamed", parameter_overrides=[
-            model, Parameter("use_sim_time", value=False), Parameter("joints", value=robot)])
+            *settings, Parameter("joints", value=robot)])
         probe = rclpy.create_node("probe", context=context)
         nodes = [plain, renamed, probe]
         executor = SingleThreadedExecutor(context=context)
@@ -402,3 +405,23 @@ def test_a_robot_that_names_its_joints_otherwise(untrained_model_file) -> None:
             getattr(node, "close", lambda: None)()
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_a_preference_is_published_again_until_confirmed() -> None:
+    """The first publication may reach another reader: it goes out again until confirmed."""
+    from hypermorl_ros.ros.interfaces import RESEND_PERIOD_S, publish_until_confirmed
+
+    sent, spins = [], []
+
+    def publish() -> bool:  # held back over the first three spins (no reader yet)
+        if len(spins) < 3:
+            return False
+        sent.append(time.monotonic())
+        return True
+
+    def spin_once() -> None:
+        spins.append(1)
+        time.sleep(0.01)
+    assert publish_until_confirmed(publish, lambda: len(sent) == 2, spin_once, timeout=10)
+    assert len(spins) >= 3 and sent[1] - sent[0] >= RESEND_PERIOD_S
+    assert not publish_until_confirmed(lambda: True, lambda: False, spin_once, timeout=0.1)

@@ -247,6 +247,10 @@ def test_set_changes_single_keys_of_the_problems_config(tmp_path: Path) -> None:
     assert config.replace(ppo_epochs=paper.ppo_epochs,
                           scalarization=paper.scalarization) == paper.replace(
                               env_id=config.env_id)
+    # A flag wins over a --set of the same key.
+    args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out", str(tmp_path / "r"),
+                                      "--set", "seed=1", "--seed", "2"])
+    assert resolve_config(args).seed == 2
     for item, said in (("ppo_epoch=5", "unknown option(s) ppo_epoch"),
                        ("ppo_epochs", "--set 'ppo_epochs' is not KEY=VALUE")):
         args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out",

@@ -76,8 +76,9 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
         path = default_config_path(args.env)
         config = load_config(path) if path else TrainConfig()
     changes = {"env_id": args.env, "total_steps": args.total_steps, "seed": args.seed}
-    config = config.replace(**parse_overrides(args.overrides, "--set"),
-                            **{k: v for k, v in changes.items() if v is not None})
+    # --env, --total-steps and --seed win over a --set of the same key.
+    config = config.replace(**{**parse_overrides(args.overrides, "--set"),
+                               **{k: v for k, v in changes.items() if v is not None}})
     if config.total_steps <= 0:
         raise ConfigError(f"no budget for {config.env_id or 'this env'}: pass --total-steps")
     out = Path(args.out)

@@ -45,7 +45,7 @@ from hypermorl_ros.evaluation.importer import load_model
 from hypermorl_ros.core.model_file import ModelFileError, file_sha256
 from hypermorl_ros.shipped import (DEFAULT_PROBLEM, default_model_path, shipped_model_path,
                                    shipped_problems)
-from hypermorl_ros.ros.interfaces import (CLOCK, CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER,
+from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER,
                                           JOINT_STATES, LATCHED_QOS, LATEST_QOS, OBJECTIVES, ODOM,
                                           PREFERENCE, RECORDED_QOS, STATE_QOS, StatusPublisher,
                                           command_message, ns_from_time, root_from_odometry)
@@ -123,7 +123,7 @@ class Controller(Node):
         self.command_pub = self.create_publisher(Float64MultiArray, command_topic, RECORDED_QOS)
         self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
                                                 LATCHED_QOS)
-        self.status = StatusPublisher(self, model.env_id)
+        self.status = StatusPublisher(self, self.server.problem.env_id)
         self.create_subscription(Float64MultiArray, PREFERENCE, self.on_preference,
                                  STATE_QOS)
         self.state_sub = self.create_subscription(JointState, JOINT_STATES,
@@ -219,6 +219,11 @@ class Controller(Node):
             self.log.warning(f"rejected preference {list(msg.data)[:8]}: {exc}; keeping "
                              f"({', '.join(f'{w:.4f}' for w in self.active_target)})")
             return
+        if np.array_equal(target, self.active_target):
+            # A repeat (a tool re-sending until it sees the confirmation): confirm it again
+            # without restarting a ramp that is under way.
+            self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
+            return
         self.apply_preference(target)
 
     # ROS 2's three parameter stages: normalize the request, validate it, then act on what was
@@ -233,12 +238,14 @@ class Controller(Node):
         for parameter in parameters:
             if parameter.name == "preference":
                 try:
-                    target = validate_preference(parameter.value, self.obj_dim)
+                    values = validate_preference(parameter.value, self.obj_dim)
                 except PreferenceError:
-                    pass  # validate_parameters refuses it and says why
-                else:
+                    # As doubles, so that validate_parameters refuses it and says why (an
+                    # integer array would be refused for its type before that).
+                    values = _as_doubles(parameter.value)
+                if values is not None:
                     parameter = Parameter("preference", Parameter.Type.DOUBLE_ARRAY,
-                                          [float(x) for x in target])
+                                          [float(x) for x in values])
             normalized.append(parameter)
         return normalized
 
@@ -312,7 +319,7 @@ class Controller(Node):
         if age <= self.state_timeout:
             return
         on_sim_time = self.get_parameter("use_sim_time").value
-        clock_topic = self.resolve_topic_name(CLOCK)
+        clock_topic = self.resolve_topic_name("/clock")  # the clock it follows, remaps applied
         if not on_sim_time and self.count_publishers(clock_topic) > 0:
             self.get_logger().info(
                 f"joint states are stamped {age:.0f} s behind wall time and {clock_topic} is "
@@ -407,6 +414,14 @@ class Controller(Node):
     def close(self) -> None:
         if self.recorder is not None:
             self.recorder.close()
+
+
+def _as_doubles(values) -> list[float] | None:
+    """Return a parameter's numbers as floats, or None if it holds anything else."""
+    if not isinstance(values, (list, tuple)) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in values):
+        return None
+    return [float(x) for x in values]
 
 
 def main(args: list[str] | None = None) -> int:

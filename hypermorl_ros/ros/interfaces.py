@@ -52,13 +52,14 @@ RECORDED_QOS = QoSProfile(depth=1000)
 LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def clock_remap(argv: list[str]) -> list[str]:
+def clock_remap(argv: list[str], node: str) -> list[str]:
     """
     Return a node's own arguments: the clock in its namespace, unless ``argv`` remaps it.
 
     A node's own remap rules win over the command line's, so the rule is left out where the
-    command line has one for ``/clock`` (``-r /clock:=...``, also ``clock:=`` or
-    ``node:/clock:=``); rclpy reads that one then.
+    command line has one for ``/clock`` (``-r /clock:=...``, or ``NODE:/clock:=...`` for this
+    node by its default name); rclpy reads that one then.  A relative ``clock:=`` rule is for
+    the namespace's clock topic, which the node's own rule leads to, so it leaves that rule.
     """
     in_ros_args, rules = False, []
     for arg, following in zip(argv, [*argv[1:], ""]):
@@ -68,8 +69,8 @@ def clock_remap(argv: list[str]) -> list[str]:
             in_ros_args = False
         elif in_ros_args and arg in ("-r", "--remap"):
             rules.append(following)
-    sources = {rule.partition(":=")[0].rpartition(":")[2] for rule in rules if ":=" in rule}
-    return [] if sources & {"/clock", CLOCK} else CLOCK_IN_NAMESPACE
+    sources = {rule.partition(":=")[0] for rule in rules if ":=" in rule}
+    return [] if sources & {"/clock", f"{node}:/clock"} else CLOCK_IN_NAMESPACE
 
 
 # A preference not yet confirmed on the controller's latched active preference is published

@@ -53,7 +53,7 @@ def start_up_error(exc: Exception) -> str:
     """
     lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
     text = " ".join(lines[:2])  # a name error's second line quotes the name
-    if "expecting type 'DOUBLE'" in text:
+    if "expecting type 'DOUBLE" in text:  # DOUBLE or DOUBLE_ARRAY
         text += " (a double needs a decimal point: 1.0, not 1)"
     below = re.search(r"Parameter (\w+) out of range\.? Min: ([^,]+), Max: ([^,]+), "
                       r"value: ([^:]+)", text)
@@ -86,7 +86,7 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
     node = None
     try:
         try:
-            node = factory(cli_args=clock_remap(argv))
+            node = factory(cli_args=clock_remap(argv, name))
         except (ValueError, ParameterException, NameValidationException) as exc:
             print(f"error: {start_up_error(exc)}", file=sys.stderr)
             return 2

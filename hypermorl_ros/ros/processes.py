@@ -14,6 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 
 def parameter_value(value: object) -> str:
     """
@@ -22,6 +24,8 @@ def parameter_value(value: object) -> str:
     rcl parses a ``-p`` value as YAML, so a path like ``2024`` or ``true`` would turn into a
     number or a bool and one holding `` #`` would be cut at the comment: strings go quoted.
     """
+    if isinstance(value, np.generic):  # a numpy scalar: its Python value
+        value = value.item()
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, float)):

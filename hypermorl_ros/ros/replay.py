@@ -147,7 +147,7 @@ def recorded_qos(recording: Recording, topic: str):
     offered = recording.channels[topic][1].get("offered_qos_profiles", "")
     if "durability: transient_local" not in offered:
         return RECORDED_QOS
-    return QoSProfile(depth=RECORDED_QOS.depth, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)  # its last only
 
 
 def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float,
@@ -244,6 +244,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.info:
         print_info(recording)
         return 0
+    if not recording.messages:
+        print(f"error: {path} holds no messages" + (" on those topics" if args.topics else "")
+              + " to play", file=sys.stderr)
+        return 2
     if recording.truncated:
         print(f"warning: {path} was truncated; replaying the {len(recording.messages)} "
               "messages it holds", file=sys.stderr)

@@ -86,7 +86,7 @@ class SimBridge(Node):
         NodeParameter("problem", "MO-Hopper-v2", "benchmark problem to simulate, e.g. "
                       "MO-Swimmer-v2", read_only=True),
         NodeParameter("real_time_factor", 1.0, "real-time mode: simulate at this multiple of "
-                      "real time (> 0)", read_only=True, minimum=0),
+                      "real time (> 0)", read_only=True),
         NodeParameter("lockstep", False, "step one control period per command that answers "
                       "the current state, instead of on a wall-clock schedule", read_only=True),
         NodeParameter("command_timeout", 0.5, "real-time mode: seconds without a command "
@@ -120,7 +120,7 @@ class SimBridge(Node):
                              f"{', '.join(PROBLEMS)}")
         self.lockstep = bool(self.get_parameter("lockstep").value)
         self.rate = float(self.get_parameter("real_time_factor").value)
-        if not self.lockstep and self.rate <= 0:
+        if not self.lockstep and not self.rate > 0:  # NaN too
             raise ValueError("real_time_factor must be > 0 (or set lockstep: true)")
         self.env = make_env(self.problem.env_id)
         self.sim = self.env.unwrapped
