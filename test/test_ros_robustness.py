@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import array
 import math
 import time
 from pathlib import Path
@@ -325,8 +326,9 @@ def test_parameters_are_normalized_validated_then_applied(tmp_path: Path,
         assert node.set_parameters([Parameter("preference", value=[1, 3])])[0].successful
         assert list(node.get_parameter("preference").value) == [0.25, 0.75]
         assert node.server.preference.tolist() == [0.25, 0.75]
-        refused = node.set_parameters([Parameter("preference", value=[0, 0])])[0]
-        assert not refused.successful and refused.reason == "all entries are zero"
+        for zeros in ([0, 0], array.array("q", [0, 0])):  # as a list, as a service call has it
+            refused = node.set_parameters([Parameter("preference", value=zeros)])[0]
+            assert not refused.successful and refused.reason == "all entries are zero"
 
         result = node.set_parameters_atomically([Parameter("preference_ramp_time", value=2.0),
                                                  Parameter("preference", value=[1.0, 0.0])])

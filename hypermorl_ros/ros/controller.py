@@ -417,11 +417,14 @@ class Controller(Node):
 
 
 def _as_doubles(values) -> list[float] | None:
-    """Return a parameter's numbers as floats, or None if it holds anything else."""
-    if not isinstance(values, (list, tuple)) or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in values):
+    """Return a parameter's numbers (a list, or the array.array of a service call) as floats."""
+    try:
+        items = list(values)
+    except TypeError:
         return None
-    return [float(x) for x in values]
+    if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
+        return None
+    return [float(x) for x in items]
 
 
 def main(args: list[str] | None = None) -> int:
