@@ -16,19 +16,30 @@ def fail(message: str, code: int = 2) -> NoReturn:
     raise SystemExit(code)
 
 
-def strip_ros_args(argv: list[str]) -> list[str]:
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     """
-    Drop ``--ros-args ...`` sections (``ros2 run`` users may pass them to any tool).
+    Return (the tool's arguments, those of the ``--ros-args ...`` sections, markers dropped).
 
-    A section ends at ``--`` or at the end, as rclpy reads it.  The same as rclpy's
-    ``remove_ros_args``, for tools that parse their arguments before importing rclpy.
+    A section ends at ``--`` or at the end, as rclpy reads it.
     """
-    kept, in_ros_args = [], False
+    kept: list[str] = []
+    ros: list[str] = []
+    in_ros_args = False
     for arg in argv:
         if arg == "--ros-args":
             in_ros_args = True
         elif in_ros_args and arg == "--":
             in_ros_args = False
-        elif not in_ros_args:
-            kept.append(arg)
-    return kept
+        else:
+            (ros if in_ros_args else kept).append(arg)
+    return kept, ros
+
+
+def strip_ros_args(argv: list[str]) -> list[str]:
+    """
+    Drop ``--ros-args ...`` sections (``ros2 run`` users may pass them to any tool).
+
+    The same as rclpy's ``remove_ros_args``, for tools that parse their arguments before
+    importing rclpy.
+    """
+    return split_ros_args(argv)[0]

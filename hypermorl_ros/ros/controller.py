@@ -181,7 +181,7 @@ class Controller(Node):
         else:
             self.ramp = None
             self.server.set_preference(target)
-        self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
+        self.announce(target)
         if not mirror_parameter:  # set through the parameter itself
             return
         self._setting_parameter = True
@@ -190,6 +190,10 @@ class Controller(Node):
                                            [float(x) for x in target])])
         finally:
             self._setting_parameter = False
+
+    def announce(self, target: np.ndarray) -> None:
+        """Publish ``target`` as the active preference (latched)."""
+        self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
 
     def advance_ramp(self, stamp: float) -> None:
         """
@@ -222,7 +226,7 @@ class Controller(Node):
         if np.array_equal(target, self.active_target):
             # A repeat (a tool re-sending until it sees the confirmation): confirm it again
             # without restarting a ramp that is under way.
-            self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
+            self.announce(target)
             return
         self.apply_preference(target)
 

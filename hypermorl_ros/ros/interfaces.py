@@ -22,6 +22,8 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
+from hypermorl_ros.core.command_line import split_ros_args
+
 BRIDGE, CONTROLLER = "sim_bridge", "controller"  # node names
 PREFERENCE = "preference"
 JOINT_STATES = "joint_states"
@@ -61,14 +63,9 @@ def clock_remap(argv: list[str], node: str) -> list[str]:
     node by its default name); rclpy reads that one then.  A relative ``clock:=`` rule is for
     the namespace's clock topic, which the node's own rule leads to, so it leaves that rule.
     """
-    in_ros_args, rules = False, []
-    for arg, following in zip(argv, [*argv[1:], ""]):
-        if arg == "--ros-args":
-            in_ros_args = True
-        elif arg == "--":
-            in_ros_args = False
-        elif in_ros_args and arg in ("-r", "--remap"):
-            rules.append(following)
+    ros = split_ros_args(argv)[1]
+    rules = [following for arg, following in zip(ros, [*ros[1:], ""])
+             if arg in ("-r", "--remap")]
     sources = {rule.partition(":=")[0] for rule in rules if ":=" in rule}
     return [] if sources & {"/clock", f"{node}:/clock"} else CLOCK_IN_NAMESPACE
 
