@@ -273,6 +273,40 @@ def test_stale_states_without_a_clock_say_why(tmp_path: Path, untrained_model_fi
         assert stop_node(controller) == 0
 
 
+def test_states_stamped_ahead_of_the_clock_are_refused(untrained_model_file) -> None:
+    """
+    A state stamped in the future (another machine's clock ahead, wall stamps on sim time).
+
+    Before, only old states were refused: a state 10 s ahead passed the age check however
+    late it arrived.  Under sim time before the first clock there is nothing to compare with.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    from hypermorl_ros.ros.controller import Controller
+    from hypermorl_ros.serving.joints import StateError
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        for sim_time in (False, True):
+            node = Controller(context=context, parameter_overrides=[
+                Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2"))),
+                Parameter("use_sim_time", value=sim_time)])
+            now = node.get_clock().now().nanoseconds
+            if sim_time:
+                assert now == 0
+                node.check_age(12 * 10**9)     # no clock message yet: accepted
+            else:
+                node.check_age(now + 400_000_000)   # 0.4 s ahead, inside state_timeout 0.5
+                with pytest.raises(StateError, match="stamped 10.0.. s ahead of this node's "
+                                                     "wall clock.*synchronize"):
+                    node.check_age(now + 10 * 10**9)
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def test_a_node_that_cannot_start_says_why_on_one_line(tmp_path: Path) -> None:
     """Wrong types, out-of-range values, NaN and bad names: exit 2 and one ``error:`` line."""
     cases = [

@@ -49,7 +49,7 @@ from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLL
                                           JOINT_STATES, LATCHED_QOS, LATEST_QOS, OBJECTIVES, ODOM,
                                           PREFERENCE, RECORDED_QOS, STATE_QOS, StatusPublisher,
                                           command_message, ns_from_time, root_from_odometry)
-from hypermorl_ros.serving.joints import StateError, problems_with_joints
+from hypermorl_ros.serving.joints import StateError, joint_source, other_problems
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
@@ -313,17 +313,30 @@ class Controller(Node):
 
     def check_age(self, stamp_ns: int) -> None:
         """
-        Raise :class:`StateError` for a state older than ``state_timeout`` by the node clock.
+        Raise :class:`StateError` for a state stamped more than ``state_timeout`` from the clock.
 
-        A state stamped far from this node's clock is most often sim time read on wall time
-        (the bridge stamps with its sim time): when a clock is published in the namespace,
-        the controller switches to it (``use_sim_time``) and goes on.
+        Too old: a state stamped far behind this node's clock is most often sim time read on
+        wall time (the bridge stamps with its sim time): when a clock is published in the
+        namespace, the controller switches to it (``use_sim_time``) and goes on.  Too new: a
+        publisher whose clock runs ahead (wall-time stamps read on sim time, or another
+        machine's unsynchronized clock) would otherwise pass the check with any delay.  Under
+        sim time before the first clock message there is nothing to compare with.
         """
-        age = (self.get_clock().now().nanoseconds - stamp_ns) * 1e-9
-        if age <= self.state_timeout:
+        now_ns = self.get_clock().now().nanoseconds
+        age = (now_ns - stamp_ns) * 1e-9
+        if -self.state_timeout <= age <= self.state_timeout:
             return
         on_sim_time = self.get_parameter("use_sim_time").value
         clock_topic = self.resolve_topic_name("/clock")  # the clock it follows, remaps applied
+        if age < 0:
+            if on_sim_time and now_ns == 0:
+                return
+            hint = (f"wall-time stamps read on the sim time of {clock_topic}? set "
+                    "use_sim_time:=false" if on_sim_time and -age > 3600 else
+                    "the publisher's clock runs ahead of this machine's: synchronize them")
+            raise StateError(f"joint state is stamped {-age:.3f} s ahead of this node's "
+                             f"{'sim' if on_sim_time else 'wall'} clock (state_timeout "
+                             f"{self.state_timeout:g} s): {hint}")
         if not on_sim_time and self.count_publishers(clock_topic) > 0:
             self.get_logger().info(
                 f"joint states are stamped {age:.0f} s behind wall time and {clock_topic} is "
@@ -348,15 +361,14 @@ class Controller(Node):
         if not missing:
             return str(exc)
         model_problem = self.server.model.env_id.removeprefix("hypermorl_ros/")
-        others = problems_with_joints(msg.name)
-        source = (f"come from {' or '.join(others)}" if others
-                  else "name other joints")
-        fix = (f"serve a model of the bridge's problem or run a {model_problem} bridge" if others
-               else "if the robot names the model's joints otherwise, give its names in the "
-               f"model's order ({', '.join(self.server.joints.names)}) as -p joints:=[...]")
-        return (f"the model is for {model_problem}, but the joint states on "
-                f"{self.state_sub.topic_name} {source} ({len(msg.name)} joints: "
-                f"{', '.join(list(msg.name)[:8])}); they lack {', '.join(missing)}: {fix}")
+        if other_problems(msg.name, model_problem):
+            fix = f"serve a model of the bridge's problem or run a {model_problem} bridge"
+        else:
+            fix = ("if the robot names the model's joints otherwise, give its names in the "
+                   f"model's order ({', '.join(self.server.joints.names)}) as -p joints:=[...]")
+        return (f"{joint_source(msg.name, model_problem)} on {self.state_sub.topic_name} "
+                f"({len(msg.name)} joints: {', '.join(list(msg.name)[:8])}); they lack "
+                f"{', '.join(missing)}: {fix}")
 
     # -- status and recording ---------------------------------------------------------------
 

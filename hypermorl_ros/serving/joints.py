@@ -160,6 +160,18 @@ def problems_with_joints(names) -> list[str]:
             if set(joints.names) == wanted]
 
 
+def other_problems(names, model_problem: str) -> list[str]:
+    """Return the problems other than ``model_problem`` whose robot has exactly these joints."""
+    return [env_id for env_id in problems_with_joints(names) if env_id != model_problem]
+
+
+def joint_source(names, model_problem: str) -> str:
+    """Say where joint states with these names come from, for an error about ``model_problem``."""
+    others = other_problems(names, model_problem)
+    source = f"come from {' or '.join(others)}" if others else "name other joints"
+    return f"the model is for {model_problem}, but the joint states {source}"
+
+
 def problems_with_actuators(count: int) -> list[str]:
     """Return the problems whose robot takes ``count`` effort commands (to name a mismatch)."""
     return [env_id for env_id, joints in _problem_joint_maps().items()

@@ -33,7 +33,7 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOC
                                           EPISODE_RETURN, JOINT_STATES, LATCHED_QOS, LATEST_QOS,
                                           OBJECTIVES, ODOM, PREFERENCE, STATE_QOS, STATUS,
                                           ns_from_time, root_from_odometry)
-from hypermorl_ros.serving.joints import JointMap, StateError, problems_with_joints
+from hypermorl_ros.serving.joints import JointMap, StateError, joint_source, other_problems
 
 EPISODES_KEPT = 100
 SEEN_WITHIN_S = 3.0   # a node counts as running while its messages are this recent
@@ -132,10 +132,10 @@ class Watcher(Node):
             self.joints.load(self.mj_model, self.mj_data, list(state.name), state.position,
                              state.velocity, state.effort, odometry, forward=False)
         except StateError as exc:
-            names = problems_with_joints(state.name)
+            problem = (joint_source(state.name, self.problem.env_id)
+                       if other_problems(state.name, self.problem.env_id) else str(exc))
             with self.lock:
-                self.joint_problem = (f"the joint states come from {', '.join(names)}, the "
-                                      f"model is for {self.problem.env_id}") if names else str(exc)
+                self.joint_problem = problem
             return None
         with self.lock:
             self.joint_problem = None
