@@ -5,7 +5,7 @@
     problem: ""                    # with model "": this problem's shipped model ("" = MO-Hopper-v2)
     # preference: [0.8, 0.2]       # initial preference ω (normalized; default: equal weights)
     preference_ramp_time: 0.0      # s (of joint-state stamps) over which ω moves linearly to a newly published one
-    state_timeout: 0.5             # joint states older than this (s) give zero efforts
+    state_timeout: 0.5             # joint states stamped further than this (s) from the clock, behind or ahead, give zero efforts
     record: ""                     # MCAP: a .mcap path, a directory (stamped file), or "" (off)
     command_topic: effort_controller/commands   # relative: follows the namespace
     # joints: [x, z, pitch, hip, knee, ankle]  # the robot's names for all the model's joints, in its order (MO-Hopper-v2's 6)

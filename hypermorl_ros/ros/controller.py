@@ -74,8 +74,8 @@ class Controller(Node):
                       shown_default="equal weights"),
         NodeParameter("preference_ramp_time", 0.0, "seconds (of joint-state stamps) over "
                       "which ω moves linearly to a new preference (0: jump)", minimum=0),
-        NodeParameter("state_timeout", 0.5, "joint states older than this (s, node clock) "
-                      "give zero efforts", minimum=0),
+        NodeParameter("state_timeout", 0.5, "joint states stamped further than this (s) "
+                      "from the node clock, behind or ahead, give zero efforts", minimum=0),
         NodeParameter("record", "", "MCAP recording: a .mcap path, a directory (time-stamped "
                       "file) or empty (off)", read_only=True),
         NodeParameter("command_topic", COMMANDS, "where efforts are published",
