@@ -91,6 +91,37 @@ class Controller(Node):
         super().__init__(CONTROLLER, cli_args=CLOCK_IN_NAMESPACE if cli_args is None else cli_args,
                          **kwargs)
         declare_all(self, self.PARAMETERS, skip=("preference",))
+        self.load_model()
+        self.rejected_preferences = 0
+        self.rejected_states = 0
+        self.commands_sent = 0
+        self.window = _Window()
+        self.latencies: deque[float] = deque(maxlen=2000)
+        self.odometry = None
+        self.odometry_stamp: int | None = None  # None: no free root (or no odometry yet)
+        self.pending_state: JointState | None = None
+        # (start, target, start stamp or None until the first state, duration)
+        self.ramp: tuple[np.ndarray, np.ndarray, float | None, float] | None = None
+        self._setting_parameter = False
+        self.state_timeout = float(self.get_parameter("state_timeout").value)
+        self.log = RateLimitedLog(self.get_logger())
+        self.create_interfaces()
+
+        self.recorder = None
+        try:
+            initial = validate_preference(self.get_parameter("preference").value, self.obj_dim)
+        except PreferenceError as exc:
+            raise ValueError(f"parameter preference: {exc}") from None
+        self.apply_preference(initial, ramp=False)
+        self.recorder = self.start_recording(self.command_pub.topic_name)
+        self.get_logger().info(
+            f"serving {self.server.model.env_id} from {self.model_path}; joints "
+            f"[{', '.join(self.expected_names)}]; commands on {self.command_pub.topic_name} "
+            f"for [{', '.join(self.command_names)}]"
+            + (f"; recording to {self.recorder.path}" if self.recorder else ""))
+
+    def load_model(self) -> None:
+        """Load the model and its joint names; declare ``preference`` with its default."""
         path = self.get_parameter("model").value or self._shipped_model()
         try:
             model = load_model(path)
@@ -105,22 +136,11 @@ class Controller(Node):
         self.obj_dim = model.obj_dim
         parameter = next(p for p in self.PARAMETERS if p.name == "preference")
         parameter.declare(self, default=[1.0 / model.obj_dim] * model.obj_dim)
-        self.rejected_preferences = 0
-        self.rejected_states = 0
-        self.commands_sent = 0
-        self.window = _Window()
-        self.latencies: deque[float] = deque(maxlen=2000)
-        self.odometry = None
-        self.odometry_stamp: int | None = None  # None: no free root (or no odometry yet)
-        self.pending_state: JointState | None = None
-        # (start, target, start stamp or None until the first state, duration)
-        self.ramp: tuple[np.ndarray, np.ndarray, float | None, float] | None = None
-        self._setting_parameter = False
-        self.state_timeout = float(self.get_parameter("state_timeout").value)
-        self.log = RateLimitedLog(self.get_logger())
 
-        command_topic = self.get_parameter("command_topic").value
-        self.command_pub = self.create_publisher(Float64MultiArray, command_topic, RECORDED_QOS)
+    def create_interfaces(self) -> None:
+        """Create the publishers, subscriptions, parameter callbacks and the status timer."""
+        self.command_pub = self.create_publisher(
+            Float64MultiArray, self.get_parameter("command_topic").value, RECORDED_QOS)
         self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
                                                 LATCHED_QOS)
         self.status = StatusPublisher(self, self.server.problem.env_id)
@@ -135,19 +155,6 @@ class Controller(Node):
         self.add_post_set_parameters_callback(self.apply_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_status, clock=steady)
-
-        self.recorder = None
-        try:
-            initial = validate_preference(self.get_parameter("preference").value, self.obj_dim)
-        except PreferenceError as exc:
-            raise ValueError(f"parameter preference: {exc}") from None
-        self.apply_preference(initial, ramp=False)
-        self.recorder = self.start_recording(command_topic)
-        self.get_logger().info(
-            f"serving {model.env_id} from {self.model_path}; joints "
-            f"[{', '.join(self.expected_names)}]; commands on {command_topic} for "
-            f"[{', '.join(self.command_names)}]"
-            + (f"; recording to {self.recorder.path}" if self.recorder else ""))
 
     def _robot_names(self) -> dict[str, str]:
         """Return the ``joints`` parameter as robot name -> model name (empty: no renaming)."""

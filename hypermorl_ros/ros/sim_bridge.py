@@ -113,6 +113,19 @@ class SimBridge(Node):
         super().__init__(BRIDGE, cli_args=CLOCK_IN_NAMESPACE if cli_args is None else cli_args,
                          **kwargs)
         declare_all(self, self.PARAMETERS)
+        self.load_problem()
+        self.init_schedule()
+        self.log = RateLimitedLog(self.get_logger())
+        self.create_interfaces()
+        self.reset_episode()
+        mode = "lockstep" if self.lockstep else f"real time x{self.rate:g}"
+        self.get_logger().info(
+            f"{self.problem.env_id} ({mode}, dt {self.sim.dt:g} s); commands on "
+            f"{self.get_parameter('command_topic').value} in order "
+            f"[{', '.join(self.joints.command_joints)}]")
+
+    def load_problem(self) -> None:
+        """Make the problem's env (the training env itself) and read the stepping mode."""
         problem_id = self.get_parameter("problem").value
         self.problem = problem_for(problem_id)
         if self.problem is None:
@@ -127,6 +140,9 @@ class SimBridge(Node):
         self.joints = JointMap.from_model(self.sim.model)
         self.seed = int(self.get_parameter("seed").value)
         self.dt_ns = int(round(self.sim.dt * 1e9))
+
+    def init_schedule(self) -> None:
+        """Set up the stepping state (sim time, held command, schedule) and its statistics."""
         self.sim_time_ns = 0
         self.paused = bool(self.get_parameter("start_paused").value)
         self.command = np.zeros(self.sim.model.nu)
@@ -150,8 +166,9 @@ class SimBridge(Node):
         self.max_behind_s = 0.0
         self.drop_reason = ""
         self.window = _Window(0)
-        self.log = RateLimitedLog(self.get_logger())
 
+    def create_interfaces(self) -> None:
+        """Create the publishers, the command subscription, the services and the timers."""
         self.clock_pub = self.create_publisher(Clock, CLOCK, STATE_QOS)
         self.joint_pub = self.create_publisher(JointState, JOINT_STATES, RECORDED_QOS)
         self.odom_pub = (self.create_publisher(Odometry, ODOM, RECORDED_QOS)
@@ -169,12 +186,6 @@ class SimBridge(Node):
         self.create_timer(0.05, self.republish_if_idle, clock=steady)
         self.tick = (None if self.lockstep
                      else self.create_timer(self.period, self.step_if_due, clock=steady))
-        self.reset_episode()
-        mode = "lockstep" if self.lockstep else f"real time x{self.rate:g}"
-        self.get_logger().info(
-            f"{self.problem.env_id} ({mode}, dt {self.sim.dt:g} s); commands on "
-            f"{self.get_parameter('command_topic').value} in order "
-            f"[{', '.join(self.joints.command_joints)}]")
 
     # -- simulation -------------------------------------------------------------------------
 
