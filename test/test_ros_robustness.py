@@ -273,36 +273,53 @@ def test_stale_states_without_a_clock_say_why(tmp_path: Path, untrained_model_fi
         assert stop_node(controller) == 0
 
 
-def test_states_stamped_ahead_of_the_clock_are_refused(untrained_model_file) -> None:
+def test_the_age_check_refuses_states_ahead_and_keeps_an_explicit_wall_clock(
+        untrained_model_file) -> None:
     """
-    A state stamped in the future (another machine's clock ahead, wall stamps on sim time).
+    States stamped ahead of the clock are refused; ``use_sim_time:=false`` given is kept.
 
     Before, only old states were refused: a state 10 s ahead passed the age check however
     late it arrived.  Under sim time before the first clock there is nothing to compare with.
+    Sim-time stamps with a clock published switch a controller to sim time, unless its
+    ``use_sim_time`` was set false, which then says so.
     """
     import rclpy
     from rclpy.context import Context
+    from rosgraph_msgs.msg import Clock
 
     from hypermorl_ros.ros.controller import Controller
     from hypermorl_ros.serving.joints import StateError
 
+    model = Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2")))
     context = Context()
     rclpy.init(context=context)
     try:
-        for sim_time in (False, True):
-            node = Controller(context=context, parameter_overrides=[
-                Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2"))),
-                Parameter("use_sim_time", value=sim_time)])
-            now = node.get_clock().now().nanoseconds
-            if sim_time:
-                assert now == 0
-                node.check_age(12 * 10**9)     # no clock message yet: accepted
-            else:
-                node.check_age(now + 400_000_000)   # 0.4 s ahead, inside state_timeout 0.5
-                with pytest.raises(StateError, match="stamped 10.0.. s ahead of this node's "
-                                                     "wall clock.*synchronize"):
-                    node.check_age(now + 10 * 10**9)
-            node.destroy_node()
+        node = Controller(context=context, parameter_overrides=[
+            model, Parameter("use_sim_time", value=True)])
+        assert node.get_clock().now().nanoseconds == 0
+        node.check_age(12 * 10**9)     # no clock message yet: accepted
+        node.destroy_node()
+
+        node = Controller(context=context, parameter_overrides=[model])
+        now = node.get_clock().now().nanoseconds
+        node.check_age(now + 400_000_000)   # 0.4 s ahead, inside state_timeout 0.5
+        with pytest.raises(StateError, match="stamped 10.0.. s ahead of this node's wall "
+                                             "clock.*synchronize"):
+            node.check_age(now + 10 * 10**9)
+        clock = node.create_publisher(Clock, "/clock", 10)
+        assert node.count_publishers("/clock") == 1
+        node.check_age(12 * 10**9)         # sim-time stamps, a clock: switched to it
+        assert node.get_parameter("use_sim_time").value is True
+        node.destroy_publisher(clock)
+        node.destroy_node()
+
+        node = Controller(context=context, parameter_overrides=[
+            model, Parameter("use_sim_time", value=False)])
+        clock = node.create_publisher(Clock, "/clock", 10)
+        with pytest.raises(StateError, match="use_sim_time is set false"):
+            node.check_age(12 * 10**9)
+        assert node.get_parameter("use_sim_time").value is False
+        node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
 

@@ -324,8 +324,8 @@ class Controller(Node):
 
         Too old: a state stamped far behind this node's clock is most often sim time read on
         wall time (the bridge stamps with its sim time): when a clock is published in the
-        namespace, the controller switches to it (``use_sim_time``) and goes on.  Too new: a
-        publisher whose clock runs ahead (wall-time stamps read on sim time, or another
+        namespace, the controller switches to it (``use_sim_time``, unless that was set
+        false) and goes on.  Too new: a publisher whose clock runs ahead (wall-time stamps read on sim time, or another
         machine's unsynchronized clock) would otherwise pass the check with any delay.  Under
         sim time before the first clock message there is nothing to compare with.
         """
@@ -344,7 +344,11 @@ class Controller(Node):
             raise StateError(f"joint state is stamped {-age:.3f} s ahead of this node's "
                              f"{'sim' if on_sim_time else 'wall'} clock (state_timeout "
                              f"{self.state_timeout:g} s): {hint}")
-        if not on_sim_time and self.count_publishers(clock_topic) > 0:
+        clock_published = self.count_publishers(clock_topic) > 0
+        # use_sim_time false given on the command line or in a parameter file is the user's
+        # choice, which the switch respects (rclpy keeps a node's overrides in this attribute).
+        chosen = "use_sim_time" in self._parameter_overrides
+        if not on_sim_time and clock_published and not chosen:
             self.get_logger().info(
                 f"joint states are stamped {age:.0f} s behind wall time and {clock_topic} is "
                 "published: following that sim clock (use_sim_time true)")
@@ -353,6 +357,9 @@ class Controller(Node):
         if on_sim_time:
             hint = (f"this node runs on the sim time of {clock_topic}; is that the clock of "
                     "the bridge that publishes the joint states?")
+        elif age > 3600 and clock_published:
+            hint = (f"its stamp looks like sim time and {clock_topic} is published, but "
+                    "use_sim_time is set false: set use_sim_time:=true")
         elif age > 3600:
             hint = (f"its stamp looks like sim time, but nothing publishes {clock_topic}: "
                     "publish the simulator's clock there, or set use_sim_time:=true")
