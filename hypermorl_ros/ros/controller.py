@@ -325,9 +325,10 @@ class Controller(Node):
         Too old: a state stamped far behind this node's clock is most often sim time read on
         wall time (the bridge stamps with its sim time): when a clock is published in the
         namespace, the controller switches to it (``use_sim_time``, unless that was set
-        false) and goes on.  Too new: a publisher whose clock runs ahead (wall-time stamps read on sim time, or another
-        machine's unsynchronized clock) would otherwise pass the check with any delay.  Under
-        sim time before the first clock message there is nothing to compare with.
+        false) and goes on.  Too new: a publisher whose clock runs ahead (wall-time stamps
+        read on sim time, or another machine's unsynchronized clock) would otherwise pass the
+        check with any delay.  Under sim time before the first clock message there is nothing
+        to compare with.
         """
         now_ns = self.get_clock().now().nanoseconds
         age = (now_ns - stamp_ns) * 1e-9
