@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.shipped import shipped_model_path
 from hypermorl_ros.analysis.plots import demo_figure
 from hypermorl_ros.analysis.rendering import frame_plan, render_gifs
@@ -97,9 +98,10 @@ def test_demo_sweeps_three_objectives_over_the_simplex(tmp_path: Path) -> None:
 
 def test_demo_bad_input_is_one_line(tmp_path: Path) -> None:
     cases = [(["--problem", "MO-Nope-v1"], "unknown problem"),
-             (["--problem", "MO-Humanoid-v2"], "no shipped model for MO-Humanoid-v2"),
              (["--model", str(tmp_path / "missing.pt")], "not found"),
              (["--num-prefs", "1"], "at least 2")]
+    unshipped = [p for p in PROBLEMS if shipped_model_path(p) is None]
+    cases += [(["--problem", p], f"no shipped model for {p}") for p in unshipped[:1]]
     for args, expected in cases:
         result = demo(*args, "--out", str(tmp_path / "out"), timeout=60)
         assert result.returncode == 2, result.stdout + result.stderr
