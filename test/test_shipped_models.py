@@ -17,7 +17,8 @@ SHIPPED = shipped_problems()
 
 
 def test_four_problems_are_shipped_and_hopper_is_the_default() -> None:
-    assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2", "MO-Walker2d-v2"} <= set(SHIPPED)
+    assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2", "MO-Walker2d-v2",
+            "MO-Ant-v2"} <= set(SHIPPED)
     assert DEFAULT_PROBLEM == "MO-Hopper-v2"
     assert default_model_path() == MODELS / "MO-Hopper-v2" / "model.pt"
 
