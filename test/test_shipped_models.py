@@ -16,7 +16,7 @@ from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path, 
 SHIPPED = shipped_problems()
 
 
-def test_four_problems_are_shipped_and_hopper_is_the_default() -> None:
+def test_the_trained_problems_are_shipped_and_hopper_is_the_default() -> None:
     assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2", "MO-Walker2d-v2",
             "MO-Ant-v2"} <= set(SHIPPED)
     assert DEFAULT_PROBLEM == "MO-Hopper-v2"
