@@ -18,7 +18,7 @@ SHIPPED = shipped_problems()
 
 def test_the_trained_problems_are_shipped_and_hopper_is_the_default() -> None:
     assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2", "MO-Walker2d-v2",
-            "MO-Ant-v2"} <= set(SHIPPED)
+            "MO-Ant-v2", "MO-Hopper-v3"} <= set(SHIPPED)
     assert DEFAULT_PROBLEM == "MO-Hopper-v2"
     assert default_model_path() == MODELS / "MO-Hopper-v2" / "model.pt"
 
