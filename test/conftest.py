@@ -52,6 +52,21 @@ def hopper_model():
         obj_count=77.0, training_config={"seed": 3, "ppo": {"clip": 0.2}})
 
 
+@pytest.fixture
+def three_objective_model(tmp_path: Path) -> Path:
+    """Return the shipped MO-Hopper-v3 model, else the authors' checkpoint imported (or skip)."""
+    from hypermorl_ros.shipped import shipped_model_path
+
+    shipped = shipped_model_path("MO-Hopper-v3")
+    if shipped is not None:
+        return shipped
+    from hypermorl_ros.evaluation.importer import import_reference
+    from reference_data import reference_path
+
+    checkpoint = reference_path("upstream-checkpoints", "MO-Hopper-v3")
+    return import_reference(checkpoint).save(tmp_path / "model.pt")
+
+
 @pytest.fixture(scope="module")
 def browser():
     """Headless Debian chromium through its chromedriver (installed by quickstart.sh test)."""

@@ -21,7 +21,6 @@ from hypermorl_ros.analysis.rendering import frame_plan, render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.demo import sweep_preferences
 
-from reference_data import reference_path
 
 BIN = Path(sys.executable).parent
 
@@ -65,20 +64,10 @@ def test_demo_with_ramp_stays_close_to_the_evaluation(tmp_path: Path) -> None:
     assert np.linalg.norm(achieved[1] - predicted[1]) < 0.2 * np.linalg.norm(predicted[1])
 
 
-def _three_objective_model(tmp_path: Path) -> Path:
-    """Return the shipped MO-Hopper-v3 model, else the authors' checkpoint imported."""
-    shipped = shipped_model_path("MO-Hopper-v3")
-    if shipped is not None:
-        return shipped
-    from hypermorl_ros.evaluation.importer import import_reference
-
-    checkpoint = reference_path("upstream-checkpoints", "MO-Hopper-v3")
-    return import_reference(checkpoint).save(tmp_path / "model.pt")
-
-
-def test_demo_sweeps_three_objectives_over_the_simplex(tmp_path: Path) -> None:
+def test_demo_sweeps_three_objectives_over_the_simplex(tmp_path: Path,
+                                                       three_objective_model: Path) -> None:
     """Six preferences over the triangle, each episode the evaluation's, a 3-D picture."""
-    model = _three_objective_model(tmp_path)
+    model = three_objective_model
     result = demo("--model", str(model), "--num-prefs", "6", "--ramp-time", "0", "--no-gif",
                   "--out", str(tmp_path / "out"), timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr

@@ -1,7 +1,7 @@
 """
 The explorer on other models.
 
-Three objectives on the triangle (the authors' MO-Hopper-v3 checkpoint), and a model whose
+Three objectives on the triangle (the shipped MO-Hopper-v3 model), and a model whose
 dense grid is not cached yet.
 """
 
@@ -18,15 +18,12 @@ import pytest
 
 from explorer_helpers import (FRONT_POINTS, drag, element, http, running_explorer, wait_for,
                               wait_running)
-from reference_data import reference_path
 from ros_helpers import start_node, stop_node
 
 
-def test_three_objectives_on_the_triangle(browser, tmp_path: Path) -> None:
-    from hypermorl_ros.evaluation.importer import import_reference
-
-    model_file = import_reference(reference_path("upstream-checkpoints", "MO-Hopper-v3")).save(
-        tmp_path / "model.pt")
+def test_three_objectives_on_the_triangle(browser, tmp_path: Path,
+                                          three_objective_model: Path) -> None:
+    model_file = three_objective_model
     with running_explorer("--model", str(model_file), "--real-time", "--num-prefs", "6",
                           "--ns", "/three", log=tmp_path / "explorer.log") as url:
         wait_running(url)
