@@ -16,11 +16,11 @@ shift || true
 python_for_venv() {
   for candidate in python3.11 python3 python; do
     if command -v "$candidate" >/dev/null 2>&1 &&
-       "$candidate" -c 'import sys; sys.exit(sys.version_info[:2] < (3, 10))'; then
+       "$candidate" -c 'import sys; sys.exit(sys.version_info[:2] < (3, 11))'; then
       echo "$candidate"; return
     fi
   done
-  echo "error: Python 3.10+ (3.11 recommended) is needed" >&2; exit 1
+  echo "error: Python 3.11+ is needed" >&2; exit 1
 }
 
 setup_venv() {

@@ -51,11 +51,14 @@ setup(
         (f"share/{PACKAGE}/config/train", glob("config/train/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
-    python_requires=">=3.10",
+    python_requires=">=3.11",  # numpy 2.4
     install_requires=[
-        "numpy>=1.24",
+        # The two that decide the bits of every rollout: the shipped results.json files are
+        # reproduced exactly, on any CPU, with these (mujoco 4.1.0 steps differently in the
+        # last bits, and chaos makes that a different episode).
+        "numpy==2.4.6",
         "torch>=2.2",  # install torch==2.13.0 (CPU) first; see README
-        "mujoco>=4.0",  # mujoco.batch
+        "mujoco==4.0.1",  # mujoco.batch; see numpy
         "gymnasium>=1.0",
         "moocore>=0.1.4",
         "mcap>=1.2",
