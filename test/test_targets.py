@@ -48,13 +48,20 @@ def test_bad_queries_are_one_line_errors() -> None:
     assert parse_bound("jump height=4000") == ("jump height", 4000.0)
 
 
-def test_dense_front_is_evaluated_once_and_cached_beside_the_model(
-        untrained_model_file, tmp_path: Path) -> None:
+def test_dense_front_is_evaluated_once_and_cached(untrained_model_file, tmp_path: Path) -> None:
+    """
+    A grid of another size than the default is cached in the user cache, never beside the model.
+
+    Before, the explorer's ``--num-prefs 6`` replaced a shipped model's 2,016-point grid.
+    """
+    from hypermorl_ros.core.model_file import file_sha256
+
     model = untrained_model_file("MO-Swimmer-v2")
     front = dense_front(model, num_prefs=9, workers=1, cache_dir=tmp_path / "cache")
-    assert front["num_prefs"] == 9 and (model.parent / "dense_front.json").is_file()
+    assert front["num_prefs"] == 9 and not (model.parent / "dense_front.json").exists()
+    saved = tmp_path / "cache" / f"{file_sha256(model)}-9.json"
     cached = dense_front(model, num_prefs=9, workers=1, cache_dir=tmp_path / "cache")
-    assert cached == json.loads((model.parent / "dense_front.json").read_text())
+    assert cached == json.loads(saved.read_text())
     assert cached["objectives"] == front["objectives"]
 
 

@@ -60,12 +60,14 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
     The cache is ``dense_front.json`` beside the model file, or in ``cache_dir`` (default
     ``~/.cache/hypermorl_ros``) when that folder cannot be written (a shipped model inside a
     read-only install).  It is keyed by the model file's SHA-256, so a retrained model is
-    evaluated afresh.  ``num_prefs`` overrides the grid size (default :data:`DENSE_SIZE`).
+    evaluated afresh.  ``num_prefs`` overrides the grid size (default :data:`DENSE_SIZE`); a
+    grid of another size is cached in ``cache_dir`` only, under a name with its size, so it
+    never replaces the default grid beside the model (a shipped model's).
     """
     cached = cached_dense_front(model_path, num_prefs, cache_dir)
     if cached is not None:
         return cached
-    model_file, identity, candidates = _cache_places(model_path, cache_dir)
+    model_file, identity, candidates = _cache_places(model_path, cache_dir, num_prefs)
     model = load_model(model_file)
     report = evaluate_model(model, num_prefs=num_prefs or DENSE_SIZE[model.obj_dim],
                             workers=workers, progress=progress)
@@ -84,7 +86,7 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
 def cached_dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
                        cache_dir: str | os.PathLike | None = None) -> dict | None:
     """Return the cached dense front of this model file and grid size, or None."""
-    _, identity, candidates = _cache_places(model_path, cache_dir)
+    _, identity, candidates = _cache_places(model_path, cache_dir, num_prefs)
     for candidate in candidates:
         cached = _read_cache(candidate, identity, num_prefs)
         if cached is not None:
@@ -92,13 +94,22 @@ def cached_dense_front(model_path: str | os.PathLike, num_prefs: int | None = No
     return None
 
 
-def _cache_places(model_path, cache_dir) -> tuple[Path, str, list[Path]]:
-    """(model file, its SHA-256, where its cache may be: beside it, then the user cache)."""
+def _cache_places(model_path, cache_dir, num_prefs: int | None
+                  ) -> tuple[Path, str, list[Path]]:
+    """
+    Return (model file, its SHA-256, where its cache may be).
+
+    The default grid: beside the model, then the user cache.  Another size: the user cache
+    only, named with the size.
+    """
     path = Path(model_path)
     model_file = path / MODEL_FILENAME if path.is_dir() else path
     identity = file_sha256(model_file)
     fallback = Path(cache_dir or Path.home() / ".cache" / "hypermorl_ros")
-    return model_file, identity, [model_file.parent / CACHE_NAME, fallback / f"{identity}.json"]
+    if num_prefs is None or num_prefs == DENSE_SIZE[load_model(model_file).obj_dim]:
+        return model_file, identity, [model_file.parent / CACHE_NAME,
+                                      fallback / f"{identity}.json"]
+    return model_file, identity, [fallback / f"{identity}-{num_prefs}.json"]
 
 
 def _read_cache(path: Path, identity: str, num_prefs: int | None) -> dict | None:
