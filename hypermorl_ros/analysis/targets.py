@@ -64,10 +64,10 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
     grid of another size is cached in ``cache_dir`` only, under a name with its size, so it
     never replaces the default grid beside the model (a shipped model's).
     """
-    cached = cached_dense_front(model_path, num_prefs, cache_dir)
+    model_file, identity, candidates = _cache_places(model_path, cache_dir, num_prefs)
+    cached = _first_cached(candidates, identity, num_prefs)
     if cached is not None:
         return cached
-    model_file, identity, candidates = _cache_places(model_path, cache_dir, num_prefs)
     model = load_model(model_file)
     report = evaluate_model(model, num_prefs=num_prefs or DENSE_SIZE[model.obj_dim],
                             workers=workers, progress=progress)
@@ -87,6 +87,11 @@ def cached_dense_front(model_path: str | os.PathLike, num_prefs: int | None = No
                        cache_dir: str | os.PathLike | None = None) -> dict | None:
     """Return the cached dense front of this model file and grid size, or None."""
     _, identity, candidates = _cache_places(model_path, cache_dir, num_prefs)
+    return _first_cached(candidates, identity, num_prefs)
+
+
+def _first_cached(candidates: list[Path], identity: str, num_prefs: int | None) -> dict | None:
+    """Return the first of ``candidates`` that holds this model's grid, or None."""
     for candidate in candidates:
         cached = _read_cache(candidate, identity, num_prefs)
         if cached is not None:
