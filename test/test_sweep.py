@@ -36,6 +36,11 @@ def _rows(folder: Path) -> list[dict]:
     return read_training_log(folder) if (folder / "log.csv").is_file() else []
 
 
+def _nodes(log: Path) -> list[str]:
+    """The node of each "running on" line of a sweep's output, in order."""
+    return re.findall(r"\] running on node (\w+)", log.read_text())
+
+
 def _wait(condition, timeout: float, what: str, log: Path) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -59,10 +64,10 @@ def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
                "--address", cluster.address, "--progress-every", "1", *TINY]
     first = tmp_path / "first.log"
     sweep = cluster.start(*command, log=first)
-    _wait(lambda: all(len(_rows(t)) >= 3 for t in trials), 180, "both trials to run", first)
+    _wait(lambda: all(len(_rows(t)) >= 3 for t in trials) and len(_nodes(first)) == 2, 180,
+          "both trials to run and their nodes to be reported", first)
     # One trial per node: each node has one CPU and each trial holds one.
-    nodes = set(re.findall(r"running on node (\w+)", first.read_text()))
-    assert len(nodes) == 2, first.read_text()
+    assert len(set(_nodes(first))) == 2, first.read_text()
 
     # Freeze both trials, so that neither can finish while the test acts (on a fast machine
     # a trial lasts seconds); kill the older one's process, thaw the other: it goes on.

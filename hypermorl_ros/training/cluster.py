@@ -128,9 +128,11 @@ def run_trials(ray, trials: list[Trial], cpus_per_trial: int,
     by_name = {trial.name: trial for trial in trials}
     actors = {trial.name: runner.remote() for trial in trials}
     pending = {actors[trial.name].run.remote(trial): trial.name for trial in trials}
-    # One progress question in flight per actor; an actor still waiting for cores answers
-    # once it is placed.
+    # One progress question in flight per actor, asked again POLL_S after its answer; an
+    # actor still waiting for cores answers once it is placed, and that answer is read at
+    # once, so "running on" is reported as the trial starts.
     asked = {actors[name].progress.remote(): name for name in actors}
+    ask_again: dict[str, float] = {}
     placed: set[str] = set()
     last_report = {name: 0.0 for name in actors}
     outcomes, stop_sent = [], False
@@ -147,14 +149,21 @@ def run_trials(ray, trials: list[Trial], cpus_per_trial: int,
                     outcomes.append(TrialOutcome(by_name[name], "stopped",
                                                  "ended while waiting for cores"))
                     report(_outcome_line(outcomes[-1]))
-        done, _ = ray.wait(list(pending), timeout=POLL_S, num_returns=1)
-        for ref in done:
-            name = pending.pop(ref)
-            outcomes.append(_outcome(ray, ref, by_name[name]))
-            report(_outcome_line(outcomes[-1]))
-            ray.kill(actors[name])
-        answered, _ = ray.wait(list(asked), timeout=0, num_returns=len(asked))
-        for ref in answered:
+        now = time.monotonic()
+        for name, when in list(ask_again.items()):
+            if when <= now:
+                del ask_again[name]
+                if name in pending.values():
+                    asked[actors[name].progress.remote()] = name
+        timeout = min([POLL_S, *(when - now for when in ask_again.values())])
+        ready, _ = ray.wait([*pending, *asked], timeout=max(timeout, 0.0), num_returns=1)
+        for ref in ready:
+            if ref in pending:
+                name = pending.pop(ref)
+                outcomes.append(_outcome(ray, ref, by_name[name]))
+                report(_outcome_line(outcomes[-1]))
+                ray.kill(actors[name])
+                continue
             name = asked.pop(ref)
             if name not in pending.values():
                 continue
@@ -168,7 +177,7 @@ def run_trials(ray, trials: list[Trial], cpus_per_trial: int,
             if row is not None and time.monotonic() - last_report[name] >= progress_every_s:
                 last_report[name] = time.monotonic()
                 report(f"[{name}] {progress_line({**row, 'hv': row.get('last_hv')})}")
-            asked[actors[name].progress.remote()] = name
+            ask_again[name] = time.monotonic() + POLL_S
     return outcomes
 
 
