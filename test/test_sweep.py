@@ -37,7 +37,7 @@ def _rows(folder: Path) -> list[dict]:
 
 
 def _nodes(log: Path) -> list[str]:
-    """The node of each "running on" line of a sweep's output, in order."""
+    """Return the node of each "running on" line of a sweep's output, in order."""
     return re.findall(r"\] running on node (\w+)", log.read_text())
 
 
