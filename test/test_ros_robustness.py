@@ -455,6 +455,10 @@ def test_a_robot_that_names_its_joints_otherwise(untrained_model_file) -> None:
         with pytest.raises(ValueError, match="parameter joints: 2 names"):
             nodes.append(Controller(context=context, namespace="/wrong", parameter_overrides=[
                 model, Parameter("joints", value=["a", "b"])]))
+        # -p joints:=[] (rclpy keeps an empty list as NOT_SET): the model's own names.
+        nodes.append(Controller(context=context, namespace="/empty", parameter_overrides=settings,
+                                cli_args=["--ros-args", "-p", "joints:=[]"]))
+        assert nodes[-1].expected_names == plain.expected_names == tuple(SWIMMER_JOINTS)
     finally:
         for node in nodes:
             getattr(node, "close", lambda: None)()

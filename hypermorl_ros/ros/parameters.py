@@ -12,6 +12,7 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 _INT64_MAX = 2**63 - 1
 
@@ -42,8 +43,14 @@ class NodeParameter:
 
     def declare(self, node: Node, default: Any = None) -> None:
         """Declare on ``node``; ``default`` replaces the table's (a value known at start-up)."""
+        # ``-p name:=[]``: an empty YAML list has no element type, so rclpy keeps it as NOT_SET
+        # and refuses every read of it.  A list parameter whose default is empty (written [""],
+        # since rclpy cannot type an empty list either) takes it as that default.
+        given = node._parameter_overrides.get(self.name)  # rclpy's store of -p values
+        empty = (isinstance(self.default, list) and not any(self.default)
+                 and given is not None and given.type_ == Parameter.Type.NOT_SET)
         node.declare_parameter(self.name, self.default if default is None else default,
-                               self.descriptor())
+                               self.descriptor(), ignore_override=empty)
 
 
 def declare_all(node: Node, table: list[NodeParameter], skip: tuple[str, ...] = ()) -> None:
