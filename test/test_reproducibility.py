@@ -2,11 +2,11 @@
 Evaluation gives the same bits whichever instruction set the CPU's libraries pick.
 
 The shipped models are scored on one machine and checked on others (AMD and Intel, AVX2 and
-AVX-512).  torch's float64 kernels (MKL's dgemm and vector maths) pick their code path by the
-CPU, so scoring goes through ``hypermorl_ros.core.reproducible`` instead.  Here each library's own
-switch forces the code path another CPU would take, in a fresh process, and a chaotic
-HalfCheetah evaluation must not change by one bit, while torch's own tanh does change under
-the same switch (so the switch is real).
+AVX-512).  torch's float64 kernels (MKL's dgemm and vector maths) and numpy's BLAS (OpenBLAS's
+dot) pick their code path by the CPU, so scoring goes through ``hypermorl_ros.core.reproducible``
+instead.  Here each library's own switch forces the code path another CPU would take, in a
+fresh process, and a chaotic HalfCheetah evaluation must not change by one bit, while torch's
+own tanh or numpy's ``np.dot`` does change under the same switch (so the switch is real).
 """
 
 from __future__ import annotations
@@ -31,8 +31,10 @@ prefs = evaluation_preferences(2, 200)[::10]  # 20 preferences across the front
 result = evaluate_thetas(model.env_id, model.layout, model.generate(prefs), model.obs_mean,
                          model.obs_var, workers=1)
 x = torch.linspace(-5, 5, 100_003, dtype=torch.float64)
+rows = np.sin(np.arange(120_000.0)).reshape(-1, 6)
 digest = lambda a: hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
-print(json.dumps({{"objectives": digest(result.objectives), "torch_tanh": digest(torch.tanh(x))}}))
+print(json.dumps({{"objectives": digest(result.objectives), "torch_tanh": digest(torch.tanh(x)),
+                  "blas_dot": digest([np.dot(row, row) for row in rows])}}))
 """
 
 
@@ -46,6 +48,8 @@ SWITCHES = {
     "mkl-sse4.2": {"MKL_ENABLE_INSTRUCTIONS": "SSE4_2"},
     "mkl-cnr": {"MKL_CBWR": "COMPATIBLE"},
     "aten-default": {"ATEN_CPU_CAPABILITY": "default"},
+    # numpy's OpenBLAS with its SSE kernels, which every x86-64 CPU can run.
+    "openblas-sse3": {"OPENBLAS_CORETYPE": "Prescott"},
 }
 if _numpy_has_avx512():  # numpy's AVX2 kernels, as on a CPU without AVX-512
     SWITCHES["numpy-avx2"] = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
@@ -54,7 +58,7 @@ if _numpy_has_avx512():  # numpy's AVX2 kernels, as on a CPU without AVX-512
 def _probe(path, extra: dict[str, str]) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items()
            if k not in {"MKL_ENABLE_INSTRUCTIONS", "MKL_CBWR", "ATEN_CPU_CAPABILITY",
-                        "NPY_DISABLE_CPU_FEATURES"}}
+                        "NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE"}}
     out = subprocess.run([sys.executable, "-c", PROBE.format(path=str(path))],
                          env={**env, **extra},
                          capture_output=True, text=True, timeout=300)
@@ -67,12 +71,15 @@ def test_evaluation_bits_do_not_depend_on_the_instruction_set() -> None:
     if path is None:
         pytest.skip("the MO-HalfCheetah-v2 model is not installed")
     reference = _probe(path, {})
-    torch_changed = []
+    changed: dict[str, list[str]] = {"torch_tanh": [], "blas_dot": []}
     for name, extra in SWITCHES.items():
         probe = _probe(path, extra)
         assert probe["objectives"] == reference["objectives"], f"{name} changed the evaluation"
-        if probe["torch_tanh"] != reference["torch_tanh"]:
-            torch_changed.append(name)
-    print("torch's tanh changed under:", torch_changed)
-    # MKL's switches do reach torch in these processes: the path above is immune, not untested.
-    assert "mkl-sse4.2" in torch_changed
+        for kernel, names in changed.items():
+            if probe[kernel] != reference[kernel]:
+                names.append(name)
+    print("changed under the switches:", changed)
+    # The switches do reach torch's and numpy's kernels in these processes: the evaluation is
+    # immune, not untested.  (Which of torch's do depends on the CPU: on an AMD EPYC, MKL's
+    # switches change nothing, ATen's does.)
+    assert changed["torch_tanh"] and "openblas-sse3" in changed["blas_dot"], changed

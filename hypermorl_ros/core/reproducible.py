@@ -9,10 +9,11 @@ under ``MKL_ENABLE_INSTRUCTIONS=AVX2`` on an AVX-512 CPU).  The fast gaits are c
 last-bit difference grows into a different episode: a HalfCheetah model's HV differed by
 1.6e-5 between an AMD EPYC and an Intel Xeon.
 
-So everything that scores or serves a policy (θ(ω) generation, the deterministic action) is
-computed here with numpy, from operations IEEE 754 rounds exactly (``+``, ``*``, ``max``) in a
-fixed order, and numpy's own ``tanh``, which gives the same bits on every x86-64-v3 CPU (AVX2
-with FMA: Intel since Haswell, AMD since Zen; its AVX-512 kernel was measured equal to the AVX2
+So everything that scores or serves a policy (θ(ω) generation, the deterministic action, and
+the dot products in the objectives and in EU, which BLAS would round by the CPU) is computed
+here with numpy, from operations IEEE 754 rounds exactly (``+``, ``*``, ``max``) in a fixed
+order, and numpy's own ``tanh``, which gives the same bits on every x86-64-v3 CPU (AVX2 with
+FMA: Intel since Haswell, AMD since Zen; its AVX-512 kernel was measured equal to the AVX2
 one).  A dot product is a fixed pairwise tree of exact additions, so a row's result never
 depends on how many rows are computed with it.  Training keeps torch's fast kernels: only
 scores and served actions need to be reproducible.

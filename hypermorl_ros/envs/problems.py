@@ -21,6 +21,8 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from hypermorl_ros.core.reproducible import fixed_order_sum
+
 Model = mujoco.MjModel
 # One robot, or the copies of a batch (a mujoco.batch.Batch, or its fields as the batched
 # simulator binds them): their fields carry one more (leading) axis.
@@ -68,15 +70,13 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     Return a·b over the last axis: one number for vectors, one per row for batches.
 
-    ``np.dot`` row by row, so a batch row gets the bits a single robot gets.  That is BLAS's
-    dot product, which the shipped models were trained and scored with; ``(a * b).sum(-1)``
-    rounds differently (no fused multiply-add) in a third of the cases.  The loop costs about
-    a microsecond a row, against hundreds for the row's physics.
+    Rounded products added in a fixed pairwise tree, so an objective has the same bits on every
+    CPU and in every batch row.  Not BLAS's dot: OpenBLAS picks its kernel by the CPU, and
+    its AVX-512 (Intel) and AVX2 (AMD) kernels round the energy terms differently in the last
+    bit (measured: five shipped models' published objectives off by one unit in the last place
+    on an AMD EPYC).
     """
-    if a.ndim == 1 and b.ndim == 1:
-        return np.dot(a, b)
-    a, b = np.broadcast_arrays(a, b)
-    return np.array([np.dot(x, y) for x, y in zip(a, b)])
+    return fixed_order_sum(np.moveaxis(np.multiply(a, b), -1, 0))
 
 
 def _energy(action: np.ndarray) -> np.ndarray:

@@ -14,6 +14,8 @@ from typing import Iterable
 import moocore
 import numpy as np
 
+from hypermorl_ros.core.reproducible import linear
+
 
 def pareto_front(points: np.ndarray) -> np.ndarray:
     """Return the non-dominated subset (maximisation) of finite points, duplicates kept once."""
@@ -79,7 +81,9 @@ def expected_utility(points: np.ndarray, weights: np.ndarray) -> float:
     points = points[np.isfinite(points).all(axis=1)]
     if len(points) == 0:
         return 0.0
-    return float((np.asarray(weights, dtype=np.float64) @ points.T).max(axis=1).mean())
+    # w·f in the CPU-independent arithmetic, as the objectives themselves: BLAS's would not be.
+    utilities = linear(np.asarray(weights, dtype=np.float64), points.T, 0.0)
+    return float(utilities.max(axis=1).mean())
 
 
 def _ref(points: np.ndarray, ref: Iterable[float] | None) -> np.ndarray:
