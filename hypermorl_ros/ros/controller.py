@@ -11,10 +11,11 @@ are relative, so ``-r __ns:=/robot1`` serves the bridge in that namespace.
 θ(ω) is generated once per preference change, not per step; with ``preference_ramp_time`` > 0
 the preference moves linearly to the new one over that time and θ follows it.  The ramp runs on
 the joint states' stamps (the bridge's sim time), from the first state after the preference
-came, so a lockstep run ramps the same way every time.  The active preference is published
-latched on ``~/active_preference`` and is also the ``preference`` parameter; ``~/status`` and
-``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) report the model, the preference,
-control latency and rejected messages.  Bad input never stops the controller:
+came, so a lockstep run ramps the same way every time.  The accepted preference is published
+latched on ``~/active_preference`` and is also the ``preference`` parameter (during a ramp,
+the one being moved to: the confirmation a publisher waits for); ``~/status`` and
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) report the model, the preference in
+use at that moment, control latency and rejected messages.  Bad input never stops the controller:
 invalid preferences are rejected (the last valid one stays), unusable joint states give zero
 efforts, efforts are clamped to the actuator ranges as the training env clamps them (Humanoid:
 by the actuator) and are never non-finite.
