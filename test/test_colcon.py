@@ -56,15 +56,24 @@ def test_ros2_run_resolves_and_starts_every_executable(colcon_install: Path,
     assert (package_prefix / "share" / "hypermorl_ros" / "launch" / "demo.launch.py").is_file()
     names = ros_executables()
     assert names
-    for name in names:
+    helps = {}
+    for name in names:  # started together: each spends its second or two importing
         path = resolve("hypermorl_ros", name)
         assert Path(path) == package_prefix / "lib" / "hypermorl_ros" / name
         assert os.access(path, os.X_OK)
-        result = subprocess.run([path, "--help"], capture_output=True, text=True, timeout=120,
-                                env={**os.environ, "AMENT_PREFIX_PATH": ament_path,
-                                     "PYTHONPATH": python_path})
-        assert result.returncode == 0, f"{name} --help: {result.stderr}"
-        assert "usage" in result.stdout.lower()
+        helps[name] = subprocess.Popen([path, "--help"], stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True,
+                                       env={**os.environ, "AMENT_PREFIX_PATH": ament_path,
+                                            "PYTHONPATH": python_path})
+    try:
+        for name, process in helps.items():
+            out, err = process.communicate(timeout=120)
+            assert process.returncode == 0, f"{name} --help: {err}"
+            assert "usage" in out.lower()
+    finally:
+        for process in helps.values():
+            if process.poll() is None:
+                process.kill()
     # It is the colcon-installed package that runs, not another copy.
     probe = subprocess.run(
         [sys.executable, "-c", "import hypermorl_ros; print(hypermorl_ros.__file__)"],

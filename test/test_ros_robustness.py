@@ -334,14 +334,22 @@ def test_a_node_that_cannot_start_says_why_on_one_line(tmp_path: Path) -> None:
         ("sim-bridge", "seed:=-1", "out of range"),
         ("sim-bridge", "command_timeout:=-1.0", "out of range"),
     ]
-    for executable, parameter, said in cases:
-        process = start_node(executable, parameter, log=tmp_path / "node.log")
-        code = process.wait(timeout=120)
-        text = (tmp_path / "node.log").read_text()
-        errors = [line for line in text.splitlines() if line.startswith("error: ")]
-        assert code == 2 and len(errors) == 1 and "Traceback" not in text, (parameter, text)
-        assert said in errors[0], (parameter, errors)
-        assert parameter.split(":=")[0] in errors[0] or "topic" in errors[0], errors
+    # All at once: each spends its few seconds importing, so two cores halve the wait.
+    logs = [tmp_path / f"node-{i}.log" for i in range(len(cases))]
+    processes = [start_node(executable, parameter, log=log)
+                 for (executable, parameter, _), log in zip(cases, logs)]
+    try:
+        for (executable, parameter, said), process, log in zip(cases, processes, logs):
+            code = process.wait(timeout=120)
+            text = log.read_text()
+            errors = [line for line in text.splitlines() if line.startswith("error: ")]
+            assert code == 2 and len(errors) == 1 and "Traceback" not in text, (parameter, text)
+            assert said in errors[0], (parameter, errors)
+            assert parameter.split(":=")[0] in errors[0] or "topic" in errors[0], errors
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                process.kill()
 
 
 def test_parameters_are_normalized_validated_then_applied(tmp_path: Path,
