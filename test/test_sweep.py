@@ -3,8 +3,8 @@
 
 The trials are tiny Swimmer runs (a few seconds each); what is tested is the sweep around
 them: one trial per node, a trial whose worker process is SIGKILLed reported while the other
-goes on, Ctrl-C stopping the rest at a checkpoint, and the same command finishing both from
-their checkpoints.
+goes on, Ctrl-C stopping the rest at a checkpoint, the same command finishing both from
+their checkpoints, and the killed trial's model equal to a plain ``hypermorl-train`` run's.
 """
 
 from __future__ import annotations
@@ -110,6 +110,17 @@ def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
         results = json.loads((trial / "results.json").read_text())
         assert results["training"]["env_steps"] == int(rows[-1]["env_steps"]) <= BUDGET
         assert results["model_sha256"] and results["num_prefs"] == 4
+
+    # A trial is an ordinary run: the killed-and-resumed trial's model is the one a plain,
+    # uninterrupted ``hypermorl-train`` of the same problem, seed and options writes.
+    plain = tmp_path / "plain"
+    train = [str(Path(SWEEP).with_name("hypermorl-train")), "--env", "MO-Swimmer-v2",
+             "--seed", failed[0], "--out", str(plain), "--quiet", "--set", "num_workers=1",
+             *[("--set" if arg == "--config" else arg) for arg in TINY]]
+    done = subprocess.run(train, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert (plain / "model.pt").read_bytes() == (
+        trials[int(failed[0])] / "model.pt").read_bytes()
 
 
 def test_an_unreachable_cluster_is_a_one_line_error_within_seconds(tmp_path: Path) -> None:
