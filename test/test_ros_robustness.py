@@ -367,7 +367,7 @@ def test_parameters_are_normalized_validated_then_applied(tmp_path: Path,
 
     from hypermorl_ros.ros.controller import Controller
     from hypermorl_ros.ros.processes import parameter_value
-    from hypermorl_ros.serving.policy_server import PreferenceError, validate_preference
+    from hypermorl_ros.core.preferences import PreferenceError, validate_preference
 
     with pytest.raises(PreferenceError, match="overflows"):
         validate_preference([1e308, 1e308], 2)
@@ -492,3 +492,16 @@ def test_a_preference_is_published_again_until_confirmed() -> None:
     assert publish_until_confirmed(publish, lambda: len(sent) == 2, spin_once, timeout=10)
     assert len(spins) >= 3 and sent[1] - sent[0] >= RESEND_PERIOD_S
     assert not publish_until_confirmed(lambda: True, lambda: False, spin_once, timeout=0.1)
+
+
+def test_the_preference_client_starts_without_torch() -> None:
+    """``hypermorl-preference`` runs once per preference a user sends: no torch to load."""
+    import subprocess
+    import sys
+
+    check = ("import sys; from hypermorl_ros.ros.preference import main; "
+             "print('torch' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "False"

@@ -1,5 +1,5 @@
 """
-Preferences on the simplex: the evenly spaced grids of evaluation and of the sampler.
+Preferences on the simplex: checking a user's, and the grids of evaluation and the sampler.
 
 A grid with step 1/k has ``k+1`` points for two objectives and ``(k+1)(k+2)/2`` for three
 (paper §4.3; the reference evaluates 200 and 406 preferences: k = 199 and k = 27).
@@ -12,6 +12,31 @@ import math
 import numpy as np
 
 DEFAULT_EVALUATION_SIZE = {2: 200, 3: 406}
+
+
+class PreferenceError(ValueError):
+    """A preference that cannot be used; the message says why."""
+
+
+def validate_preference(values, obj_dim: int) -> np.ndarray:
+    """Return a preference normalized to sum 1, or raise :class:`PreferenceError` saying why."""
+    try:
+        w = np.asarray(values, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise PreferenceError("not a list of numbers") from None
+    if w.size != obj_dim:
+        raise PreferenceError(f"{w.size} entries, the model has {obj_dim} objectives")
+    if not np.isfinite(w).all():
+        raise PreferenceError("non-finite entry")
+    if (w < 0).any():
+        raise PreferenceError("negative entry")
+    with np.errstate(over="ignore"):
+        total = w.sum()
+    if total <= 0:
+        raise PreferenceError("all entries are zero")
+    if not np.isfinite(total):
+        raise PreferenceError("entries too large: their sum overflows")
+    return w / total
 
 
 def grid_size(obj_dim: int, k: int) -> int:

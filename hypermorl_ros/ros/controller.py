@@ -54,7 +54,8 @@ from hypermorl_ros.serving.joints import StateError, joint_source, other_problem
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
-from hypermorl_ros.serving.policy_server import PolicyServer, PreferenceError, validate_preference
+from hypermorl_ros.core.preferences import PreferenceError, validate_preference
+from hypermorl_ros.serving.policy_server import PolicyServer
 
 
 class _Window:

@@ -24,7 +24,7 @@ import numpy as np
 from hypermorl_ros.core.command_line import fail, strip_ros_args
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, LATCHED_QOS, PREFERENCE, STATE_QOS,
                                           publish_until_confirmed)
-from hypermorl_ros.serving.policy_server import PreferenceError, validate_preference
+from hypermorl_ros.core.preferences import PreferenceError, validate_preference
 
 
 def build_parser() -> argparse.ArgumentParser:

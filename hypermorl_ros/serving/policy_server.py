@@ -1,11 +1,12 @@
 """
 Serving a learned Pareto set: preference in, policy out, joint states in, efforts out.
 
-:class:`PolicyServer` is the controller without ROS: it validates preferences, generates
-θ(ω) once per preference (not per step), rebuilds the policy observation from joint states with
-the problem's one observation function, and returns efforts that are always finite and inside
-the actuator ranges wherever the training env clamps (Humanoid leaves that to the actuator,
-as its env does).  The ROS ``controller`` node is a thin layer over it.
+:class:`PolicyServer` is the controller without ROS: it generates θ(ω) once per preference
+(not per step; :func:`hypermorl_ros.core.preferences.validate_preference` checks them first),
+rebuilds the policy observation from joint states with the problem's one observation function,
+and returns efforts that are always finite and inside the actuator ranges wherever the training
+env clamps (Humanoid leaves that to the actuator, as its env does).  The ROS ``controller``
+node is a thin layer over it.
 """
 
 from __future__ import annotations
@@ -19,31 +20,6 @@ from hypermorl_ros.envs.robots import build_model
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.core.policy import DeterministicActor
 from hypermorl_ros.serving.joints import JointMap
-
-
-class PreferenceError(ValueError):
-    """A preference that cannot be used; the message says why."""
-
-
-def validate_preference(values, obj_dim: int) -> np.ndarray:
-    """Return a preference normalized to sum 1, or raise :class:`PreferenceError` saying why."""
-    try:
-        w = np.asarray(values, dtype=np.float64).ravel()
-    except (TypeError, ValueError):
-        raise PreferenceError("not a list of numbers") from None
-    if w.size != obj_dim:
-        raise PreferenceError(f"{w.size} entries, the model has {obj_dim} objectives")
-    if not np.isfinite(w).all():
-        raise PreferenceError("non-finite entry")
-    if (w < 0).any():
-        raise PreferenceError("negative entry")
-    with np.errstate(over="ignore"):
-        total = w.sum()
-    if total <= 0:
-        raise PreferenceError("all entries are zero")
-    if not np.isfinite(total):
-        raise PreferenceError("entries too large: their sum overflows")
-    return w / total
 
 
 class PolicyServer:

@@ -35,7 +35,7 @@ from hypermorl_ros.analysis.targets import Constraint
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.ros.explorer.front import FrontFailed, FrontNotReady, FrontStore
 from hypermorl_ros.ros.explorer.watcher import RobotView, Watcher
-from hypermorl_ros.serving.policy_server import PreferenceError, validate_preference
+from hypermorl_ros.core.preferences import PreferenceError, validate_preference
 
 PAGE = Path(__file__).resolve().parent / "page"
 STATE_PERIOD_S = 0.1
