@@ -505,3 +505,88 @@ def test_the_preference_client_starts_without_torch() -> None:
                           timeout=60)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
+
+
+def test_a_free_root_state_is_paired_with_the_odometry_of_its_stamp(untrained_model_file) -> None:
+    """
+    Ant's joint state acts with the odometry of its own stamp, whichever arrives first.
+
+    Also when the stamps go back (a restarted bridge starts its sim time at zero again: the
+    state waits for its odometry instead of taking the old run's) and when a newer odometry
+    came before the state's own.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from hypermorl_ros.core.model_file import HyperMORLModel
+    from hypermorl_ros.ros.controller import Controller
+    from hypermorl_ros.ros.interfaces import answered_stamp, odometry_message, time_from_ns
+    from hypermorl_ros.serving.policy_server import PolicyServer
+
+    path = untrained_model_file("MO-Ant-v2")
+    server = PolicyServer(HyperMORLModel.load(path))
+    env = make_env("MO-Ant-v2")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    poses = []  # (joint state, odometry root, the efforts they call for)
+    for _ in range(3):
+        for _ in range(20):
+            env.step(rng.uniform(-1, 1, env.action_space.shape))
+        data = env.unwrapped.data
+        position, velocity, effort = server.joints.joint_state(data)
+        root = server.joints.odometry(data)
+        state = JointState(name=list(server.joints.names), position=position.tolist(),
+                           velocity=velocity.tolist(), effort=effort.tolist())
+        poses.append((state, root, server.act(state.name, position, velocity, effort, root)))
+    assert not np.array_equal(poses[0][2], poses[1][2])
+
+    context = Context()
+    rclpy.init(context=context)
+    nodes = []
+    try:
+        node = Controller(context=context, parameter_overrides=[
+            Parameter("model", value=str(path)), Parameter("use_sim_time", value=False),
+            Parameter("state_timeout", value=600.0)])
+        probe = rclpy.create_node("probe", context=context)
+        nodes = [node, probe]
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        got: list[Float64MultiArray] = []
+        probe.create_subscription(Float64MultiArray, "effort_controller/commands", got.append,
+                                  QoSProfile(depth=10))
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not node.command_pub.get_subscription_count():
+            executor.spin_once(timeout_sec=0.05)
+
+        def send(kind: str, pose: int, stamp_ns: int) -> None:
+            state, root, _ = poses[pose]
+            if kind == "odom":
+                node.on_odometry(odometry_message(root, time_from_ns(stamp_ns), "torso"))
+            else:
+                state.header.stamp = time_from_ns(stamp_ns)
+                node.on_joint_state(state)
+
+        def commands(count: int) -> list[tuple[int, list[float]]]:
+            while time.monotonic() < deadline and len(got) < count:
+                executor.spin_once(timeout_sec=0.05)
+            return [(answered_stamp(msg), list(msg.data)) for msg in got]
+
+        now = node.get_clock().now().nanoseconds
+        send("odom", 0, now)
+        send("state", 0, now)                 # odometry first
+        send("state", 1, now + 10**7)         # the state first: it waits ...
+        assert len(commands(1)) == 1
+        send("odom", 1, now + 10**7)          # ... for its odometry
+        restart = now - 10**8                 # stamps back: no odometry of this stamp yet
+        send("state", 2, restart)
+        send("odom", 2, restart)
+        send("odom", 0, now + 2 * 10**7)      # a newer odometry before the state's own
+        send("odom", 1, now + 3 * 10**7)
+        send("state", 0, now + 2 * 10**7)
+        expected = [(now, 0), (now + 10**7, 1), (restart, 2), (now + 2 * 10**7, 0)]
+        assert commands(4) == [(stamp, poses[pose][2].tolist()) for stamp, pose in expected]
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)

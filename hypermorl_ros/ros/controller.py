@@ -48,14 +48,19 @@ from hypermorl_ros.shipped import (DEFAULT_PROBLEM, default_model_path, shipped_
                                    shipped_problems)
 from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER,
                                           JOINT_STATES, LATCHED_QOS, LATEST_QOS, OBJECTIVES, ODOM,
-                                          PREFERENCE, RECORDED_QOS, STATE_QOS, StatusPublisher,
-                                          command_message, ns_from_time, root_from_odometry)
+                                          PREFERENCE, RECORDED_QOS, STATE_QOS, Root,
+                                          StatusPublisher, command_message, ns_from_time,
+                                          root_from_odometry)
 from hypermorl_ros.serving.joints import StateError, joint_source, other_problems
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
 from hypermorl_ros.core.preferences import PreferenceError, validate_preference
 from hypermorl_ros.serving.policy_server import PolicyServer
+
+
+# Odometry messages held for the joint states of their stamps (which may come after them).
+ODOMETRY_KEPT = 8
 
 
 class _Window:
@@ -99,8 +104,9 @@ class Controller(Node):
         self.commands_sent = 0
         self.window = _Window()
         self.latencies: deque[float] = deque(maxlen=2000)
-        self.odometry = None
-        self.odometry_stamp: int | None = None  # None: no free root (or no odometry yet)
+        # The free root's newest odometry by stamp, and the newest joint state still waiting
+        # for the odometry of its own stamp.
+        self.odometry: dict[int, Root] = {}
         self.pending_state: JointState | None = None
         # (start, target, start stamp or None until the first state, duration)
         self.ramp: tuple[np.ndarray, np.ndarray, float | None, float] | None = None
@@ -284,19 +290,24 @@ class Controller(Node):
     # -- control ----------------------------------------------------------------------------
 
     def on_odometry(self, msg: Odometry) -> None:
-        self.odometry = root_from_odometry(msg)
-        self.odometry_stamp = ns_from_time(msg.header.stamp)
-        pending, self.pending_state = self.pending_state, None
-        if pending is not None and ns_from_time(pending.header.stamp) == self.odometry_stamp:
+        stamp_ns = ns_from_time(msg.header.stamp)
+        self.odometry.pop(stamp_ns, None)
+        self.odometry[stamp_ns] = root_from_odometry(msg)
+        if len(self.odometry) > ODOMETRY_KEPT:
+            del self.odometry[next(iter(self.odometry))]  # the longest held
+        pending = self.pending_state
+        if pending is not None and ns_from_time(pending.header.stamp) == stamp_ns:
+            self.pending_state = None
             self.on_joint_state(pending)
 
     def on_joint_state(self, msg: JointState) -> None:
         received = time.perf_counter()
         stamp_ns = ns_from_time(msg.header.stamp)
-        if self.server.joints.free_qpos_adr is not None and (
-                self.odometry_stamp is None or stamp_ns > self.odometry_stamp):
+        root = self.odometry.get(stamp_ns)
+        if self.server.joints.free_qpos_adr is not None and root is None:
             # The bridge sends the root's odometry with the same stamp; topics arrive in
-            # either order, so a state waits for its odometry (an exact-time pairing).
+            # either order, so a state waits for its odometry (an exact-time pairing, also
+            # when the stamps start again from zero: a restarted bridge).
             if self.pending_state is not None:
                 self.log.warning("joint states without odometry of the same stamp: waiting "
                                  "for odometry")
@@ -309,8 +320,7 @@ class Controller(Node):
             self.check_age(stamp_ns)
             names = ([self.robot_names.get(name, name) for name in msg.name]
                      if self.robot_names else msg.name)
-            efforts = self.server.act(names, msg.position, msg.velocity, msg.effort,
-                                      self.odometry)
+            efforts = self.server.act(names, msg.position, msg.velocity, msg.effort, root)
         except (StateError, ValueError, TypeError, IndexError) as exc:
             self.rejected_states += 1
             self.window.rejected += 1
