@@ -21,15 +21,17 @@ SWIMMER_JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2'
 
 
 def start_node(executable: str, *parameters: str, log: Path | None = None,
-               namespace: str | None = None) -> subprocess.Popen:
+               namespace: str | None = None, name: str | None = None) -> subprocess.Popen:
     """
-    Start ``hypermorl-<executable> --ros-args [-r __ns:=NS] -p a:=b ...``.
+    Start ``hypermorl-<executable> --ros-args [-r __ns:=NS] [-r __node:=NAME] -p a:=b ...``.
 
     The node runs in its own process group.
     """
     args = [str(BIN / f"hypermorl-{executable}"), "--ros-args"]
     if namespace:
         args += ["-r", f"__ns:={namespace}"]
+    if name:
+        args += ["-r", f"__node:={name}"]
     for parameter in parameters:
         args += ["-p", parameter]
     output = open(log, "w") if log else subprocess.DEVNULL

@@ -114,15 +114,18 @@ def test_live_frames_follow_the_pose_and_a_missing_gl_is_named() -> None:
 
 
 def test_attach_joins_a_running_pair_in_its_namespace(tmp_path: Path) -> None:
+    """The pair runs under node names of its own (``-r __node:=``): the explorer is told them."""
     from hypermorl_ros.shipped import shipped_model_path
 
     model = shipped_model_path("MO-Swimmer-v2")
     nodes = [start_node("sim-bridge", "problem:=MO-Swimmer-v2", "lockstep:=false",
-                        namespace="/attached", log=tmp_path / "bridge.log"),
+                        namespace="/attached", name="swimmer_sim", log=tmp_path / "bridge.log"),
              start_node("controller", f"model:={model}", "use_sim_time:=true",
-                        namespace="/attached", log=tmp_path / "controller.log")]
+                        namespace="/attached", name="swimmer_control",
+                        log=tmp_path / "controller.log")]
     try:
         with running_explorer("--attach", "--ns", "/attached", "--model", str(model),
+                              "--bridge", "swimmer_sim", "--controller", "swimmer_control",
                               log=tmp_path / "explorer.log") as url:
             state = wait_running(url)
             assert http(f"{url}/api/model")[1]["attached"] is True

@@ -23,6 +23,7 @@ from hypermorl_ros.ros.recording.message_definitions import message_definition
 from ros_helpers import BIN, SWIMMER_JOINTS, probe_node, start_node, stop_node
 
 RATE_HZ = 1000
+CONTROLLER = "recording_controller"  # the node name it runs under
 
 
 def _publish_at_rate(probe, publisher, count: int, rng) -> None:
@@ -39,10 +40,15 @@ def _publish_at_rate(probe, publisher, count: int, rng) -> None:
 
 
 def _record(tmp_path: Path, model: Path, count: int, stop_signal: int) -> tuple[Path, int]:
-    """Run a recording controller, feed it ``count`` joint states at 1 kHz, stop it."""
+    """
+    Run a recording controller, feed it ``count`` joint states at 1 kHz, stop it.
+
+    The controller runs under a node name of its own (``-r __node:=``), as a launch may name
+    it: the replay finds its active preference all the same.
+    """
     bag = tmp_path / "run.mcap"
     controller = start_node("controller", f"model:={model}", f"record:={bag}",
-                            "use_sim_time:=false", "state_timeout:=5.0",
+                            "use_sim_time:=false", "state_timeout:=5.0", name=CONTROLLER,
                             log=tmp_path / "controller.log")
     rng = np.random.default_rng(0)
     try:
@@ -126,7 +132,7 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
         # The active preference was recorded latched: a latched reader (as the preference
         # tool's and the demo's) matches the replay only if the replay publishes it latched.
         probe.node.create_subscription(
-            Float64MultiArray, "/controller/active_preference",
+            Float64MultiArray, f"/{CONTROLLER}/active_preference",
             lambda _: received.__setitem__("latched", received.get("latched", 0) + 1),
             QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         # Half speed: one Python subscriber takes a few thousand messages a second.
@@ -139,7 +145,7 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
         out, err = replay.communicate()
     assert replay.returncode == 0, err
     listened = {"/joint_states", "/preference", "/effort_controller/commands"}
-    assert received.pop("latched") == counts["/controller/active_preference"], (out, err)
+    assert received.pop("latched") == counts[f"/{CONTROLLER}/active_preference"], (out, err)
     assert received == {t: c for t, c in counts.items() if c and t in listened}, (out, err)
 
 

@@ -94,15 +94,26 @@ def _preference(*args: str, timeout: float = 120) -> subprocess.CompletedProcess
 def test_preference_cli_waits_for_the_controller(untrained_model_file, tmp_path: Path) -> None:
     controller = start_node("controller", f"model:={untrained_model_file('MO-Swimmer-v2')}",
                             namespace="/r9", log=tmp_path / "controller.log")
+    renamed = start_node("controller", f"model:={untrained_model_file('MO-Swimmer-v2')}",
+                         namespace="/r9", name="arm_controller", log=tmp_path / "arm.log")
     try:
         result = _preference("8", "2", "--ns", "/r9", "--timeout", "60")
         assert result.returncode == 0, result.stderr
         assert result.stdout.strip() == "active preference: (0.8000, 0.2000)"
+        # The renamed one, by its name (it hears the same preference topic).
+        result = _preference("1", "3", "--ns", "/r9", "--controller", "arm_controller",
+                             "--timeout", "60")
+        assert result.returncode == 0, result.stderr
+        assert result.stdout.strip() == "active preference: (0.2500, 0.7500)"
         # Three weights for a two-objective model: the controller rejects it, nobody confirms.
         wrong = _preference("1", "1", "1", "--ns", "/r9", "--timeout", "5")
         assert wrong.returncode == 1 and "no controller in namespace /r9" in wrong.stderr
+        nobody = _preference("1", "1", "--ns", "/r9", "--controller", "no_such", "--timeout", "2")
+        assert nobody.returncode == 1
+        assert "no controller named no_such in namespace /r9" in nobody.stderr
     finally:
         assert stop_node(controller) == 0
+        assert stop_node(renamed) == 0
 
 
 def test_preference_cli_without_a_controller_or_with_bad_weights() -> None:

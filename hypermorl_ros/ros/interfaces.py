@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from hypermorl_ros.core.command_line import split_ros_args
 
-BRIDGE, CONTROLLER = "sim_bridge", "controller"  # node names
+BRIDGE, CONTROLLER = "sim_bridge", "controller"  # node names (defaults: see of_node)
 PREFERENCE = "preference"
 JOINT_STATES = "joint_states"
 ODOM = "odom"
@@ -38,6 +38,17 @@ BRIDGE_STATUS = f"{BRIDGE}/status"
 ACTIVE_PREFERENCE = f"{CONTROLLER}/active_preference"
 STATUS = f"{CONTROLLER}/status"
 CLOCK_IN_NAMESPACE = ["--ros-args", "-r", f"/clock:={CLOCK}"]
+
+
+def of_node(topic: str, node: str) -> str:
+    """
+    Return a node's private topic (``~/status`` and the like) under another node name.
+
+    The constants above name them under the default node names; the nodes of a launch that
+    renames them (``-r __node:=left_controller``) are reached with the names it gave:
+    ``of_node(ACTIVE_PREFERENCE, "left_controller")`` is ``left_controller/active_preference``.
+    """
+    return f"{node}/{topic.partition('/')[2]}"
 
 
 # Reliable, volatile, depth 10: SystemDefaultsQoS, as ros2_control uses for states and commands.

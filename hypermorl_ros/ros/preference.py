@@ -2,14 +2,15 @@
 ``hypermorl-preference``: set a running controller's preference from the command line.
 
     hypermorl-preference 0.8 0.2
-    hypermorl-preference 0.2 0.3 0.5 --ns /r1 --timeout 10
+    hypermorl-preference 0.2 0.3 0.5 --ns /r1 --timeout 10 [--controller NAME]
 
 Publishes the preference on ``preference`` (in the namespace ``--ns``), again every second
-until the controller's latched ``controller/active_preference`` shows it (the preference
-normalized to sum 1): the first subscriber to match may be a recorder or a listener before
-the controller's own reader.  Exits 0 then, or 1 with a one-line message when no controller
-confirms within ``--timeout`` seconds (none running in this ROS domain and namespace, or one
-that rejected the preference: its log says why).  For users without the ``ros2`` CLI:
+until the controller's latched ``controller/active_preference`` (``NAME/active_preference``
+for a controller started as ``-r __node:=NAME``) shows it, normalized to sum 1: the first
+subscriber to match may be a recorder or a listener before the controller's own reader.
+Exits 0 then, or 1 with a one-line message when no controller confirms within ``--timeout``
+seconds (none running in this ROS domain and namespace, or one that rejected the preference:
+its log says why).  For users without the ``ros2`` CLI:
 ``ros2 topic pub --once preference std_msgs/msg/Float64MultiArray "{data: [0.8, 0.2]}"``
 does the same but cannot tell whether it took effect.
 """
@@ -22,7 +23,8 @@ import sys
 import numpy as np
 
 from hypermorl_ros.core.command_line import fail, strip_ros_args
-from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, LATCHED_QOS, PREFERENCE, STATE_QOS,
+from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CONTROLLER, LATCHED_QOS,
+                                          PREFERENCE, STATE_QOS, of_node,
                                           publish_until_confirmed)
 from hypermorl_ros.core.preferences import PreferenceError, validate_preference
 
@@ -32,12 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("weights", nargs="+", help="the preference ω, one weight per objective")
     parser.add_argument("--ns", default="", help="the controller's namespace (e.g. /r1)")
+    parser.add_argument("--controller", default=CONTROLLER, metavar="NAME",
+                        help=f"the controller's node name (default {CONTROLLER})")
     parser.add_argument("--timeout", type=float, default=10.0,
                         help="seconds to wait for the controller to confirm")
     return parser
 
 
-def set_preference(target: np.ndarray, namespace: str, timeout: float) -> np.ndarray | None:
+def set_preference(target: np.ndarray, namespace: str, timeout: float,
+                   controller: str = CONTROLLER) -> np.ndarray | None:
     """Publish ``target`` (normalized) until the active preference matches; return it, or None."""
     import rclpy
     from rclpy.context import Context
@@ -51,7 +56,7 @@ def set_preference(target: np.ndarray, namespace: str, timeout: float) -> np.nda
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     active: list[np.ndarray] = []
-    node.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE,
+    node.create_subscription(Float64MultiArray, of_node(ACTIVE_PREFERENCE, controller),
                              lambda msg: active.append(np.array(msg.data)), LATCHED_QOS)
     publisher = node.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
     message = Float64MultiArray(data=[float(w) for w in target])
@@ -86,12 +91,13 @@ def main(argv: list[str] | None = None) -> int:
         reason = str(exc) if isinstance(exc, PreferenceError) else "not a list of numbers"
         fail(f"invalid preference {' '.join(args.weights)}: {reason}")
     try:
-        active = set_preference(target, args.ns, args.timeout)
+        active = set_preference(target, args.ns, args.timeout, args.controller)
     except KeyboardInterrupt:
         return 130
     if active is None:
         where = f"namespace {args.ns}" if args.ns else "the root namespace"
-        print(f"error: no controller in {where} confirmed the preference within "
+        who = "" if args.controller == CONTROLLER else f" named {args.controller}"
+        print(f"error: no controller{who} in {where} confirmed the preference within "
               f"{args.timeout:g} s (is one running in this ROS_DOMAIN_ID, for "
               f"{len(target)} objectives?)", file=sys.stderr)
         return 1

@@ -68,7 +68,8 @@ def preference_segments(recording: Recording) -> tuple[str, list[Segment]]:
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import Float64MultiArray
 
-    active = [t for t in recording.topics if is_topic(t, ACTIVE_PREFERENCE)]
+    # The recording controller's own ~/active_preference, whatever the node is called.
+    active = [t for t in recording.topics if is_topic(t, ACTIVE_PREFERENCE.rpartition("/")[2])]
     source = active[0] if active else next(
         (t for t in recording.topics if is_topic(t, PREFERENCE)), "")
     segments: list[Segment] = []

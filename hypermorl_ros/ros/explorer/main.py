@@ -1,11 +1,12 @@
 """
 ``hypermorl-explorer``: steer a live robot across its Pareto front from a web page.
 
-    hypermorl-explorer [--problem ID | --model M] [--attach] [--ns /r1]
-                       [--host 127.0.0.1] [--port 8765] [--real-time]
+    hypermorl-explorer [--problem ID | --model M] [--attach [--bridge B] [--controller C]]
+                       [--ns /r1] [--host 127.0.0.1] [--port 8765] [--real-time]
 
 Starts ``sim_bridge`` and ``controller`` for the model (or, with ``--attach``, joins a pair
-already running in this ROS domain and namespace) and serves a page at
+already running in this ROS domain and namespace, under the node names ``--bridge`` and
+``--controller`` if it was started under others) and serves a page at
 ``http://127.0.0.1:8765/``: the model's front with the point it predicts for the active
 preference and the points finished episodes achieved, a preference slider (a triangle for three
 objectives) that publishes ``preference``, the running episode's objectives, the robot drawn by
@@ -33,6 +34,7 @@ from hypermorl_ros.core.command_line import fail
 from hypermorl_ros.core.model_file import MODEL_FILENAME, file_sha256
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.evaluation.importer import load_model_or_fail
+from hypermorl_ros.ros.interfaces import BRIDGE, CONTROLLER
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
@@ -45,6 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--attach", action="store_true",
                         help="join a sim_bridge and controller already running (start none)")
     parser.add_argument("--ns", default="", help="the robot's namespace (e.g. /r1)")
+    parser.add_argument("--bridge", metavar="NAME", help="with --attach: the bridge's node name "
+                        f"(default {BRIDGE})")
+    parser.add_argument("--controller", metavar="NAME", help="with --attach: the controller's "
+                        f"node name (default {CONTROLLER})")
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to listen on (default loopback; another host must be "
                              "named explicitly)")
@@ -91,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
 
     argv = sys.argv if argv is None else ["hypermorl-explorer", *argv]
     args = build_parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    if (args.bridge or args.controller) and not args.attach:
+        fail("--bridge and --controller name running nodes: use them with --attach")
     try:
         from hypermorl_ros.ros.explorer.web import build_app  # noqa: F401  (aiohttp, plotly)
         import plotly  # noqa: F401
@@ -144,7 +152,8 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
         context = Context()
         rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
         parts.callback(rclpy.try_shutdown, context=context)
-        watcher = Watcher(model, args.ns, context=context)
+        watcher = Watcher(model, args.ns, bridge=args.bridge or BRIDGE,
+                          controller=args.controller or CONTROLLER, context=context)
         parts.callback(watcher.destroy_node)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(watcher)

@@ -29,10 +29,10 @@ from hypermorl_ros.analysis.rendering import LiveRenderer
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.envs.robots import build_model
-from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOCK,
-                                          EPISODE_RETURN, JOINT_STATES, LATCHED_QOS, LATEST_QOS,
-                                          OBJECTIVES, ODOM, PREFERENCE, STATE_QOS, STATUS,
-                                          ns_from_time, root_from_odometry)
+from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE, BRIDGE_STATUS, CLOCK,
+                                          CONTROLLER, EPISODE_RETURN, JOINT_STATES, LATCHED_QOS,
+                                          LATEST_QOS, OBJECTIVES, ODOM, PREFERENCE, STATE_QOS,
+                                          STATUS, ns_from_time, of_node, root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap, StateError, joint_source, other_problems
 
 EPISODES_KEPT = 100
@@ -54,7 +54,8 @@ class FinishedEpisode:
 class Watcher(Node):
     """Publishes preferences and keeps the newest of everything the pair publishes."""
 
-    def __init__(self, model: HyperMORLModel, namespace: str = "", **kwargs):
+    def __init__(self, model: HyperMORLModel, namespace: str = "", bridge: str = BRIDGE,
+                 controller: str = CONTROLLER, **kwargs):
         super().__init__("explorer", namespace=namespace or "/", **kwargs)
         self.names = list(model.objective_names)
         self.problem = problem_for(model.env_id)
@@ -76,18 +77,20 @@ class Watcher(Node):
         self.seen: dict[str, float] = {}
 
         self.preference_pub = self.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
-        self.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE, self.on_active,
-                                 LATCHED_QOS)
+        self.create_subscription(Float64MultiArray, of_node(ACTIVE_PREFERENCE, controller),
+                                 self.on_active, LATCHED_QOS)
         self.create_subscription(JointState, JOINT_STATES, self.on_joint_state, LATEST_QOS)
         if self.joints.free_qpos_adr is not None:
             self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS)
         # Every step's objectives count towards the running episode: a deep queue.
         self.create_subscription(Float64MultiArray, OBJECTIVES, self.on_objectives,
                                  QoSProfile(depth=200))
-        self.create_subscription(Float64MultiArray, EPISODE_RETURN, self.on_episode_return,
-                                 STATE_QOS)
+        self.create_subscription(Float64MultiArray, of_node(EPISODE_RETURN, bridge),
+                                 self.on_episode_return, STATE_QOS)
         self.create_subscription(Clock, CLOCK, self.on_clock, STATE_QOS)
-        for topic, node in ((BRIDGE_STATUS, "sim_bridge"), (STATUS, "controller")):
+        # Keyed by role (the page's names), whatever the nodes are called.
+        for topic, node in ((of_node(BRIDGE_STATUS, bridge), "sim_bridge"),
+                            (of_node(STATUS, controller), "controller")):
             self.create_subscription(DiagnosticArray, topic,
                                      lambda msg, node=node: self.on_status(node, msg), STATE_QOS)
 
