@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from hypermorl_ros.core.command_line import split_ros_args
 
-BRIDGE, CONTROLLER = "sim_bridge", "controller"  # node names (defaults: see of_node)
+BRIDGE, CONTROLLER = "sim_bridge", "controller"  # default node names (others: of_node)
 PREFERENCE = "preference"
 JOINT_STATES = "joint_states"
 ODOM = "odom"
