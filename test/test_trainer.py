@@ -205,6 +205,10 @@ def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("args,message", [
     (["--env", "MO-Nope-v1", "--total-steps", "100000"], "unknown env id"),
+    (["--env", "MO-Nope-v1"], "unknown env id 'MO-Nope-v1'"),  # not "no budget"
+    (["--env", "MO-Swimmer-v2", "--set", "ppo_epochs=-1"],
+     "ppo_epochs must be in [1, inf), not -1"),  # it would train without updates
+    (["--env", "MO-Swimmer-v2", "--set", "clip=.nan"], "clip must be in (0, inf), not nan"),
     (["--env", "MO-Swimmer-v2", "--total-steps", "1000"],
      "set at least 57,826 (runs train whole iterations, 8,192 steps per warm-up iteration "
      "and 6 x 8,192 = 49,152 per PSL iteration, so fewer steps than the budget)"),

@@ -286,6 +286,19 @@ def test_config_validation() -> None:
         TrainConfig(env_id="x", total_steps=10**7, scalarization="pd").validate(obj_dim=2)
     with pytest.raises(ConfigError, match="psl_statistics must be one of shared, per-slot"):
         TrainConfig(env_id="x", total_steps=10**7, psl_statistics="own").validate(obj_dim=2)
+    # Values no run can train with are refused where a config is built, not mid-run.
+    for change, message in [({"gamma": 1.5}, r"gamma must be in \(0, 1\], not 1.5"),
+                            ({"warmup_fraction": 1}, r"warmup_fraction must be in \[0, 1\)"),
+                            ({"psl_lr": float("inf")}, r"psl_lr must be in \(0, inf\)"),
+                            ({"seed": -1}, r"seed must be in \[0, "),
+                            ({"seed": 2**64}, r"seed must be in \[0, "),
+                            ({"num_minibatches": 0}, r"num_minibatches must be in \[1, inf\)"),
+                            ({"policy_hidden": []}, "policy_hidden needs at least one layer"),
+                            ({"hypernet_hidden": [128, 0]}, "list of positive layer widths")]:
+        with pytest.raises(ConfigError, match=message):
+            from_dict({"env_id": "MO-Hopper-v2", **change})
+    assert from_dict({"seed": 2**64 - 1, "warmup_fraction": 0, "entropy_coef": 0}).seed == \
+        2**64 - 1
     # A checkpoint's config from before an option existed trained with its default.
     current = TrainConfig(env_id="x").to_dict()
     older = {k: v for k, v in current.items() if k != "update_dtype"}

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, strip_ros_args
 from hypermorl_ros.core.model_file import MODEL_FILENAME
+from hypermorl_ros.envs import check_env_id
 from hypermorl_ros.training.progress import ProgressReporter
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
                                            load_config, parse_overrides)
@@ -68,6 +69,8 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
             raise ConfigError("--resume continues a run with its own config; drop --config, "
                               "--set, --total-steps and --seed")
         return load_config(saved)
+    if args.env:
+        check_env_id(args.env)  # before "no budget": an unknown id has no config to give one
     if args.config:
         config = load_config(args.config)
     else:

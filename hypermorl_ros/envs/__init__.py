@@ -44,9 +44,9 @@ def canonical_env_id(env_id: str) -> str:
     return f"{NAMESPACE}/{problem.env_id}" if problem is not None else env_id
 
 
-def make_env(env_id: str, **kwargs) -> gymnasium.Env:
+def check_env_id(env_id: str) -> str:
     """
-    Make one of the seven problems or an MO-Gymnasium env from its id.
+    Return the gymnasium id :func:`make_env` makes for ``env_id``, without making the env.
 
     Raises ``ValueError`` with the list of known ids for an unknown one, and names the
     ``mo-gymnasium`` extra when an id needs it and it is missing.
@@ -54,10 +54,7 @@ def make_env(env_id: str, **kwargs) -> gymnasium.Env:
     register_problems()
     full_id = canonical_env_id(env_id)
     if full_id.startswith(f"{NAMESPACE}/"):
-        with warnings.catch_warnings():
-            # MO-Hopper-v2 and -v3 are different problems, not versions of one another.
-            warnings.filterwarnings("ignore", message=".*is out of date.*")
-            return gymnasium.make(full_id, **kwargs)
+        return full_id
     try:
         import mo_gymnasium  # noqa: F401  (registers the mo-* ids)
     except ImportError:
@@ -71,4 +68,15 @@ def make_env(env_id: str, **kwargs) -> gymnasium.Env:
             )
         raise ValueError(f"unknown env id {env_id!r}: the project's problems are {known}, "
                          "or any MO-Gymnasium id (mo_gymnasium.envs)")
+    return full_id
+
+
+def make_env(env_id: str, **kwargs) -> gymnasium.Env:
+    """Make one of the seven problems or an MO-Gymnasium env from its id (see check_env_id)."""
+    full_id = check_env_id(env_id)
+    if full_id.startswith(f"{NAMESPACE}/"):
+        with warnings.catch_warnings():
+            # MO-Hopper-v2 and -v3 are different problems, not versions of one another.
+            warnings.filterwarnings("ignore", message=".*is out of date.*")
+            return gymnasium.make(full_id, **kwargs)
     return gymnasium.make(full_id, **kwargs)

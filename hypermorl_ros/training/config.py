@@ -12,6 +12,7 @@ typo never silently trains with a default.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -43,6 +44,42 @@ PSL_STATISTICS = {
     "per-slot-normalized": "per-slot, but the shared set takes in the normalized "
                            "observations (the reference's code exactly, bug included)",
 }
+
+# The interval each numeric option must lie in; a float must also be finite, so NaN and
+# infinity never reach the trainer.
+RANGES: dict[str, str] = {
+    "total_steps": "[0, inf)",
+    "seed": f"[0, {2**64})",  # what torch's generator takes (int vs float compares exactly)
+    "num_envs": "[1, inf)",
+    "num_steps": "[1, inf)",
+    "num_workers": "[0, inf)",
+    "gamma": "(0, 1]",
+    "gae_lambda": "[0, 1]",
+    "ppo_epochs": "[1, inf)",
+    "num_minibatches": "[1, inf)",
+    "clip": "(0, inf)",
+    "value_coef": "[0, inf)",
+    "entropy_coef": "[0, inf)",
+    "max_grad_norm": "(0, inf)",
+    "adam_eps": "(0, inf)",
+    "warmup_lr": "(0, inf)",
+    "psl_lr": "(0, inf)",
+    "warmup_fraction": "[0, 1)",  # Pareto-set learning needs a share of the budget
+    "pref_splits": "[1, inf)",
+    "hypernet_dim": "[1, inf)",
+    "reward_clip": "(0, inf)",
+    "tchebycheff_temperature": "(0, inf)",
+    "eval_interval": "[1, inf)",
+    "eval_num_prefs": "[0, inf)",
+}
+
+
+def in_interval(value: float, interval: str) -> bool:
+    """Whether a finite ``value`` lies in ``interval``, written ``[a, b)`` and the like."""
+    low, high = (float(bound) for bound in interval[1:-1].split(","))
+    above = value >= low if interval[0] == "[" else value > low
+    below = value <= high if interval[-1] == "]" else value < high
+    return math.isfinite(value) and above and below
 
 
 def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
@@ -158,26 +195,35 @@ class TrainConfig:
         psl = int((1.0 - self.warmup_fraction) * self.total_steps) // per_iteration
         return warmup, psl // self.num_preferences(obj_dim)
 
+    def check_values(self, source: str = "config") -> None:
+        """Refuse a value no run can train with (a typo, a sign, NaN) before any work starts."""
+        for name, interval in RANGES.items():
+            if not in_interval(getattr(self, name), interval):
+                raise ConfigError(f"{source}: {name} must be in {interval}, "
+                                  f"not {getattr(self, name)!r}")
+        for name in ("hypernet_hidden", "policy_hidden"):
+            widths = getattr(self, name)
+            if not (isinstance(widths, list) and all(
+                    isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in widths)):
+                raise ConfigError(f"{source}: {name} must be a list of positive layer "
+                                  f"widths, not {widths!r}")
+        if not self.policy_hidden:
+            raise ConfigError(f"{source}: policy_hidden needs at least one layer")
+        if self.num_steps % self.num_minibatches:
+            raise ConfigError(f"{source}: num_steps {self.num_steps} is not a multiple of "
+                              f"num_minibatches {self.num_minibatches}")
+        choices = {"update_dtype": UPDATE_DTYPES, "scalarization": tuple(SCALARIZATIONS),
+                   "psl_statistics": tuple(PSL_STATISTICS)}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"{source}: {name} must be one of {', '.join(allowed)}, "
+                                  f"not {getattr(self, name)!r}")
+
     def validate(self, obj_dim: int) -> None:
+        """Check everything, the budget for this env's number of objectives included."""
         if not self.env_id:
             raise ConfigError("no env id (--env or env_id in the config)")
-        if self.num_steps % self.num_minibatches:
-            raise ConfigError(f"num_steps {self.num_steps} is not a multiple of "
-                              f"num_minibatches {self.num_minibatches}")
-        if self.update_dtype not in UPDATE_DTYPES:
-            raise ConfigError(f"update_dtype must be one of {', '.join(UPDATE_DTYPES)}, "
-                              f"not {self.update_dtype!r}")
-        if self.scalarization not in SCALARIZATIONS:
-            raise ConfigError(f"scalarization must be one of {', '.join(SCALARIZATIONS)}, "
-                              f"not {self.scalarization!r}")
-        if not self.tchebycheff_temperature > 0.0:
-            raise ConfigError(f"tchebycheff_temperature must be > 0, not "
-                              f"{self.tchebycheff_temperature}")
-        if self.psl_statistics not in PSL_STATISTICS:
-            raise ConfigError(f"psl_statistics must be one of {', '.join(PSL_STATISTICS)}, "
-                              f"not {self.psl_statistics!r}")
-        if not 0.0 <= self.warmup_fraction < 1.0:
-            raise ConfigError(f"warmup_fraction must be in [0, 1), not {self.warmup_fraction}")
+        self.check_values()
         _, psl = self.iterations(obj_dim)
         if psl < 1:
             need = int(self.num_preferences(obj_dim) * self.steps_per_iteration
@@ -214,6 +260,7 @@ def from_dict(values: dict[str, Any], source: str = "config") -> TrainConfig:
                 raise ConfigError(f"{source}: {name} must be an integer, not {value!r}")
             value = int(value) if isinstance(default, int) else value
         setattr(config, name, value)
+    config.check_values(source)
     return config
 
 
