@@ -27,9 +27,9 @@ SWEEP = str(Path(sys.executable).parent / "hypermorl-sweep")
 # 32,768 steps: 9 warm-up iterations of 4 envs x 128 steps, then PSL iterations of 6
 # preferences x 512 steps, a fraction of a second each.
 BUDGET = 4 * 512 + 10 * 6 * 512
-TINY = ["--total-steps", str(BUDGET), "--config", "num_steps=128",
-        "--config", "num_minibatches=4", "--config", "ppo_epochs=2",
-        "--config", "eval_num_prefs=4", "--config", "eval_interval=20"]
+TINY = ["--total-steps", str(BUDGET), "--set", "num_steps=128",
+        "--set", "num_minibatches=4", "--set", "ppo_epochs=2",
+        "--set", "eval_num_prefs=4", "--set", "eval_interval=20"]
 
 
 def _rows(folder: Path) -> list[dict]:
@@ -115,8 +115,7 @@ def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
     # uninterrupted ``hypermorl-train`` of the same problem, seed and options writes.
     plain = tmp_path / "plain"
     train = [str(Path(SWEEP).with_name("hypermorl-train")), "--env", "MO-Swimmer-v2",
-             "--seed", failed[0], "--out", str(plain), "--quiet", "--set", "num_workers=1",
-             *[("--set" if arg == "--config" else arg) for arg in TINY]]
+             "--seed", failed[0], "--out", str(plain), "--quiet", "--set", "num_workers=1", *TINY]
     done = subprocess.run(train, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert (plain / "model.pt").read_bytes() == (
@@ -142,9 +141,11 @@ def test_bad_sweep_options_are_one_line_errors(tmp_path: Path) -> None:
 
     for items, words in ((["ppo_epoch=5"], "unknown option(s) ppo_epoch"),
                          (["ppo_epochs"], "is not KEY=VALUE"),
-                         (["clip=wide"], "clip must be a number")):
+                         (["clip=wide"], "clip must be a number"),
+                         (["ppo_epochs=-1"], "--set: ppo_epochs must be in [1, inf), not -1")):
         with pytest.raises(ConfigError, match=re.escape(words)):
-            plan_trials(["MO-Swimmer-v2"], [3], tmp_path, 1000, parse_overrides(items))
+            plan_trials(["MO-Swimmer-v2"], [3], tmp_path, 1000,
+                        parse_overrides(items, "--set"))
     with pytest.raises(ConfigError, match="unknown problem 'MO-Nothing-v0'"):
         plan_trials(["MO-Nothing-v0"], [3], tmp_path)
     # On the command line: a folder started with other options is refused, in one line.

@@ -2,7 +2,7 @@
 ``hypermorl-sweep``: train problems x seeds on Ray, each trial an ordinary run folder.
 
     hypermorl-sweep --env MO-Swimmer-v2 [--env ID ...] (--seeds N | --seed S [--seed S ...])
-                    --out DIR [--total-steps N] [--config K=V ...]
+                    --out DIR [--total-steps N] [--set K=V ...]
                     [--address auto|HOST:PORT] [--cpus-per-trial C]
 
 Trial (problem, seed) trains into ``DIR/<problem>/seed=<seed>/`` with the problem's paper
@@ -36,8 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
     seeds.add_argument("--seed", type=int, action="append", help="one seed (repeatable)")
     parser.add_argument("--out", required=True, help="sweep folder")
     parser.add_argument("--total-steps", type=int, help="env-step budget of every trial")
-    parser.add_argument("--config", action="append", default=[], metavar="K=V",
-                        help="a training option for every trial (repeatable)")
+    parser.add_argument("--set", action="append", default=[], metavar="K=V", dest="overrides",
+                        help="change one config key of every trial, as hypermorl-train's "
+                        "--set (V is YAML); repeatable")
     parser.add_argument("--address", help="join this Ray cluster (auto or HOST:PORT)")
     parser.add_argument("--cpus-per-trial", type=int, default=1,
                         help="cores each trial holds (and its simulation threads)")
@@ -65,7 +66,7 @@ def sweep(argv: list[str] | None = None) -> int:
         fail("--cpus-per-trial and --seeds must be at least 1")
     try:
         trials = plan_trials(args.envs, seeds, args.out, args.total_steps,
-                             parse_overrides(args.config), args.cpus_per_trial)
+                             parse_overrides(args.overrides, "--set"), args.cpus_per_trial)
         states = {trial.name: trial_state(trial) for trial in trials}
     except ConfigError as exc:
         fail(str(exc).splitlines()[0])

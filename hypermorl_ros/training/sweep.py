@@ -59,7 +59,7 @@ def plan_trials(env_ids: list[str], seeds: list[int], out: str | Path,
                       "num_workers": cpus_per_trial, **(overrides or {})}
             if total_steps is not None:
                 values["total_steps"] = total_steps
-            config = from_dict(values, "--config")
+            config = from_dict(values, "--set")
             if config.total_steps <= 0:
                 raise ConfigError(f"no budget for {problem.env_id}: pass --total-steps")
             folder = Path(out) / problem.env_id / f"seed={seed}"
