@@ -325,8 +325,18 @@ def test_the_age_check_refuses_states_ahead_and_keeps_an_explicit_wall_clock(
 
 
 def test_a_node_that_cannot_start_says_why_on_one_line(tmp_path: Path) -> None:
-    """Wrong types, out-of-range values, NaN and bad names: exit 2 and one ``error:`` line."""
+    """
+    Exit 2 with one ``error:`` line for every value a node cannot start with.
+
+    Wrong types, out-of-range values, NaN, bad names, a malformed ``--ros-args`` rule (rcl's
+    parse error) and a recording that cannot be written.
+    """
+    not_a_folder = tmp_path / "a-file"
+    not_a_folder.write_text("")
     cases = [
+        ("controller", "preference:=[0.5,abc]", "Couldn't parse parameter override rule"),
+        ("sim-bridge", "seed:=[1,x]", "Couldn't parse parameter override rule"),
+        ("controller", f"record:={not_a_folder / 'run.mcap'}", "cannot write a recording at"),
         ("controller", "state_timeout:=1", "expecting type 'DOUBLE'"),
         ("controller", "state_timeout:=-0.5", "out of range"),
         ("controller", "preference_ramp_time:=.nan", "out of range"),
@@ -492,6 +502,26 @@ def test_a_preference_is_published_again_until_confirmed() -> None:
     assert publish_until_confirmed(publish, lambda: len(sent) == 2, spin_once, timeout=10)
     assert len(spins) >= 3 and sent[1] - sent[0] >= RESEND_PERIOD_S
     assert not publish_until_confirmed(lambda: True, lambda: False, spin_once, timeout=0.1)
+
+
+def test_malformed_ros_arguments_are_one_line_errors_of_every_ros_executable() -> None:
+    """Report rcl's refusal of a malformed rule on one line (rclpy raises it as a traceback)."""
+    import subprocess
+
+    from ros_helpers import BIN
+
+    commands = [["hypermorl-preference", "0.5", "0.5"], ["hypermorl-replay", "any.mcap"],
+                ["hypermorl-demo"], ["hypermorl-explorer"]]
+    processes = [subprocess.Popen([str(BIN / name), *rest, "--ros-args", "-r", "no-arrow"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for name, *rest in commands]
+    for (name, *_), process in zip(commands, processes):
+        out, err = process.communicate(timeout=120)
+        assert process.returncode == 2, (name, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(
+            "error: Failed to parse ROS arguments: Couldn't parse remap rule: '-r no-arrow'"), err
+        assert ".c:" not in lines[0], err  # rcl's C source places are dropped
 
 
 def test_the_preference_client_starts_without_torch() -> None:

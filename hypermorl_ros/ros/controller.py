@@ -447,12 +447,16 @@ class Controller(Node):
                   (command_topic, Float64MultiArray, RECORDED_QOS)]
         if self.server.joints.free_qpos_adr is not None:
             topics.append((ODOM, Odometry, RECORDED_QOS))
-        return TopicRecorder(self.context, self.get_namespace(), f"{self.get_name()}_recorder",
-                             recording_path(target), topics, {
-                                 "model": self.model_path, "model_sha256": identity,
-                                 "env_id": self.server.model.env_id,
-                                 "model_source": self.server.model.source,
-                                 "objective_names": ",".join(self.server.model.objective_names)})
+        metadata = {"model": self.model_path, "model_sha256": identity,
+                    "env_id": self.server.model.env_id, "model_source": self.server.model.source,
+                    "objective_names": ",".join(self.server.model.objective_names)}
+        try:  # the file opens first, so a failure here leaves no node or thread behind
+            return TopicRecorder(self.context, self.get_namespace(),
+                                 f"{self.get_name()}_recorder", recording_path(target), topics,
+                                 metadata)
+        except OSError as exc:
+            raise ValueError(f"parameter record: cannot write a recording at {target} "
+                             f"({exc.strerror or exc})") from None
 
     def close(self) -> None:
         if self.recorder is not None:

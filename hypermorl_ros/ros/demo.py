@@ -44,7 +44,7 @@ from std_msgs.msg import Float64MultiArray
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import SetBool
 
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail
 from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
@@ -60,6 +60,7 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOC
                                           PREFERENCE, STATE_QOS, ns_from_time,
                                           publish_until_confirmed, root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap
+from hypermorl_ros.ros.node_main import own_arguments
 from hypermorl_ros.ros.processes import NodeProcesses
 
 STARTUP_TIMEOUT_S = 90.0
@@ -261,7 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    argv = sys.argv if argv is None else ["hypermorl-demo", *argv]
+    args = build_parser().parse_args(own_arguments(argv))
     path, origin = resolve_model(args.env, args.model)
     model = load_model_or_fail(path)
     problem = problem_for(model.env_id)

@@ -14,6 +14,7 @@ from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from hypermorl_ros.core.command_line import fail, ros_args_error
 from hypermorl_ros.ros.interfaces import clock_remap
 from hypermorl_ros.ros.parameters import parameter_help
 
@@ -63,6 +64,14 @@ def start_up_error(exc: Exception) -> str:
     return text
 
 
+def own_arguments(argv: list[str]) -> list[str]:
+    """Return ``argv[1:]`` without its ROS arguments; malformed ones end the program (exit 2)."""
+    try:
+        return rclpy.utilities.remove_ros_args(argv)[1:]
+    except RuntimeError as exc:  # rcl's RCLInvalidROSArgsError
+        fail(ros_args_error(exc))
+
+
 def run_node(factory: Callable[..., Node], name: str, description: str,
              args: list[str] | None = None) -> int:
     """
@@ -77,7 +86,7 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
         prog=name, description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=parameter_help(factory.PARAMETERS))
-    parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    parser.parse_args(own_arguments(argv))
     # A thread that wants the GIL gets it within 0.5 ms instead of 5 ms, so the recorder's
     # thread never holds a control callback back for half a control period (measured: the
     # controller's p99 latency fell from 11 ms to 3.5 ms).

@@ -49,8 +49,11 @@ def set_preference(target: np.ndarray, namespace: str, timeout: float,
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
 
+    from hypermorl_ros.ros.node_main import own_arguments
+
     context = Context()
-    rclpy.init(context=context)
+    own_arguments(sys.argv)  # malformed --ros-args: one line, before rcl's init logs its own
+    rclpy.init(context=context)  # reads the --ros-args of sys.argv
     node = rclpy.create_node("preference_cli", namespace=namespace or "/", context=context,
                              start_parameter_services=False)
     executor = SingleThreadedExecutor(context=context)

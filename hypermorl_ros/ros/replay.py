@@ -200,7 +200,7 @@ def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rclpy
+    from hypermorl_ros.ros.node_main import own_arguments  # rclpy
 
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="hypermorl-replay", description=__doc__,
@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="write what the file holds as a finalized, indexed MCAP")
     parser.add_argument("--wait", type=float, default=2.0,
                         help="seconds to wait for subscribers on every recorded topic")
-    args = parser.parse_args(rclpy.utilities.remove_ros_args(["hypermorl-replay", *argv])[1:])
+    args = parser.parse_args(own_arguments(["hypermorl-replay", *argv]))
     path = Path(args.file)
     if not path.is_file():
         print(f"error: no such recording: {path}", file=sys.stderr)

@@ -93,10 +93,10 @@ def start_nodes(processes, args, model_path: Path, env_id: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rclpy.utilities
+    from hypermorl_ros.ros.node_main import own_arguments  # rclpy
 
     argv = sys.argv if argv is None else ["hypermorl-explorer", *argv]
-    args = build_parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    args = build_parser().parse_args(own_arguments(argv))
     if (args.bridge or args.controller) and not args.attach:
         fail("--bridge and --controller name running nodes: use them with --attach")
     try:
