@@ -42,6 +42,40 @@ def test_evaluate_bad_input_is_one_line(tmp_path: Path, hopper_model) -> None:
         assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
 
 
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path: Path) -> None:
+    """Every tool that writes checks its output first: none trains or evaluates in vain."""
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    model = str(Path(__file__).parents[1] / "hypermorl_ros" / "shipped" / "MO-Swimmer-v2")
+    # (command, the folder it cannot create)
+    cases = [
+        (["hypermorl-train", "--env", "MO-Swimmer-v2", "--out", f"{blocked}/run"],
+         f"{blocked}/run"),
+        (["hypermorl-evaluate", "--model", model, "--out", f"{blocked}/results.json"],
+         str(blocked)),
+        (["hypermorl-evaluate", "--model", model, "--out", str(tmp_path / "results.json"),
+          "--plots", f"{blocked}/plots"], f"{blocked}/plots"),
+        (["hypermorl-sweep", "--env", "MO-Swimmer-v2", "--seeds", "1", "--out", f"{blocked}/s"],
+         f"{blocked}/s"),
+        (["hypermorl-ablation", "--study", "d", "--env", "MO-Swimmer-v2", "--total-steps",
+          "100000", "--out", f"{blocked}/ablation"], f"{blocked}/ablation"),
+        (["hypermorl-report", "front", model, "--out", f"{blocked}/front.png"], str(blocked)),
+        (["hypermorl-import", str(tmp_path), "--out", f"{blocked}/model.pt"], str(blocked)),
+        (["hypermorl-demo", "--problem", "MO-Swimmer-v2", "--out", f"{blocked}/demo"],
+         f"{blocked}/demo"),
+    ]
+    # All at once: each spends its seconds importing.
+    processes = [subprocess.Popen([str(BIN / tool), *args], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)
+                 for (tool, *args), _ in cases]
+    for (command, folder), process in zip(cases, processes):
+        _, err = process.communicate(timeout=120)
+        assert process.returncode == 2, (command, err)
+        assert err.strip().splitlines() == [
+            f"error: cannot write to {folder}: {blocked} is a file, not a folder"], (command, err)
+    assert blocked.read_text() == "" and sorted(tmp_path.iterdir()) == [blocked]
+
+
 def test_rollout_prints_every_problem() -> None:
     result = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Hopper-v3")
     assert result.returncode == 0, result.stderr

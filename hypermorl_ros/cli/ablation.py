@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from hypermorl_ros.analysis import ablation
 from hypermorl_ros.analysis.ablation import STUDIES, run_folder, summarize, train_one
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     path = default_config_path(args.env)
     if path is None:
         fail(f"no paper config for {args.env!r}")
-    out = Path(args.out)
+    out = output_folder(args.out)
     hv: dict[float, list[float]] = {}
     try:
         for value in values:

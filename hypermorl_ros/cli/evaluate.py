@@ -20,7 +20,7 @@ import json
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
 from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.core.preferences import evaluation_preferences
@@ -53,6 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    out = output_folder(Path(args.out).parent) / Path(args.out).name
+    if out.is_dir():
+        fail(f"--out {out} is a folder: give the results file, e.g. {out / 'results.json'}")
+    if args.plots:
+        output_folder(args.plots)
     model = load_model_or_fail(args.model, args.env)
     env_id = args.env or model.env_id
     try:
@@ -70,8 +75,6 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         fail(str(exc))
     report = results_of_run(args.model, model, report)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1))
     print(f"{env_id}: HV {report['hv']:.6g} ({report['protocol']} protocol) over "
           f"{report['num_prefs']} preferences ({report['num_nondominated']} non-dominated, "

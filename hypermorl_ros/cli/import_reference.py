@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
 from hypermorl_ros.evaluation.importer import import_reference
 from hypermorl_ros.core.model_file import ModelFileError
 
@@ -22,6 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env", "--problem", dest="env",
                         default=None, help="env id, if args.txt is missing")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    output_folder(Path(args.out).parent)
     try:
         model = import_reference(args.checkpoint, args.env)
     except ModelFileError as exc:

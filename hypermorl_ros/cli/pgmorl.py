@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from hypermorl_ros.analysis import pgmorl
 from hypermorl_ros.analysis.pgmorl import run_pgmorl
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,7 +21,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None, help="evaluation processes")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     try:
-        report = run_pgmorl(args.env, args.total_steps, Path(args.out), args.seed,
+        report = run_pgmorl(args.env, args.total_steps, output_folder(args.out), args.seed,
                             args.workers)
     except (RuntimeError, ValueError) as exc:
         fail(str(exc))

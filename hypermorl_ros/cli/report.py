@@ -25,7 +25,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    if getattr(args, "out", None):
+        output_folder(Path(args.out).parent)
     from hypermorl_ros.analysis.report import (distinct_runs, gap_table, load_results,
                                                results_table, run_summary)
 

@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,6 +64,7 @@ def sweep(argv: list[str] | None = None) -> int:
     seeds = list(range(args.seeds)) if args.seeds is not None else args.seed
     if args.cpus_per_trial < 1 or (args.seeds is not None and args.seeds < 1):
         fail("--cpus-per-trial and --seeds must be at least 1")
+    output_folder(args.out)
     try:
         trials = plan_trials(args.envs, seeds, args.out, args.total_steps,
                              parse_overrides(args.overrides, "--set"), args.cpus_per_trial)

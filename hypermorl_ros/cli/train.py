@@ -25,7 +25,7 @@ import signal
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
 from hypermorl_ros.core.model_file import MODEL_FILENAME
 from hypermorl_ros.envs import check_env_id
 from hypermorl_ros.training.progress import ProgressReporter
@@ -85,6 +85,8 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
     if config.total_steps <= 0:
         raise ConfigError(f"no budget for {config.env_id or 'this env'}: pass --total-steps")
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out} is a file, not a run folder")
     if out.exists() and any(out.iterdir()):
         raise ConfigError(f"{out} exists and is not empty; use --resume to continue that run "
                           "or choose another --out")
@@ -107,6 +109,7 @@ def main(argv: list[str] | None = None) -> int:
                           simulator_factory=factory)
     except (ConfigError, ValueError, RuntimeError) as exc:  # RuntimeError: ClusterError
         fail(str(exc).splitlines()[0])
+    output_folder(args.out)
     progress.start(trainer)
     # Ctrl-C: stop where we are; the last completed iteration is already checkpointed.
     signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -1,13 +1,15 @@
 """
-Plumbing every command-line tool shares: one-line errors and ROS argument stripping.
+Plumbing every command-line tool shares: one-line errors, output folders, ROS arguments.
 
 Used by the tools in cli/ and by the ROS executables in ros/.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import sys
+from pathlib import Path
 from typing import NoReturn
 
 
@@ -15,6 +17,26 @@ def fail(message: str, code: int = 2) -> NoReturn:
     """Print ``error: message`` on one line to stderr and exit."""
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def output_folder(path: str | os.PathLike) -> Path:
+    """
+    Create the folder ``path`` (with its parents) now, or fail with one line saying why.
+
+    Tools call it for their outputs before any work, so an output that cannot be written never
+    costs a training run or an evaluation its results.
+    """
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        blocking = next(p for p in (path, *path.parents) if p.exists() and not p.is_dir())
+        fail(f"cannot write to {path}: {blocking} is a file, not a folder")
+    except OSError as exc:
+        fail(f"cannot write to {path}: {exc.strerror or exc}")
+    if not os.access(path, os.W_OK | os.X_OK):
+        fail(f"cannot write to {path}: permission denied")
+    return path
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:

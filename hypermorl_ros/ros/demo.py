@@ -44,7 +44,7 @@ from std_msgs.msg import Float64MultiArray
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import SetBool
 
-from hypermorl_ros.core.command_line import fail
+from hypermorl_ros.core.command_line import fail, output_folder
 from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
@@ -276,8 +276,7 @@ def main(argv: list[str] | None = None) -> int:
         fail(str(exc))
     if args.ramp_time < 0:
         fail("--ramp-time must be >= 0")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(args.out)
     recording = out / "demo.mcap"
     recording.unlink(missing_ok=True)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hypermorl_ros.core.command_line import output_folder
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CLOCK, OBJECTIVES, PREFERENCE,
                                           RECORDED_QOS, STATE_QOS, is_topic, time_from_ns)
 from hypermorl_ros.ros.recording.bag import (Recording, RecordingError, read_recording,
@@ -238,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
             print("error: --recover needs a new file, not the recording itself",
                   file=sys.stderr)
             return 2
+        output_folder(out.parent)
         written = write_recovered(recording, out)
         state = "truncated" if recording.truncated else "complete"
         print(f"recovered {written} messages from {path} ({state}) into {out}")
