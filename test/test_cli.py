@@ -76,6 +76,26 @@ def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path: P
     assert blocked.read_text() == "" and sorted(tmp_path.iterdir()) == [blocked]
 
 
+def test_numbers_out_of_range_are_refused_by_the_parsers(capsys) -> None:
+    """A negative seed or worker count, or a NaN reference point, never reaches the work."""
+    import pytest
+
+    from hypermorl_ros.cli import evaluate, sweep
+
+    evaluation = ["--model", "m", "--out", "o"]
+    sweeping = ["--env", "MO-Swimmer-v2", "--out", "o"]
+    for tool, args, said in [
+            (evaluate, [*evaluation, "--seed", "-1"], "--seed: must be at least 0, not -1"),
+            (evaluate, [*evaluation, "--workers", "0"], "--workers: must be at least 1, not 0"),
+            (evaluate, [*evaluation, "--ref-point", "nan", "0"], "--ref-point: must be finite"),
+            (evaluate, [*evaluation, "--seed", "x"], "--seed: not an integer: 'x'"),
+            (sweep, [*sweeping, "--seeds", "0"], "--seeds: must be at least 1, not 0"),
+            (sweep, [*sweeping, "--seed", "-2"], "--seed: must be at least 0, not -2")]:
+        with pytest.raises(SystemExit) as stop:
+            tool.build_parser().parse_args(args)
+        assert stop.value.code == 2 and f"error: argument {said}" in capsys.readouterr().err
+
+
 def test_rollout_prints_every_problem() -> None:
     result = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Hopper-v3")
     assert result.returncode == 0, result.stderr

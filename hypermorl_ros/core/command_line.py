@@ -6,17 +6,43 @@ Used by the tools in cli/ and by the ROS executables in ros/.
 
 from __future__ import annotations
 
+import argparse
+import math
 import os
 import re
 import sys
 from pathlib import Path
-from typing import NoReturn
+from typing import Callable, NoReturn
 
 
 def fail(message: str, code: int = 2) -> NoReturn:
     """Print ``error: message`` on one line to stderr and exit."""
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def at_least(least: int) -> Callable[[str], int]:
+    """Return an argparse ``type`` for integers of at least ``least`` (seeds 0, workers 1)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"must be at least {least}, not {value}")
+        return value
+    return parse
+
+
+def finite(text: str) -> float:
+    """Parse a finite float, an argparse ``type`` (NaN and infinity are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, not {text}")
+    return value
 
 
 def output_folder(path: str | os.PathLike) -> Path:

@@ -44,7 +44,7 @@ from std_msgs.msg import Float64MultiArray
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import SetBool
 
-from hypermorl_ros.core.command_line import fail, output_folder
+from hypermorl_ros.core.command_line import at_least, fail, output_folder
 from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
@@ -256,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--real-time", action="store_true",
                         help="simulate at wall-clock speed instead of lockstep")
     parser.add_argument("--out", default="hypermorl_demo", help="output folder")
-    parser.add_argument("--seed", type=int, default=0, help="the bridge's reset seed")
+    parser.add_argument("--seed", type=at_least(0), default=0, help="the bridge's reset seed")
     parser.add_argument("--no-gif", action="store_true", help="skip the offscreen videos")
     return parser
 
