@@ -77,20 +77,27 @@ def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path: P
 
 
 def test_numbers_out_of_range_are_refused_by_the_parsers(capsys) -> None:
-    """A negative seed or worker count, or a NaN reference point, never reaches the work."""
+    """A negative seed or worker count, a NaN reference point or timeout never reach the work."""
     import pytest
 
-    from hypermorl_ros.cli import evaluate, sweep
+    from hypermorl_ros.cli import evaluate, sweep, train
+    from hypermorl_ros.ros import preference, replay
 
     evaluation = ["--model", "m", "--out", "o"]
     sweeping = ["--env", "MO-Swimmer-v2", "--out", "o"]
     for tool, args, said in [
-            (evaluate, [*evaluation, "--seed", "-1"], "--seed: must be at least 0, not -1"),
-            (evaluate, [*evaluation, "--workers", "0"], "--workers: must be at least 1, not 0"),
+            (evaluate, [*evaluation, "--seed", "-1"], "--seed: must be in [0, inf), not -1"),
+            (evaluate, [*evaluation, "--workers", "0"], "--workers: must be in [1, inf), not 0"),
             (evaluate, [*evaluation, "--ref-point", "nan", "0"], "--ref-point: must be finite"),
             (evaluate, [*evaluation, "--seed", "x"], "--seed: not an integer: 'x'"),
-            (sweep, [*sweeping, "--seeds", "0"], "--seeds: must be at least 1, not 0"),
-            (sweep, [*sweeping, "--seed", "-2"], "--seed: must be at least 0, not -2")]:
+            (sweep, [*sweeping, "--seeds", "0"], "--seeds: must be in [1, inf), not 0"),
+            (sweep, [*sweeping, "--seed", "-2"], "--seed: must be in [0, inf), not -2"),
+            (sweep, [*sweeping, "--seed", "1", "--progress-every", "nan"],
+             "--progress-every: must be in (0, inf), not nan"),
+            (replay, ["r.mcap", "--rate", "0"], "--rate: must be in (0, inf), not 0"),
+            (preference, ["0.5", "0.5", "--timeout", "nan"], "--timeout: must be in (0, inf)"),
+            (train, ["--out", "o", "--ray", "local", "--ray-shards", "0"],
+             "--ray-shards: must be in [1, inf), not 0")]:
         with pytest.raises(SystemExit) as stop:
             tool.build_parser().parse_args(args)
         assert stop.value.code == 2 and f"error: argument {said}" in capsys.readouterr().err

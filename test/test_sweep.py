@@ -146,6 +146,8 @@ def test_bad_sweep_options_are_one_line_errors(tmp_path: Path) -> None:
         with pytest.raises(ConfigError, match=re.escape(words)):
             plan_trials(["MO-Swimmer-v2"], [3], tmp_path, 1000,
                         parse_overrides(items, "--set"))
+    with pytest.raises(ConfigError, match="too small for one Pareto-set-learning iteration"):
+        plan_trials(["MO-Swimmer-v2"], [3], tmp_path, 10)
     with pytest.raises(ConfigError, match="unknown problem 'MO-Nothing-v0'"):
         plan_trials(["MO-Nothing-v0"], [3], tmp_path)
     # On the command line: a folder started with other options is refused, in one line.

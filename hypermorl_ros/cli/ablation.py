@@ -7,7 +7,7 @@ import sys
 
 from hypermorl_ros.analysis import ablation
 from hypermorl_ros.analysis.ablation import STUDIES, run_folder, summarize, train_one
-from hypermorl_ros.core.command_line import at_least, fail, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -16,10 +16,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--study", choices=sorted(STUDIES), required=True)
     parser.add_argument("--env", "--problem", dest="env",
                         required=True, help="problem, e.g. MO-Swimmer-v2")
-    parser.add_argument("--total-steps", type=int, required=True, help="budget of every run")
+    parser.add_argument("--total-steps", type=number("[1, inf)", int), required=True,
+                        help="budget of every run")
     parser.add_argument("--out", required=True)
-    parser.add_argument("--values", type=float, nargs="+", help="default: the paper's")
-    parser.add_argument("--seeds", type=at_least(0), nargs="+", default=[470241])
+    parser.add_argument("--values", type=number(), nargs="+", help="default: the paper's")
+    parser.add_argument("--seeds", type=number("[0, inf)", int), nargs="+", default=[470241])
     parser.add_argument("--eval-num-prefs", type=int, default=None,
                         help="preferences of the trainer's evaluations (default 200 / 406)")
     parser.add_argument("--quiet", action="store_true", help="log lines instead of bars")

@@ -20,7 +20,7 @@ import json
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import at_least, fail, finite, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.core.preferences import evaluation_preferences
@@ -38,13 +38,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="grid size (default 200 for 2 objectives, 406 for 3)")
     parser.add_argument("--env", "--problem", dest="env",
                         default=None, help="env id (default: the model's own)")
-    parser.add_argument("--seed", type=at_least(0), default=0,
+    parser.add_argument("--seed", type=number("[0, inf)", int), default=0,
                         help="env seed of every episode")
-    parser.add_argument("--workers", type=at_least(1), default=None,
+    parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
                         help="processes (default: cores)")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="pgmorl",
                         help="pgmorl (the paper's, default) or morl-baselines")
-    parser.add_argument("--ref-point", type=finite, nargs="+", default=None,
+    parser.add_argument("--ref-point", type=number(), nargs="+", default=None,
                         help="HV reference point (default: the protocol's)")
     parser.add_argument("--gamma", type=float, default=None,
                         help=f"discount of the morl-baselines protocol (default {DISCOUNT})")

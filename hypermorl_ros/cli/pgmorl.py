@@ -7,7 +7,7 @@ import sys
 
 from hypermorl_ros.analysis import pgmorl
 from hypermorl_ros.analysis.pgmorl import run_pgmorl
-from hypermorl_ros.core.command_line import at_least, fail, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -15,10 +15,12 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", "--problem", dest="env",
                         required=True, help="problem, e.g. MO-Swimmer-v2")
-    parser.add_argument("--total-steps", type=at_least(1), required=True, help="env-step budget")
+    parser.add_argument("--total-steps", type=number("[1, inf)", int), required=True,
+                        help="env-step budget")
     parser.add_argument("--out", required=True, help="folder for results.json, archive.npz")
-    parser.add_argument("--seed", type=at_least(0), default=0)
-    parser.add_argument("--workers", type=at_least(1), default=None, help="evaluation processes")
+    parser.add_argument("--seed", type=number("[0, inf)", int), default=0)
+    parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
+                        help="evaluation processes")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     try:
         report = run_pgmorl(args.env, args.total_steps, output_folder(args.out), args.seed,

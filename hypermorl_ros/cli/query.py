@@ -18,7 +18,7 @@ import json
 import sys
 
 from hypermorl_ros.analysis.targets import Constraint, best_preference, dense_front, parse_bound
-from hypermorl_ros.core.command_line import at_least, fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, strip_ros_args
 from hypermorl_ros.core.model_file import ModelFileError
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--json", action="store_true", help="print the answer as JSON")
     parser.add_argument("--num-prefs", type=int, default=None,
                         help="grid size (default 2,000 / 2,016); each size is cached apart")
-    parser.add_argument("--workers", type=at_least(1), default=None,
+    parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
                         help="evaluation processes for the first query (default: cores)")
     return parser
 

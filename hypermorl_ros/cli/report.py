@@ -25,7 +25,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import at_least, fail, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,9 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     tsne.add_argument("--out", required=True)
     tsne.add_argument("--num-prefs", type=int, default=None,
                       help="grid size (default 200 / 406; the paper draws 2000 / 20100)")
-    tsne.add_argument("--runs", type=at_least(1), default=10,
+    tsne.add_argument("--runs", type=number("[1, inf)", int), default=10,
                       help="t-SNE runs; the lowest KL is kept")
-    tsne.add_argument("--seed", type=at_least(0), default=0)
+    tsne.add_argument("--seed", type=number("[0, inf)", int), default=0)
     curves = commands.add_parser("curves", help="HV over env steps from training logs")
     curves.add_argument("runs", nargs="+", help="run folders, optionally LABEL=RUN")
     curves.add_argument("--out", required=True)

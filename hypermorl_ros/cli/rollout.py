@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from hypermorl_ros.core.command_line import at_least, fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, strip_ros_args
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.problems import PROBLEMS
 
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hypermorl-rollout", description=__doc__)
     parser.add_argument("--env", "--problem", dest="env",
                         action="append", help="env id (repeatable; default: all seven)")
-    parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument("--seed", type=number("[0, inf)", int), default=0)
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     dims = {}
     for env_id in args.env or list(PROBLEMS):  # every id is checked before the table starts

@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 
-from hypermorl_ros.core.command_line import at_least, fail, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,17 +32,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", "--problem", dest="envs", action="append", required=True,
                         help="a problem to train (repeatable)")
     seeds = parser.add_mutually_exclusive_group(required=True)
-    seeds.add_argument("--seeds", type=at_least(1), help="seeds 0 .. N-1")
-    seeds.add_argument("--seed", type=at_least(0), action="append", help="one seed (repeatable)")
+    seeds.add_argument("--seeds", type=number("[1, inf)", int), help="seeds 0 .. N-1")
+    seeds.add_argument("--seed", type=number("[0, inf)", int), action="append",
+                       help="one seed (repeatable)")
     parser.add_argument("--out", required=True, help="sweep folder")
-    parser.add_argument("--total-steps", type=int, help="env-step budget of every trial")
+    parser.add_argument("--total-steps", type=number("[1, inf)", int),
+                        help="env-step budget of every trial")
     parser.add_argument("--set", action="append", default=[], metavar="K=V", dest="overrides",
                         help="change one config key of every trial, as hypermorl-train's "
                         "--set (V is YAML); repeatable")
     parser.add_argument("--address", help="join this Ray cluster (auto or HOST:PORT)")
-    parser.add_argument("--cpus-per-trial", type=at_least(1), default=1,
+    parser.add_argument("--cpus-per-trial", type=number("[1, inf)", int), default=1,
                         help="cores each trial holds (and its simulation threads)")
-    parser.add_argument("--progress-every", type=float, default=30.0, metavar="S",
+    parser.add_argument("--progress-every", type=number("(0, inf)"), default=30.0, metavar="S",
                         help="seconds between a trial's progress lines")
     return parser
 

@@ -25,7 +25,7 @@ import signal
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 from hypermorl_ros.core.model_file import MODEL_FILENAME
 from hypermorl_ros.envs import check_env_id
 from hypermorl_ros.training.progress import ProgressReporter
@@ -51,9 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="log lines instead of a bar")
     parser.add_argument("--ray", metavar="ADDRESS",
                         help="simulate on Ray actors: local, auto or HOST:PORT")
-    parser.add_argument("--ray-shards", type=int, default=None,
+    parser.add_argument("--ray-shards", type=number("[1, inf)", int), default=None,
                         help="simulation actors (default: one per node)")
-    parser.add_argument("--ray-cpus-per-shard", type=int, default=1,
+    parser.add_argument("--ray-cpus-per-shard", type=number("[1, inf)", int), default=1,
                         help="cores (physics threads) of each simulation actor")
     return parser
 

@@ -21,28 +21,32 @@ def fail(message: str, code: int = 2) -> NoReturn:
     raise SystemExit(code)
 
 
-def at_least(least: int) -> Callable[[str], int]:
-    """Return an argparse ``type`` for integers of at least ``least`` (seeds 0, workers 1)."""
-    def parse(text: str) -> int:
+def in_interval(value: float, interval: str) -> bool:
+    """Whether ``value`` is finite and lies in ``interval``, written ``[a, b)`` and the like."""
+    low, high = (float(bound) for bound in interval[1:-1].split(","))
+    above = value >= low if interval[0] == "[" else value > low
+    below = value <= high if interval[-1] == "]" else value < high
+    return math.isfinite(value) and above and below
+
+
+def number(interval: str = "(-inf, inf)", kind: type = float) -> Callable[[str], float]:
+    """
+    Return an argparse ``type``: a finite ``kind`` (float or int) in ``interval``.
+
+    ``--seed`` takes ``number("[0, inf)", int)``, ``--rate`` ``number("(0, inf)")``; NaN and
+    infinity are refused everywhere, as in a training config (``training/config.py``).
+    """
+    def parse(text: str) -> float:
         try:
-            value = int(text)
+            value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"must be at least {least}, not {value}")
+            raise argparse.ArgumentTypeError(
+                f"not {'an integer' if kind is int else 'a number'}: {text!r}") from None
+        if not in_interval(value, interval):
+            rule = "finite" if interval == "(-inf, inf)" else f"in {interval}"
+            raise argparse.ArgumentTypeError(f"must be {rule}, not {text}")
         return value
     return parse
-
-
-def finite(text: str) -> float:
-    """Parse a finite float, an argparse ``type`` (NaN and infinity are refused)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, not {text}")
-    return value
 
 
 def output_folder(path: str | os.PathLike) -> Path:

@@ -44,7 +44,7 @@ from std_msgs.msg import Float64MultiArray
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import SetBool
 
-from hypermorl_ros.core.command_line import at_least, fail, output_folder
+from hypermorl_ros.core.command_line import fail, number, output_folder
 from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
@@ -251,12 +251,13 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_model_arguments(parser)
     parser.add_argument("--num-prefs", type=int, default=5, help="preferences in the sweep")
-    parser.add_argument("--ramp-time", type=float, default=0.5,
+    parser.add_argument("--ramp-time", type=number("[0, inf)"), default=0.5,
                         help="sim seconds over which each new preference ramps in")
     parser.add_argument("--real-time", action="store_true",
                         help="simulate at wall-clock speed instead of lockstep")
     parser.add_argument("--out", default="hypermorl_demo", help="output folder")
-    parser.add_argument("--seed", type=at_least(0), default=0, help="the bridge's reset seed")
+    parser.add_argument("--seed", type=number("[0, inf)", int), default=0,
+                        help="the bridge's reset seed")
     parser.add_argument("--no-gif", action="store_true", help="skip the offscreen videos")
     return parser
 
@@ -274,8 +275,6 @@ def main(argv: list[str] | None = None) -> int:
         preferences = sweep_preferences(model.obj_dim, args.num_prefs)
     except ValueError as exc:
         fail(str(exc))
-    if args.ramp_time < 0:
-        fail("--ramp-time must be >= 0")
     out = output_folder(args.out)
     recording = out / "demo.mcap"
     recording.unlink(missing_ok=True)

@@ -22,7 +22,7 @@ import sys
 
 import numpy as np
 
-from hypermorl_ros.core.command_line import fail, strip_ros_args
+from hypermorl_ros.core.command_line import fail, number, strip_ros_args
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CONTROLLER, LATCHED_QOS,
                                           PREFERENCE, STATE_QOS, of_node,
                                           publish_until_confirmed)
@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--ns", default="", help="the controller's namespace (e.g. /r1)")
     parser.add_argument("--controller", default=CONTROLLER, metavar="NAME",
                         help=f"the controller's node name (default {CONTROLLER})")
-    parser.add_argument("--timeout", type=float, default=10.0,
+    parser.add_argument("--timeout", type=number("(0, inf)"), default=10.0,
                         help="seconds to wait for the controller to confirm")
     return parser
 

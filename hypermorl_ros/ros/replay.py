@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hypermorl_ros.core.command_line import output_folder
+from hypermorl_ros.core.command_line import number, output_folder
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, CLOCK, OBJECTIVES, PREFERENCE,
                                           RECORDED_QOS, STATE_QOS, is_topic, time_from_ns)
 from hypermorl_ros.ros.recording.bag import (Recording, RecordingError, read_recording,
@@ -200,14 +200,12 @@ def play(recording: Recording, rate: float, loop: bool, clock: bool, wait: float
     return published
 
 
-def main(argv: list[str] | None = None) -> int:
-    from hypermorl_ros.ros.node_main import own_arguments  # rclpy
-
-    argv = sys.argv[1:] if argv is None else argv
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-replay", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", help="an .mcap recording")
-    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    parser.add_argument("--rate", type=number("(0, inf)"), default=1.0,
+                        help="playback speed factor")
     parser.add_argument("--loop", action="store_true", help="play again and again")
     parser.add_argument("--topics", nargs="+",
                         help="only these topics (relative names: in any namespace)")
@@ -215,15 +213,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--info", action="store_true", help="summarise instead of playing")
     parser.add_argument("--recover", metavar="OUT",
                         help="write what the file holds as a finalized, indexed MCAP")
-    parser.add_argument("--wait", type=float, default=2.0,
+    parser.add_argument("--wait", type=number("[0, inf)"), default=2.0,
                         help="seconds to wait for subscribers on every recorded topic")
-    args = parser.parse_args(own_arguments(["hypermorl-replay", *argv]))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hypermorl_ros.ros.node_main import own_arguments  # rclpy
+
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser().parse_args(own_arguments(["hypermorl-replay", *argv]))
     path = Path(args.file)
     if not path.is_file():
         print(f"error: no such recording: {path}", file=sys.stderr)
-        return 2
-    if args.rate <= 0:
-        print("error: --rate must be > 0", file=sys.stderr)
         return 2
     try:
         recording = read_recording(path)

@@ -12,7 +12,6 @@ typo never silently trains with a default.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -21,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from hypermorl_ros.core.command_line import in_interval
 from hypermorl_ros.core.preferences import grid_size
 from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.training.scalarization import SCALARIZATIONS
@@ -72,14 +72,6 @@ RANGES: dict[str, str] = {
     "eval_interval": "[1, inf)",
     "eval_num_prefs": "[0, inf)",
 }
-
-
-def in_interval(value: float, interval: str) -> bool:
-    """Whether a finite ``value`` lies in ``interval``, written ``[a, b)`` and the like."""
-    low, high = (float(bound) for bound in interval[1:-1].split(","))
-    above = value >= low if interval[0] == "[" else value > low
-    below = value <= high if interval[-1] == "]" else value < high
-    return math.isfinite(value) and above and below
 
 
 def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:

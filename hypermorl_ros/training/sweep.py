@@ -62,6 +62,7 @@ def plan_trials(env_ids: list[str], seeds: list[int], out: str | Path,
             config = from_dict(values, "--set")
             if config.total_steps <= 0:
                 raise ConfigError(f"no budget for {problem.env_id}: pass --total-steps")
+            config.validate(problem.obj_dim)  # a budget too small for one iteration, say
             folder = Path(out) / problem.env_id / f"seed={seed}"
             trial = Trial(problem.env_id, seed, folder, config.to_dict())
             if trial.name not in {t.name for t in trials}:  # --seed 0 --seed 0: one trial

@@ -30,7 +30,7 @@ import tempfile
 import threading
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import at_least, fail
+from hypermorl_ros.core.command_line import fail, number
 from hypermorl_ros.core.model_file import MODEL_FILENAME, file_sha256
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.evaluation.importer import load_model_or_fail
@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "loop goes)")
     parser.add_argument("--num-prefs", type=int, default=None,
                         help="dense grid size for target queries (default 2,000 / 2,016)")
-    parser.add_argument("--seed", type=at_least(0), default=0, help="the bridge's reset seed")
+    parser.add_argument("--seed", type=number("[0, inf)", int), default=0,
+                        help="the bridge's reset seed")
     return parser
 
 
