@@ -516,7 +516,7 @@ def test_malformed_ros_arguments_are_one_line_errors_of_every_ros_executable() -
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                  for name, *rest in commands]
     for (name, *_), process in zip(commands, processes):
-        out, err = process.communicate(timeout=120)
+        _, err = process.communicate(timeout=120)
         assert process.returncode == 2, (name, err)
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(
