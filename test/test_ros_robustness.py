@@ -307,7 +307,9 @@ def test_the_age_check_refuses_states_ahead_and_keeps_an_explicit_wall_clock(
                                              "clock.*synchronize"):
             node.check_age(now + 10 * 10**9)
         clock = node.create_publisher(Clock, "/clock", 10)
-        assert node.count_publishers("/clock") == 1
+        # At least: a bridge of an earlier test that ended under load may still be listed
+        # until its DDS lease runs out, and it publishes nothing.
+        assert node.count_publishers("/clock") >= 1
         node.check_age(12 * 10**9)         # sim-time stamps, a clock: switched to it
         assert node.get_parameter("use_sim_time").value is True
         node.destroy_publisher(clock)
