@@ -85,9 +85,7 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
     if config.total_steps <= 0:
         raise ConfigError(f"no budget for {config.env_id or 'this env'}: pass --total-steps")
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"{out} is a file, not a run folder")
-    if out.exists() and any(out.iterdir()):
+    if out.is_dir() and any(out.iterdir()):  # a file there: output_folder says so
         raise ConfigError(f"{out} exists and is not empty; use --resume to continue that run "
                           "or choose another --out")
     return config

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import re
 import sys
 from pathlib import Path
 from typing import Callable, NoReturn
@@ -96,13 +95,3 @@ def strip_ros_args(argv: list[str]) -> list[str]:
     importing rclpy.
     """
     return split_ros_args(argv)[0]
-
-
-def ros_args_error(exc: Exception) -> str:
-    """
-    Return rcl's refusal of malformed ``--ros-args`` on one line, without its C source places.
-
-    rclpy raises it (``RCLInvalidROSArgsError``, a ``RuntimeError``) from ``remove_ros_args``
-    and ``init``; every executable that takes ROS arguments reports it with :func:`fail`.
-    """
-    return re.sub(r"(, at [^,]+\.c:\d+)+", "", str(exc).strip().splitlines()[0])

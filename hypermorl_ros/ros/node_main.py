@@ -14,7 +14,7 @@ from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from hypermorl_ros.core.command_line import fail, ros_args_error
+from hypermorl_ros.core.command_line import fail
 from hypermorl_ros.ros.interfaces import clock_remap
 from hypermorl_ros.ros.parameters import parameter_help
 
@@ -65,11 +65,16 @@ def start_up_error(exc: Exception) -> str:
 
 
 def own_arguments(argv: list[str]) -> list[str]:
-    """Return ``argv[1:]`` without its ROS arguments; malformed ones end the program (exit 2)."""
+    """
+    Return ``argv[1:]`` without its ROS arguments; malformed ones end the program (exit 2).
+
+    rclpy raises rcl's refusal (``RCLInvalidROSArgsError``) as a traceback; its first line,
+    without the C source places rcl appends, is the error every ROS executable reports.
+    """
     try:
         return rclpy.utilities.remove_ros_args(argv)[1:]
-    except RuntimeError as exc:  # rcl's RCLInvalidROSArgsError
-        fail(ros_args_error(exc))
+    except RuntimeError as exc:
+        fail(re.sub(r"(, at [^,]+\.c:\d+)+", "", str(exc).strip().splitlines()[0]))
 
 
 def run_node(factory: Callable[..., Node], name: str, description: str,
