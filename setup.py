@@ -59,8 +59,10 @@ setup(
         "numpy==2.4.6",
         "torch>=2.2",  # install torch==2.13.0 (CPU) first; see README
         "mujoco==4.0.1",  # mujoco.batch; see numpy
-        "gymnasium>=1.0",
-        "moocore>=0.1.4",
+        # The robots are built from gymnasium's bundled XML files (envs/robots.py), so its
+        # version is part of the physics too; moocore's HV is compared to the last bit.
+        "gymnasium==1.4.0",
+        "moocore==0.3.2",
         "mcap>=1.2",
         "mcap-ros2-support>=0.5",
         "pyyaml>=6",
