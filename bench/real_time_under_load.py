@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from load import start_load, stop  # bench/ is on sys.path when run as a script
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.evaluation.importer import load_model
 from hypermorl_ros.shipped import shipped_model_path
@@ -94,8 +95,7 @@ def main() -> None:
     theta = model.generate(np.array([PREFERENCE]))
     predicted = rollout_deterministic(model.env_id, model.layout, theta, model.obs_mean,
                                       model.obs_var, seed=0).objectives[0]
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
-            for _ in range(args.load)]
+    busy = start_load(args.load)
     gaps = {}
     try:
         for label, wait in (("hardware loop (answer_wait 0)", 0.0), ("answer_wait default", None)):
@@ -110,9 +110,7 @@ def main() -> None:
                   f"{status.get('max_wait_ms')} ms, at most {status.get('max_behind_schedule_ms')}"
                   f" ms behind schedule")
     finally:
-        for process in busy:
-            process.kill()
-            process.wait()
+        stop(busy)
     base, ours = (np.mean(g) if len(g) else float("nan") for g in gaps.values())
     print(f"load: {args.load} busy processes on {os.cpu_count()} cores; mean return gap to the "
           f"evaluation {100 * base:.2f} % (hardware loop) -> {100 * ours:.2f} % (answer wait), "

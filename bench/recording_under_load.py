@@ -27,21 +27,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from load import start_load, stop  # noqa: E402
 from serving import ECHO, measure_process  # noqa: E402
 
 from hypermorl_ros.training.untrained import untrained_model  # noqa: E402
-
-BUSY = "while True:\n    pass\n"
-
-
-def start_load(count: int) -> list[subprocess.Popen]:
-    return [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(count)]
-
-
-def stop(processes: list[subprocess.Popen]) -> None:
-    for process in processes:
-        process.kill()
-        process.wait()
 
 
 def record_under_load(model: Path, bag: Path, seconds: float, rate: float) -> dict:
