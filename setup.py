@@ -32,6 +32,7 @@ ENTRY_POINTS = {
     "query": ("hypermorl-query", "hypermorl_ros.cli.query:main"),
     "explorer": ("hypermorl-explorer", "hypermorl_ros.ros.explorer.main:main"),
     "sweep": ("hypermorl-sweep", "hypermorl_ros.cli.sweep:main"),
+    "steering": ("hypermorl-steering", "hypermorl_ros.cli.steering:main"),
 }
 
 COLCON_STYLE_INSTALL = any(command in sys.argv[1:] for command in ("install", "develop"))

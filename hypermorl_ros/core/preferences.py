@@ -39,6 +39,24 @@ def validate_preference(values, obj_dim: int) -> np.ndarray:
     return w / total
 
 
+def ramp_preference(start: np.ndarray, target: np.ndarray, elapsed,
+                    duration: float) -> np.ndarray:
+    """
+    Return the preference ``elapsed`` s into a linear ramp of ``duration`` s to ``target``.
+
+    The controller's ``preference_ramp_time`` (``elapsed``: joint-state stamps since the first
+    state after the preference came) and ``hypermorl-steering`` (``elapsed``: steps times dt,
+    one value per row) both ramp with it.  A duration of 0 is a jump to the target.
+    """
+    elapsed = np.asarray(elapsed, dtype=np.float64)
+    if duration <= 0.0:
+        fraction = np.ones_like(elapsed)
+    else:
+        fraction = np.minimum(1.0, elapsed / duration)
+    fraction = fraction[..., None]
+    return (1.0 - fraction) * start + fraction * target
+
+
 def grid_size(obj_dim: int, k: int) -> int:
     """Return the number of points of the step-1/k grid."""
     if obj_dim == 2:

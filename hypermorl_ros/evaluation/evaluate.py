@@ -82,7 +82,9 @@ def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
     return RolloutResult(totals, lengths)
 
 
-def _chunks(n: int, size: int) -> list[np.ndarray]:
+def work_chunks(n: int, workers: int) -> list[np.ndarray]:
+    """Split ``n`` rows into index chunks, about four per worker (at least 4 rows each)."""
+    size = max(4, math.ceil(n / (workers * 4)))
     return [np.arange(start, min(n, start + size)) for start in range(0, n, size)]
 
 
@@ -110,10 +112,10 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
         return rollout_deterministic(env_id, layout, thetas, obs_mean, obs_var, seed, gamma)
     shape = (n, layout.obs_dim)
     obs_mean, obs_var = np.broadcast_to(obs_mean, shape), np.broadcast_to(obs_var, shape)
-    chunks = _chunks(n, max(4, math.ceil(n / (workers * 4))))
+    chunks = work_chunks(n, workers)
     objectives = np.zeros((n, layout.obj_dim))
     lengths = np.zeros(n, dtype=np.int64)
-    bar = _progress_bar(n, progress, f"evaluating {env_id}")
+    bar = progress_bar(n, progress, f"evaluating {env_id}")
     owned = pool is None
     pool = pool or evaluation_pool(workers)
     try:
@@ -223,6 +225,6 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
     }
 
 
-def _progress_bar(total: int, enabled: bool, desc: str):
+def progress_bar(total: int, enabled: bool, desc: str):
     from tqdm import tqdm
     return tqdm(total=total, disable=not enabled, desc=desc, unit="pref", leave=False)

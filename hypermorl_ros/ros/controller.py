@@ -55,7 +55,7 @@ from hypermorl_ros.serving.joints import StateError, joint_source, other_problem
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
-from hypermorl_ros.core.preferences import PreferenceError, validate_preference
+from hypermorl_ros.core.preferences import PreferenceError, ramp_preference, validate_preference
 from hypermorl_ros.serving.policy_server import PolicyServer
 
 
@@ -225,9 +225,8 @@ class Controller(Node):
         if t0 is None or stamp < t0:
             start, t0 = self.server.preference.copy(), stamp
             self.ramp = (start, target, t0, duration)
-        fraction = min(1.0, (stamp - t0) / duration)
-        self.server.set_preference((1.0 - fraction) * start + fraction * target)
-        if fraction >= 1.0:
+        self.server.set_preference(ramp_preference(start, target, stamp - t0, duration))
+        if stamp - t0 >= duration:
             self.ramp = None
 
     def on_preference(self, msg: Float64MultiArray) -> None:

@@ -1,0 +1,84 @@
+"""
+``hypermorl-steering``: how often the robot falls when its preference changes under way.
+
+    hypermorl-steering [--problem P | --model PATH] --out steering.json [--points 11]
+                       [--change-steps S ...] [--ramp-time 0.5] [--workers N] [--quiet]
+
+Runs every ordered pair (a, b) of a ``--points`` grid (a = b included: those are the
+evaluation's own episodes) as one deterministic episode per change step: preference a, then at
+the change step a linear ramp to b over ``--ramp-time`` sim seconds, as the controller ramps
+(``preference_ramp_time``; 0 switches at once).  The change steps default to the quarters of
+the episode (0, 125, 250, 375 for 500 steps; 0 is a ramp from the reset state, as in the demo).
+It prints the fall rates (episodes the problem's termination ended before the time limit) and
+writes them and every episode to the JSON.  Problems that never terminate (Swimmer,
+HalfCheetah) cannot fall: their rates are 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.evaluation.importer import load_model_or_fail
+from hypermorl_ros.evaluation.steering import steering_report
+from hypermorl_ros.shipped import add_model_arguments, resolve_model
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hypermorl-steering", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_model_arguments(parser)
+    parser.add_argument("--out", required=True, help="JSON to write")
+    parser.add_argument("--points", type=number("[2, inf)", int), default=11,
+                        help="grid points per edge of the simplex (default 11: step 0.1)")
+    parser.add_argument("--change-steps", type=number("[0, inf)", int), nargs="+",
+                        default=None, help="control steps at which the preference changes "
+                        "(default: the quarters of the episode)")
+    parser.add_argument("--ramp-time", type=number("[0, inf)"), default=0.5,
+                        help="sim seconds of the ramp (default 0.5, the demo's; 0: a jump)")
+    parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
+                        help="processes (default: cores)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def _line(label: str, rate: dict) -> str:
+    percent = 100.0 * rate["fall_rate"] if rate["episodes"] else 0.0
+    return f"  {label}: {rate['falls']} of {rate['episodes']} fell ({percent:.1f} %)"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    out = output_folder(Path(args.out).parent) / Path(args.out).name
+    if out.is_dir():
+        fail(f"--out {out} is a folder: give the file to write, e.g. {out / 'steering.json'}")
+    path, origin = resolve_model(args.env, args.model)
+    model = load_model_or_fail(path)
+    problem = problem_for(model.env_id)
+    if problem is None:
+        fail(f"{model.env_id} is not one of the benchmark problems")
+    steps = args.change_steps
+    if steps is None:
+        steps = [problem.max_episode_steps * i // 4 for i in range(4)]
+    try:
+        report = steering_report(model, args.points, steps, args.ramp_time, args.workers,
+                                 progress=not args.quiet)
+    except ValueError as exc:
+        fail(str(exc))
+    out.write_text(json.dumps(report, indent=1))
+    summary = report["summary"]
+    print(f"{model.env_id} ({origin}), ramp {args.ramp_time:g} s, "
+          f"{args.points}-point grid, {report['wall_time_s']:.1f} s -> {out}")
+    print(_line("preference changed", summary["changed"]))
+    for step, rate in summary["changed_by_step"].items():
+        print(_line(f"  changed at step {step}", rate))
+    print(_line("preference held (the evaluation's episodes)", summary["held"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,202 @@
+"""
+Steering a learned Pareto set: falls when the preference changes under way.
+
+The evaluation (paper §4.3) holds one preference for a whole episode.  A robot steered live
+sees the preference change under way: the controller moves ω linearly from the old preference
+to the new one over ``preference_ramp_time`` seconds of sim time, generating θ(ω) at every
+state on the way (``ros/controller.py``).  The policies acting then are the front's between the
+two, each from states another policy reached.  Whether the robot keeps its feet through that is
+a property of the model the HV does not see: two models of similar HV can differ in it.
+
+:func:`steering_rollouts` runs the controller's schedule for many episodes at once: preference
+``a`` before state ``change_step``, from that state on the ramp of :func:`ramp_preference`
+(``k·dt / ramp_time`` of the way to ``b`` at the k-th state; ``ramp_time`` 0 is a jump), then
+``b`` to the end.  The actions are the controller's deterministic ones, the same bits
+(:meth:`Hypernet.generate` and :class:`DeterministicActor` are row-independent).  An episode
+*falls* when the problem's termination ends it before the time limit.  With a = b an episode
+is the evaluation's own episode at that preference, bit for bit.
+
+:func:`steering_study` runs every ordered pair of a preference grid at each of some change steps
+and :func:`steering_summary` reduces the episodes to fall rates; ``hypermorl-steering`` writes
+both.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Iterable
+
+import numpy as np
+
+from hypermorl_ros.core.normalization import normalize_observation
+from hypermorl_ros.core.policy import DeterministicActor
+from hypermorl_ros.core.preferences import preference_grid, ramp_preference
+from hypermorl_ros.core.reproducible import platform_record
+from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs.batched import make_simulator
+from hypermorl_ros.evaluation.evaluate import evaluation_pool, progress_bar, work_chunks
+
+if TYPE_CHECKING:
+    from hypermorl_ros.core.model_file import HyperMORLModel
+
+
+@dataclass
+class SteeringEpisodes:
+    """One row per episode: the schedule and what came of it."""
+
+    starts: np.ndarray        # (P, m) preference before the change
+    targets: np.ndarray       # (P, m) preference after the ramp
+    change_steps: np.ndarray  # (P,) the preference comes just before this state (0: the reset)
+    objectives: np.ndarray    # (P, m) undiscounted sums of the raw rewards
+    lengths: np.ndarray       # (P,) episode lengths
+    fell: np.ndarray          # (P,) ended by the problem's termination, not the time limit
+
+
+def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.ndarray,
+                      change_steps: np.ndarray, ramp_time: float, env_id: str | None = None,
+                      seed: int = 0) -> SteeringEpisodes:
+    """
+    Run one deterministic episode per row, all in lockstep in this process (see the module).
+
+    Row i acts with ``starts[i]`` on its first ``change_steps[i]`` states and ramps to
+    ``targets[i]`` from there (the preference came just before state ``change_steps[i]``); θ is
+    generated again only for rows whose preference moved.
+    """
+    env_id = env_id or model.env_id
+    starts = np.asarray(starts, dtype=np.float64)
+    targets = np.asarray(targets, dtype=np.float64)
+    change_steps = np.asarray(change_steps, dtype=np.int64)
+    count = len(starts)
+    sim = make_simulator(env_id, count, num_threads=1)
+    obs = np.stack([sim.reset(i, seed=seed) for i in range(count)])
+    preferences = starts.copy()
+    thetas = model.generate(preferences)
+    actor = DeterministicActor(model.layout, thetas)
+    totals = np.zeros((count, model.obj_dim))
+    lengths = np.zeros(count, dtype=np.int64)
+    alive = np.ones(count, dtype=bool)
+    fell = np.zeros(count, dtype=bool)
+    # A repeated preference is no change (the controller ignores it), and a ramp from a to a
+    # would move a's last bits.
+    held = (starts == targets).all(axis=1, keepdims=True)
+    while alive.any():
+        since = lengths - change_steps  # states since the change; < 0: not yet
+        wanted = np.where((since < 0)[:, None] | held, starts,
+                          ramp_preference(starts, targets, since * sim.dt, ramp_time))
+        moved = alive & (wanted != preferences).any(axis=1)
+        if moved.any():
+            preferences[moved] = wanted[moved]
+            thetas[moved] = model.generate(preferences[moved])
+            actor = DeterministicActor(model.layout, thetas)
+        actions = actor(normalize_observation(obs, model.obs_mean, model.obs_var))
+        step_obs, rewards, terminated, truncated = sim.step(actions, alive)
+        obs[alive] = step_obs[alive]
+        totals[alive] += rewards[alive]
+        lengths[alive] += 1
+        fell |= alive & terminated & ~truncated
+        alive &= ~(terminated | truncated)
+    sim.close()
+    return SteeringEpisodes(starts, targets, change_steps, totals, lengths, fell)
+
+
+def steering_pairs(obj_dim: int, points: int, change_steps: Iterable[int]
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Every ordered pair (a, b) of the ``points``-point grid, a = b included, at each change step.
+
+    For three objectives ``points`` is the step count k + 1 along an edge (a grid of
+    (k + 1)(k + 2)/2 preferences).
+    """
+    if points < 2:
+        raise ValueError(f"the steering grid needs at least 2 points per edge, got {points}")
+    grid = preference_grid(obj_dim, points - 1)
+    a, b = np.meshgrid(np.arange(len(grid)), np.arange(len(grid)), indexing="ij")
+    steps = np.asarray(list(change_steps), dtype=np.int64)
+    starts = np.tile(grid[a.ravel()], (len(steps), 1))
+    targets = np.tile(grid[b.ravel()], (len(steps), 1))
+    return starts, targets, np.repeat(steps, a.size)
+
+
+def steering_study(model: "HyperMORLModel", points: int, change_steps: Iterable[int],
+                   ramp_time: float, workers: int | None = None, progress: bool = False,
+                   seed: int = 0) -> SteeringEpisodes:
+    """Every pair of :func:`steering_pairs`, split over ``workers`` processes (default: cores)."""
+    problem = problem_for(model.env_id)
+    if problem is None:
+        raise ValueError(f"{model.env_id} is not one of the benchmark problems")
+    change_steps = list(change_steps)
+    bad = [step for step in change_steps if not 0 <= step < problem.max_episode_steps]
+    if bad:
+        raise ValueError(f"change steps must be in [0, {problem.max_episode_steps}) "
+                         f"(the episode length), got {bad}")
+    if not (math.isfinite(ramp_time) and ramp_time >= 0.0):
+        raise ValueError(f"the ramp time must be a finite number of seconds >= 0, "
+                         f"got {ramp_time}")
+    starts, targets, steps = steering_pairs(model.obj_dim, points, change_steps)
+    workers = workers or os.cpu_count() or 1
+    chunks = work_chunks(len(starts), workers)
+    parts: list[SteeringEpisodes] = []
+    bar = progress_bar(len(starts), progress, f"steering {model.env_id}")
+    with evaluation_pool(workers) as pool:
+        futures = [pool.submit(steering_rollouts, model, starts[chunk], targets[chunk],
+                               steps[chunk], ramp_time, None, seed) for chunk in chunks]
+        try:
+            for chunk, future in zip(chunks, futures):
+                parts.append(future.result())
+                bar.update(len(chunk))
+        finally:
+            bar.close()
+    return SteeringEpisodes(*(np.concatenate([getattr(part, field) for part in parts])
+                              for field in SteeringEpisodes.__dataclass_fields__))
+
+
+def steering_summary(episodes: SteeringEpisodes) -> dict:
+    """
+    Fall rates of a study: held (a = b, the evaluation's episodes), changed, and per change step.
+
+    ``changed_by_distance`` groups the changed episodes by how far the preference moved (L1
+    distance, rounded to the grid).
+    """
+    same = (episodes.starts == episodes.targets).all(axis=1)
+
+    def rate(mask: np.ndarray) -> dict:
+        count = int(mask.sum())
+        falls = int((episodes.fell & mask).sum())
+        return {"episodes": count, "falls": falls,
+                "fall_rate": falls / count if count else None}
+
+    distance = np.round(np.abs(episodes.starts - episodes.targets).sum(axis=1), 6)
+    return {
+        "held": rate(same),
+        "changed": rate(~same),
+        "changed_by_step": {int(step): rate(~same & (episodes.change_steps == step))
+                            for step in np.unique(episodes.change_steps)},
+        "changed_by_distance": {float(d): rate(~same & (distance == d))
+                                for d in np.unique(distance[~same])},
+    }
+
+
+def steering_report(model: "HyperMORLModel", points: int, change_steps: Iterable[int],
+                    ramp_time: float, workers: int | None = None,
+                    progress: bool = False) -> dict:
+    """Return the JSON ``hypermorl-steering`` writes: the summary, then every episode."""
+    start = time.perf_counter()
+    episodes = steering_study(model, points, change_steps, ramp_time, workers, progress)
+    return {
+        "env_id": model.env_id,
+        "ramp_time_s": ramp_time,
+        "grid_points": points,
+        "change_steps": sorted({int(step) for step in change_steps}),
+        "objective_names": list(model.objective_names),
+        "summary": steering_summary(episodes),
+        "episodes": [{"start": a.tolist(), "target": b.tolist(), "change_step": int(step),
+                      "objectives": f.tolist(), "length": int(length), "fell": bool(fell)}
+                     for a, b, step, f, length, fell in zip(
+                         episodes.starts, episodes.targets, episodes.change_steps,
+                         episodes.objectives, episodes.lengths, episodes.fell)],
+        "wall_time_s": time.perf_counter() - start,
+        "platform": platform_record(),
+    }

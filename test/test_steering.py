@@ -1,0 +1,122 @@
+"""``hypermorl-steering``: the controller's preference ramp, many episodes at once, bit for bit."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hypermorl_ros.core.model_file import HyperMORLModel
+from hypermorl_ros.core.preferences import ramp_preference
+from hypermorl_ros.envs import make_env
+from hypermorl_ros.evaluation.evaluate import rollout_deterministic
+from hypermorl_ros.evaluation.steering import (SteeringEpisodes, steering_pairs,
+                                               steering_rollouts, steering_summary)
+from hypermorl_ros.serving.policy_server import PolicyServer
+from hypermorl_ros.shipped import shipped_model_path
+
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture(scope="module")
+def hopper() -> HyperMORLModel:
+    """Return the shipped MO-Hopper-v2 model: trained, so its falls are the real ones."""
+    return HyperMORLModel.load(shipped_model_path("MO-Hopper-v2"))
+
+
+def served_episode(model: HyperMORLModel, start, target, change_step: int,
+                   ramp_time: float) -> tuple[np.ndarray, int, bool]:
+    """
+    Run one episode the way the controller runs it: joint states in, efforts out.
+
+    The policy server generates θ again at every state of the ramp, from the preference the
+    controller's ramp gives (elapsed time: the states since the change times dt).
+    """
+    server = PolicyServer(model)
+    env = make_env(model.env_id)
+    data, dt = env.unwrapped.data, env.unwrapped.dt
+    env.reset(seed=0)
+    total, steps = np.zeros(model.obj_dim), 0
+    while True:
+        since = steps - change_step
+        preference = (np.asarray(start, dtype=np.float64) if since < 0
+                      else ramp_preference(np.asarray(start), np.asarray(target), since * dt,
+                                           ramp_time))
+        server.set_preference(preference)
+        positions, velocities, efforts = server.joints.joint_state(data)
+        action = server.act(list(server.joints.names), positions, velocities, efforts)
+        _, reward, terminated, truncated, _ = env.step(action)
+        total += reward
+        steps += 1
+        if terminated or truncated:
+            return total, steps, bool(terminated and not truncated)
+
+
+def test_ramped_episodes_are_the_served_ones_falls_included(hopper: HyperMORLModel) -> None:
+    # (start, target, change step), ramped over 0.5 s in one batch: a fall during a ramp from
+    # the reset state, a fall after a mid-episode ramp, and an episode that stays whole.
+    ramped = [((0.2, 0.8), (1.0, 0.0), 0), ((1.0, 0.0), (0.0, 1.0), 125),
+              ((0.5, 0.5), (0.8, 0.2), 250)]
+    starts, targets, steps = (np.array(column) for column in zip(*ramped))
+    batch = steering_rollouts(hopper, starts, targets, steps, 0.5)
+    for i, (start, target, step) in enumerate(ramped):
+        objectives, length, fell = served_episode(hopper, start, target, step, 0.5)
+        assert np.array_equal(batch.objectives[i], objectives), ramped[i]
+        assert (batch.lengths[i], batch.fell[i]) == (length, fell), ramped[i]
+    assert batch.fell.tolist() == [True, True, False]  # the shipped hopper's, as measured
+    # A jump (ramp 0): the new preference acts from the change step's state on.
+    jump = steering_rollouts(hopper, np.array([[0.6, 0.4]]), np.array([[0.3, 0.7]]),
+                             np.array([300]), 0.0)
+    objectives, length, fell = served_episode(hopper, (0.6, 0.4), (0.3, 0.7), 300, 0.0)
+    assert np.array_equal(jump.objectives[0], objectives)
+    assert (jump.lengths[0], jump.fell[0]) == (length, fell)
+
+
+def test_held_preferences_are_the_evaluations_episodes(hopper: HyperMORLModel) -> None:
+    """With a = b the change is no change: the evaluation's rollout, bit for bit."""
+    prefs = np.array([[1.0, 0.0], [0.35, 0.65], [0.0, 1.0]])
+    held = steering_rollouts(hopper, prefs, prefs, np.array([0, 200, 499]), 0.5)
+    evaluated = rollout_deterministic(hopper.env_id, hopper.layout, hopper.generate(prefs),
+                                      hopper.obs_mean, hopper.obs_var)
+    assert np.array_equal(held.objectives, evaluated.objectives)
+    assert np.array_equal(held.lengths, evaluated.lengths) and not held.fell.any()
+
+
+def test_pairs_and_summary() -> None:
+    starts, targets, steps = steering_pairs(2, 3, [0, 100])
+    assert starts.shape == targets.shape == (18, 2) and list(np.bincount(steps)[[0, 100]]) == [9, 9]
+    assert {tuple(row) for row in starts} == {(0.0, 1.0), (0.5, 0.5), (1.0, 0.0)}
+    assert len(steering_pairs(3, 3, [0])[0]) == 36  # 6 preferences, every ordered pair
+    fell = np.zeros(18, dtype=bool)
+    fell[[1, 2, 11]] = True  # two changes at step 0, one at 100 (row 11: (0, 1) -> (1, 0))
+    episodes = SteeringEpisodes(starts, targets, steps, np.zeros((18, 2)),
+                                np.full(18, 500), fell)
+    summary = steering_summary(episodes)
+    assert summary["held"] == {"episodes": 6, "falls": 0, "fall_rate": 0.0}
+    assert summary["changed"] == {"episodes": 12, "falls": 3, "fall_rate": 0.25}
+    assert summary["changed_by_step"][0]["falls"] == 2
+    assert summary["changed_by_step"][100]["falls"] == 1
+    assert summary["changed_by_distance"][2.0] == {"episodes": 4, "falls": 2, "fall_rate": 0.5}
+
+
+def test_the_tool_writes_its_study_and_refuses_bad_input(tmp_path: Path) -> None:
+    out = tmp_path / "steering.json"
+    result = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), "--points", "3",
+                             "--change-steps", "0", "125", "--workers", "2", "--quiet"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "preference changed:" in result.stdout and "changed at step 125" in result.stdout
+    report = json.loads(out.read_text())
+    assert report["env_id"] == "MO-Hopper-v2" and len(report["episodes"]) == 18
+    assert report["summary"]["held"]["falls"] == 0
+    assert report["summary"]["changed"]["episodes"] == 12
+    for args in (["--change-steps", "500"], ["--points", "1"], ["--ramp-time", "-1"],
+                 ["--model", str(tmp_path / "missing.pt")], ["--problem", "MO-Nope-v0"]):
+        bad = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), *args],
+                             capture_output=True, text=True, timeout=120)
+        assert bad.returncode == 2, (args, bad.stderr)
+        assert "error: " in bad.stderr.strip().splitlines()[-1], (args, bad.stderr)
