@@ -44,7 +44,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={PACKAGE: ["shipped/*/*", "ros/explorer/page/*"]},
+    package_data={PACKAGE: ["shipped/*/*", "shipped/*/*/*", "ros/explorer/page/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -72,6 +72,17 @@ class Probe:
                                       QoSProfile(depth=10))
         return received
 
+    def parameter(self, node_name: str, name: str, timeout: float = 20.0):
+        """Return the value of another node's parameter, read over its get_parameters service."""
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        client = self.node.create_client(GetParameters, f"{node_name}/get_parameters")
+        assert self.spin_until(client.service_is_ready, timeout), f"{node_name} has no service"
+        future = client.call_async(GetParameters.Request(names=[name]))
+        assert self.spin_until(future.done, timeout), f"{node_name} did not answer"
+        return parameter_value_to_python(future.result().values[0])
+
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:

@@ -122,6 +122,8 @@ def test_a_posted_preference_reaches_the_controller(hopper: str) -> None:
         probe.node.create_subscription(Float64MultiArray, ACTIVE_PREFERENCE,
                                        lambda msg: active.append(list(msg.data)), LATCHED_QOS)
         assert probe.spin_until(lambda: active and np.allclose(active[-1], [0.9, 0.1]), 20)
+        # The explorer's controller ramps a new preference in (2 s: fewer falls than a jump).
+        assert probe.parameter("/controller", "preference_ramp_time") == 2.0
     state = wait_for(lambda: (s := http(f"{hopper}/api/state")[1])["preference"] == active[-1]
                      and s, 10, "the explorer to see it")
     assert state["requested"] == pytest.approx([0.9, 0.1])

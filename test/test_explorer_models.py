@@ -72,6 +72,7 @@ def test_an_uncached_grid_is_evaluated_in_the_background(untrained_model_file,
     (["--port", "{busy}"], "cannot listen on 127.0.0.1:{busy}"),
     (["--model", "{empty}"], "holds no model.pt"),
     (["--problem", "MO-Nothing-v0"], "unknown problem 'MO-Nothing-v0'"),
+    (["--attach", "--ramp-time", "1"], "with --attach set the running controller's"),
 ])
 def test_bad_command_lines_fail_in_one_line(args: list[str], message: str,
                                             tmp_path: Path) -> None:

@@ -14,6 +14,9 @@ from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path, 
                                    shipped_problems)
 
 SHIPPED = shipped_problems()
+# Every shipped model folder: one per problem, and alternatives inside a problem's folder
+# (MO-Hopper-v2/seed52016) that are not the problem's default.
+FOLDERS = sorted(str(path.parent.relative_to(MODELS)) for path in MODELS.glob("**/model.pt"))
 
 
 def test_the_trained_problems_are_shipped_and_hopper_is_the_default() -> None:
@@ -23,10 +26,14 @@ def test_the_trained_problems_are_shipped_and_hopper_is_the_default() -> None:
     assert default_model_path() == MODELS / "MO-Hopper-v2" / "model.pt"
 
 
-@pytest.mark.parametrize("problem", SHIPPED)
-def test_shipped_model_has_its_papers(problem: str) -> None:
+def test_alternatives_are_not_problems() -> None:
+    assert "MO-Hopper-v2/seed52016" in FOLDERS and set(SHIPPED) < set(FOLDERS)
+
+
+@pytest.mark.parametrize("name", FOLDERS)
+def test_shipped_model_has_its_papers(name: str) -> None:
     """Config, log, evaluation, Pareto-front picture and a summary next to every model."""
-    folder = MODELS / problem
+    folder = MODELS / name
     for name in ("config.yaml", "log.csv", "results.json", "front.png", "README.md"):
         assert (folder / name).is_file(), name
     results = json.loads((folder / "results.json").read_text())
@@ -36,10 +43,11 @@ def test_shipped_model_has_its_papers(problem: str) -> None:
     assert results["training"]["env_steps"] >= 0.99 * config["total_steps"]
 
 
-@pytest.mark.parametrize("problem", SHIPPED)
-def test_shipped_model_reproduces_its_results(problem: str) -> None:
-    path = shipped_model_path(problem)
-    model = HyperMORLModel.load(path, env_id=problem)
+@pytest.mark.parametrize("name", FOLDERS)
+def test_shipped_model_reproduces_its_results(name: str) -> None:
+    path = MODELS / name / "model.pt"
+    model = HyperMORLModel.load(path)
+    assert model.env_id == name.split("/")[0]  # MO-Hopper-v2/seed52016 is a Hopper too
     published = json.loads((path.parent / "results.json").read_text())
     report = evaluate_model(model, num_prefs=published["num_prefs"], seed=published["seed"])
     # θ(ω) and the actions come from CPU-independent arithmetic (hypermorl_ros.core.reproducible),

@@ -3,6 +3,7 @@
 
     hypermorl-explorer [--problem ID | --model M] [--attach [--bridge B] [--controller C]]
                        [--ns /r1] [--host 127.0.0.1] [--port 8765] [--real-time]
+                       [--ramp-time 2.0]
 
 Starts ``sim_bridge`` and ``controller`` for the model (or, with ``--attach``, joins a pair
 already running in this ROS domain and namespace, under the node names ``--bridge`` and
@@ -12,6 +13,9 @@ preference and the points finished episodes achieved, a preference slider (a tri
 objectives) that publishes ``preference``, the running episode's objectives, the robot drawn by
 MuJoCo at 15 frames a second, and target queries ("speed at least 3000, then the most jump
 height").  The same JSON API serves scripts: see :mod:`hypermorl_ros.ros.explorer.web`.
+The controller it starts ramps each new preference in over ``--ramp-time`` sim seconds (2 by
+default: over the whole front the shipped hoppers fell far less often than after a jump,
+``hypermorl-steering``).
 
 It listens on loopback only unless ``--host`` names another address: whoever reaches the page
 steers the robot.  Ctrl-C stops the page and the nodes it started.
@@ -38,6 +42,9 @@ from hypermorl_ros.ros.interfaces import BRIDGE, CONTROLLER
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
+# A slider's new preference ramps in over this many sim seconds (hypermorl-steering: the shipped
+# hoppers fell after 0 of 330 mid-episode changes ramped over 2 s, 21 after jumps).
+DEFAULT_RAMP_TIME = 2.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="dense grid size for target queries (default 2,000 / 2,016)")
     parser.add_argument("--seed", type=number("[0, inf)", int), default=0,
                         help="the bridge's reset seed")
+    parser.add_argument("--ramp-time", type=number("[0, inf)"), default=None,
+                        help=f"sim seconds over which the controller moves to a new preference "
+                             f"(default {DEFAULT_RAMP_TIME:g}; 0 jumps; not with --attach)")
     return parser
 
 
@@ -89,8 +99,10 @@ def start_nodes(processes, args, model_path: Path, env_id: str) -> None:
         "problem": env_id, "lockstep": not args.real_time,
         "real_time_factor": 1.0, "start_paused": False, "pause_at_episode_end": False,
         "seed": args.seed}, namespace=args.ns)
+    ramp_time = DEFAULT_RAMP_TIME if args.ramp_time is None else args.ramp_time
     processes.start("controller", "hypermorl_ros.ros.controller", {
-        "model": str(model_path), "use_sim_time": True}, namespace=args.ns)
+        "model": str(model_path), "use_sim_time": True,
+        "preference_ramp_time": float(ramp_time)}, namespace=args.ns)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,6 +112,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(own_arguments(argv))
     if (args.bridge or args.controller) and not args.attach:
         fail("--bridge and --controller name running nodes: use them with --attach")
+    if args.attach and args.ramp_time is not None:
+        fail("--ramp-time sets the controller the explorer starts; with --attach set the "
+             "running controller's preference_ramp_time parameter instead")
     try:
         from hypermorl_ros.ros.explorer.web import build_app  # noqa: F401  (aiohttp, plotly)
         import plotly  # noqa: F401
