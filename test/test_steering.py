@@ -88,7 +88,8 @@ def test_held_preferences_are_the_evaluations_episodes(hopper: HyperMORLModel) -
 
 def test_pairs_and_summary() -> None:
     starts, targets, steps = steering_pairs(2, 3, [0, 100])
-    assert starts.shape == targets.shape == (18, 2) and list(np.bincount(steps)[[0, 100]]) == [9, 9]
+    assert starts.shape == targets.shape == (18, 2)
+    assert list(np.bincount(steps)[[0, 100]]) == [9, 9]
     assert {tuple(row) for row in starts} == {(0.0, 1.0), (0.5, 0.5), (1.0, 0.0)}
     assert len(steering_pairs(3, 3, [0])[0]) == 36  # 6 preferences, every ordered pair
     fell = np.zeros(18, dtype=bool)
