@@ -4,7 +4,7 @@
     model: ""                      # model file / run folder / reference checkpoint; "" = shipped model of `problem`
     problem: ""                    # with model "": this problem's shipped model ("" = MO-Hopper-v2)
     # preference: [0.8, 0.2]       # initial preference ω (normalized; default: equal weights)
-    preference_ramp_time: 0.0      # s (of joint-state stamps) over which ω moves linearly to a newly published one
+    preference_ramp_time: 0.0      # s (of joint-state stamps) over which ω moves linearly to a newly published one (hoppers: 2.0 falls less, see hypermorl-steering)
     state_timeout: 0.5             # joint states stamped further than this (s) from the clock, behind or ahead, give zero efforts
     record: ""                     # MCAP: a .mcap path, a directory (stamped file), or "" (off)
     command_topic: effort_controller/commands   # relative: follows the namespace
