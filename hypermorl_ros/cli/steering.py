@@ -2,7 +2,8 @@
 ``hypermorl-steering``: how often the robot falls when its preference changes under way.
 
     hypermorl-steering [--problem P | --model PATH] --out steering.json [--points 11]
-                       [--change-steps S ...] [--ramp-time 0.5] [--workers N] [--quiet]
+                       [--change-steps S ...] [--ramp-time 0.5] [--seed 0] [--workers N]
+                       [--quiet]
 
 Runs every ordered pair (a, b) of a ``--points`` grid (a = b included: those are the
 evaluation's own episodes) as one deterministic episode per change step: preference a, then at
@@ -40,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the quarters of the episode)")
     parser.add_argument("--ramp-time", type=number("[0, inf)"), default=0.5,
                         help="sim seconds of the ramp (default 0.5, the demo's; 0: a jump)")
+    parser.add_argument("--seed", type=number("[0, inf)", int), default=0,
+                        help="env seed of every episode (only Humanoid's reset noise uses it)")
     parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
                         help="processes (default: cores)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -66,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         steps = [problem.max_episode_steps * i // 4 for i in range(4)]
     try:
         report = steering_report(model, args.points, steps, args.ramp_time, args.workers,
-                                 progress=not args.quiet)
+                                 progress=not args.quiet, seed=args.seed)
     except ValueError as exc:
         fail(str(exc))
     out.write_text(json.dumps(report, indent=1))

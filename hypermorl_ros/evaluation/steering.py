@@ -181,12 +181,13 @@ def steering_summary(episodes: SteeringEpisodes) -> dict:
 
 def steering_report(model: "HyperMORLModel", points: int, change_steps: Iterable[int],
                     ramp_time: float, workers: int | None = None,
-                    progress: bool = False) -> dict:
+                    progress: bool = False, seed: int = 0) -> dict:
     """Return the JSON ``hypermorl-steering`` writes: the summary, then every episode."""
     start = time.perf_counter()
-    episodes = steering_study(model, points, change_steps, ramp_time, workers, progress)
+    episodes = steering_study(model, points, change_steps, ramp_time, workers, progress, seed)
     return {
         "env_id": model.env_id,
+        "seed": seed,
         "ramp_time_s": ramp_time,
         "grid_points": points,
         "change_steps": sorted({int(step) for step in change_steps}),
