@@ -115,8 +115,11 @@ def test_the_tool_writes_its_study_and_refuses_bad_input(tmp_path: Path) -> None
     assert report["env_id"] == "MO-Hopper-v2" and len(report["episodes"]) == 18
     assert report["summary"]["held"]["falls"] == 0
     assert report["summary"]["changed"]["episodes"] == 12
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(b"not a model")
     for args in (["--change-steps", "500"], ["--points", "1"], ["--ramp-time", "-1"],
-                 ["--model", str(tmp_path / "missing.pt")], ["--problem", "MO-Nope-v0"]):
+                 ["--model", str(tmp_path / "missing.pt")], ["--model", str(corrupt)],
+                 ["--problem", "MO-Nope-v0"]):
         bad = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), *args],
                              capture_output=True, text=True, timeout=120)
         assert bad.returncode == 2, (args, bad.stderr)
