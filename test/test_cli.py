@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 
 BIN = Path(sys.executable).parent
 
@@ -122,3 +124,15 @@ def test_ros_arguments_are_stripped_as_rclpy_strips_them() -> None:
                  ["--ros-args", "-p", "a:=1", "--", "--num-prefs", "3"],
                  ["-x", "--ros-args", "--", "--ros-args", "-p", "q:=1", "--", "y"]):
         assert strip_ros_args(argv) == remove_ros_args(["tool", *argv])[1:], argv
+
+
+@pytest.mark.parametrize("tool", ["evaluate", "query", "report", "steering", "sweep", "train"])
+def test_help_answers_without_loading_torch(tool: str) -> None:
+    """``--help`` (and a bad argument) answer in about 0.5 s: torch's import takes 2 s more."""
+    code = (f"import sys\nfrom hypermorl_ros.cli import {tool} as cli\n"
+            "try:\n    cli.main(['--help'])\nexcept SystemExit as stop:\n"
+            "    print('exit', stop.code, 'torch' in sys.modules)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert "usage:" in result.stdout and result.stdout.strip().endswith("exit 0 False")

@@ -11,8 +11,9 @@ from hypermorl_ros.core.preferences import (covering_grid, evaluation_preference
                                             preference_grid)
 from hypermorl_ros.evaluation.metrics import (expected_utility, hypervolume, pareto_front,
                                               sparsity, widest_gap)
-from hypermorl_ros.evaluation.evaluate import (PROTOCOLS, evaluate_model, evaluate_thetas,
-                                               front_report, rollout_deterministic)
+from hypermorl_ros.evaluation.evaluate import (evaluate_model, evaluate_thetas, front_report,
+                                               rollout_deterministic)
+from hypermorl_ros.evaluation.protocols import PROTOCOLS
 from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
 from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout, initial_theta
 

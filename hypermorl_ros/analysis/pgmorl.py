@@ -34,7 +34,8 @@ import torch
 
 from hypermorl_ros.envs import canonical_env_id, problem_for, register_problems
 from hypermorl_ros.envs.problems import DISCOUNT
-from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_thetas, front_report
+from hypermorl_ros.evaluation.evaluate import evaluate_thetas, front_report
+from hypermorl_ros.evaluation.protocols import PROTOCOLS
 from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
 from hypermorl_ros.core.policy import PolicyLayout
 

@@ -21,11 +21,9 @@ import sys
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
-from hypermorl_ros.evaluation.importer import load_model_or_fail
-from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.core.preferences import evaluation_preferences
-from hypermorl_ros.evaluation.evaluate import PROTOCOLS, evaluate_model
-from hypermorl_ros.evaluation.results import results_of_run
+from hypermorl_ros.envs.problems import DISCOUNT
+from hypermorl_ros.evaluation.protocols import PROTOCOLS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,6 +58,12 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"--out {out} is a folder: give the results file, e.g. {out / 'results.json'}")
     if args.plots:
         output_folder(args.plots)
+    # Imported once the arguments are good: they load torch, which --help and a bad argument
+    # do without (test/test_cli.py).
+    from hypermorl_ros.evaluation.evaluate import evaluate_model
+    from hypermorl_ros.evaluation.importer import load_model_or_fail
+    from hypermorl_ros.evaluation.results import results_of_run
+
     model = load_model_or_fail(args.model, args.env)
     env_id = args.env or model.env_id
     try:

@@ -17,9 +17,7 @@ import argparse
 import json
 import sys
 
-from hypermorl_ros.analysis.targets import Constraint, best_preference, dense_front, parse_bound
 from hypermorl_ros.core.command_line import fail, number, strip_ros_args
-from hypermorl_ros.core.model_file import ModelFileError
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 
@@ -42,6 +40,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    # Imported once the arguments are good: they load torch, which --help and a bad argument
+    # do without (test/test_cli.py).
+    from hypermorl_ros.analysis.targets import (Constraint, best_preference, dense_front,
+                                                parse_bound)
+    from hypermorl_ros.core.model_file import ModelFileError
+
     model, _ = resolve_model(args.env, args.model)
     try:
         bounds = [Constraint(name, min=value) for name, value in map(parse_bound, args.min)]

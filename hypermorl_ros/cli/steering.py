@@ -24,8 +24,6 @@ from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 from hypermorl_ros.envs import problem_for
-from hypermorl_ros.evaluation.importer import load_model_or_fail
-from hypermorl_ros.evaluation.steering import steering_report
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 
@@ -59,6 +57,11 @@ def main(argv: list[str] | None = None) -> int:
     out = output_folder(Path(args.out).parent) / Path(args.out).name
     if out.is_dir():
         fail(f"--out {out} is a folder: give the file to write, e.g. {out / 'steering.json'}")
+    # Imported once the arguments are good: they load torch, which --help and a bad argument
+    # do without (test/test_cli.py).
+    from hypermorl_ros.evaluation.importer import load_model_or_fail
+    from hypermorl_ros.evaluation.steering import steering_report
+
     path, origin = resolve_model(args.env, args.model)
     model = load_model_or_fail(path)
     problem = problem_for(model.env_id)

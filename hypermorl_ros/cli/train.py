@@ -26,7 +26,6 @@ import sys
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
-from hypermorl_ros.core.model_file import MODEL_FILENAME
 from hypermorl_ros.envs import check_env_id
 from hypermorl_ros.training.progress import ProgressReporter
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
@@ -95,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     try:
         config = resolve_config(args)
+        # Imported once the config is good: the trainer loads torch, which --help and a bad
+        # argument do without (test/test_cli.py).
+        from hypermorl_ros.core.model_file import MODEL_FILENAME
         from hypermorl_ros.training.trainer import Trainer
         factory = None
         if args.ray:

@@ -28,8 +28,8 @@ from typing import TYPE_CHECKING, Callable, Iterable
 import numpy as np
 
 from hypermorl_ros.envs.batched import make_simulator
-from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.evaluation.metrics import expected_utility, hypervolume, pareto_front, sparsity
+from hypermorl_ros.evaluation.protocols import PROTOCOLS, Protocol
 from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout
 from hypermorl_ros.core.preferences import evaluation_preferences
@@ -131,29 +131,6 @@ def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_m
         if owned:
             pool.shutdown()
     return RolloutResult(objectives, lengths)
-
-
-@dataclass(frozen=True)
-class Protocol:
-    """How returns become points and points become a hypervolume."""
-
-    name: str
-    gamma: float | None       # None: undiscounted; else the discount (default: training γ)
-    ref_value: float          # the reference point's value in every objective
-    description: str
-
-
-PROTOCOLS = {
-    "pgmorl": Protocol("pgmorl", None, 0.0,
-                       "PGMORL / Hyper-MORL: one deterministic episode per preference, "
-                       "undiscounted raw objective sums, HV of the non-dominated non-negative "
-                       "points, reference point 0"),
-    "morl-baselines": Protocol("morl-baselines", DISCOUNT, -100.0,
-                               "MORL-Baselines: one deterministic episode per preference, "
-                               "returns discounted with gamma, HV from the reference point "
-                               "(-100, ..., -100) of its MuJoCo examples, expected utility over "
-                               "the preferences"),
-}
 
 
 def front_report(objectives: np.ndarray, preferences: np.ndarray | None,

@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail
-from hypermorl_ros.core.model_file import MODEL_FILENAME
 from hypermorl_ros.envs import NAMESPACE, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
 
@@ -14,13 +13,21 @@ DEFAULT_PROBLEM = "MO-Hopper-v2"
 MODELS = Path(__file__).resolve().parent
 
 
+# model_file is imported where a model is looked for, not above: it loads torch (seconds), and
+# the command-line tools add --problem/--model and answer --help without it.
+
+
 def shipped_model_path(problem: str) -> Path | None:
+    from hypermorl_ros.core.model_file import MODEL_FILENAME
+
     path = MODELS / problem.removeprefix(f"{NAMESPACE}/") / MODEL_FILENAME
     return path if path.is_file() else None
 
 
 def shipped_problems() -> list[str]:
     """Return the problems this installation ships a model for, in name order."""
+    from hypermorl_ros.core.model_file import MODEL_FILENAME
+
     return sorted(path.parent.name for path in MODELS.glob(f"*/{MODEL_FILENAME}"))
 
 

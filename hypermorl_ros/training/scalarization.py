@@ -27,8 +27,12 @@ tracked over the run.  The weights sum to 1, as ω does, so the advantage keeps 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import torch
+
+if TYPE_CHECKING:
+    import torch
 
 SCALARIZATIONS = ("linear", "tchebycheff")
 
@@ -64,6 +68,8 @@ class TchebycheffWeights:
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """Return the tracked points as tensors (what a weights-only checkpoint load reads)."""
+        import torch  # here, not at the top: the training config's checks load without torch
+
         return {"best": torch.as_tensor(self.best), "worst": torch.as_tensor(self.worst)}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
