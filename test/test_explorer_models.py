@@ -67,6 +67,38 @@ def test_an_uncached_grid_is_evaluated_in_the_background(untrained_model_file,
     assert leftover == ""
 
 
+def test_falls_are_marked_with_their_length(browser, untrained_model_file,
+                                            tmp_path: Path) -> None:
+    """An untrained hopper falls in every episode; the explorer says after how many steps."""
+    model_file = untrained_model_file("MO-Hopper-v2")
+    with running_explorer("--model", str(model_file), "--ns", "/falls",
+                          log=tmp_path / "explorer.log") as url:
+        wait_running(url)
+        state = wait_for(lambda: len((s := http(f"{url}/api/state")[1])["episodes"]) >= 3
+                         and s, 60, "three episodes")
+        browser.get(f"{url}/")
+        wait_for(lambda: " fell" in element(browser, "sim-time").text, 30, "the page's count")
+    # The explorer joins mid-episode, so its first one may be unknown; the others are whole.
+    whole = [e for e in state["episodes"] if e["steps"] is not None]
+    assert len(whole) >= 2
+    assert all(e["fell"] and 0 < e["steps"] < 500 for e in whole), whole
+
+
+def test_an_episode_length_is_known_only_when_every_step_was_seen() -> None:
+    from hypermorl_ros.ros.explorer.watcher import episode_length
+
+    rewards = np.random.default_rng(0).normal(size=(300, 2))
+    bridge, watcher, short = np.zeros(2), np.zeros(2), np.zeros(2)
+    for i, reward in enumerate(rewards):
+        bridge += reward                                 # the bridge's episode return
+        watcher += np.asarray([float(v) for v in reward])  # the same, as the messages carry it
+        if i < 299:
+            short += reward                              # the last step's message still in flight
+    assert episode_length(watcher, 300, bridge, 500) == (300, True)
+    assert episode_length(watcher, 500, bridge, 500) == (500, False)  # the time limit
+    assert episode_length(short, 299, bridge, 500) == (None, None)
+
+
 @pytest.mark.parametrize("args, message", [
     (["--port", "99999"], "not a port number"),
     (["--port", "{busy}"], "cannot listen on 127.0.0.1:{busy}"),

@@ -49,6 +49,23 @@ class FinishedEpisode:
     objectives: list[float]
     end_sim_time: float
     mixed: bool   # the preference changed during the episode
+    steps: int | None    # its control steps; None where not every step's objectives were seen
+    fell: bool | None    # ended by the robot's termination before the time limit (None: unknown)
+
+
+def episode_length(seen: np.ndarray, seen_steps: int, episode_return: np.ndarray,
+                   max_steps: int) -> tuple[int | None, bool | None]:
+    """
+    Return (steps, fell) of an episode whose return the bridge just published.
+
+    The bridge sums the same ``/objectives`` vectors in the same order, so the watcher's sum
+    equals its return to the bit exactly when every step was seen: then the count is the
+    episode's length.  Otherwise (joined mid-episode, or a step's message still in flight)
+    both are unknown rather than a false fall.
+    """
+    if not np.array_equal(seen, episode_return):
+        return None, None
+    return seen_steps, seen_steps < max_steps
 
 
 class Watcher(Node):
@@ -174,9 +191,11 @@ class Watcher(Node):
         if len(msg.data) != len(self.names):
             return
         with self.lock:
+            steps, fell = episode_length(self.running, self.running_steps,
+                                         np.asarray(msg.data), self.problem.max_episode_steps)
             self.episodes.append(FinishedEpisode(
                 _listed(self.active), [float(v) for v in msg.data],
-                (self.sim_time_ns or 0) * 1e-9, self.mixed))
+                (self.sim_time_ns or 0) * 1e-9, self.mixed, steps, fell))
             self.running[:] = 0.0
             self.running_steps, self.mixed = 0, False
 

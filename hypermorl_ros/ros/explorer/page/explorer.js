@@ -194,12 +194,15 @@ function updateFront(s) {
   if (episodesKey !== shownEpisodes) {
     shownEpisodes = episodesKey;
     const points = s.episodes.map((e) => names.map((n) => e.objectives[n]));
-    // Hollow: the preference changed during the episode, so it belongs to no one preference.
+    // Hollow: the preference changed during the episode, so it belongs to no one preference;
+    // a cross: the robot fell.
     Plotly.restyle("front", {
       x: [points.map((p) => p[ix])], y: [points.map((p) => p[iy])],
       text: [s.episodes.map((e) => (e.preference ? formatPreference(e.preference) : "") +
-                                   (e.mixed ? " (changed during the episode)" : ""))],
-      "marker.symbol": [s.episodes.map((e) => (e.mixed ? "circle-open" : "circle"))]}, [1]);
+                                   (e.mixed ? " (changed during the episode)" : "") +
+                                   (e.fell ? ` (fell after ${e.steps} steps)` : ""))],
+      "marker.symbol": [s.episodes.map((e) => (e.fell ? "x" :
+                                               e.mixed ? "circle-open" : "circle"))]}, [1]);
   }
   const predicted = s.predicted ? names.map((n) => s.predicted[n]) : null;
   const key = JSON.stringify(predicted);
@@ -241,10 +244,11 @@ function updateState(s) {
                                                 : "–";
     $(`predicted-${i}`).textContent = s.predicted ? formatNumber(s.predicted[name]) : "–";
   });
+  const fallen = s.episodes.filter((e) => e.fell).length;
   $("sim-time").textContent = s.sim_time === null ? "no sim time yet" :
     `sim time ${s.sim_time.toFixed(2)} s; running episode: ${s.running.steps} steps` +
     `${s.running.mixed ? " (the preference changed during it)" : ""}; ` +
-    `${s.episodes.length} finished`;
+    `${s.episodes.length} finished${fallen ? `, ${fallen} fell` : ""}`;
   if (s.preference) {
     $("active").textContent = formatPreference(s.preference);
     showActiveOnPicker(s.preference);
