@@ -17,6 +17,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from hypermorl_ros.core.preferences import ramp_preference
 from hypermorl_ros.envs import make_env
 from ros_helpers import SWIMMER_JOINTS, probe_node, start_node, stop_node
 
@@ -192,10 +193,14 @@ def test_preference_ramp_moves_linearly(tmp_path: Path, untrained_model_file) ->
         np.testing.assert_allclose(node.server.preference, [1.0, 0.0])
         node.on_preference(Float64MultiArray(data=[0.0, 1.0]))
         seen = []
-        for stamp in 10.0 + 0.05 * np.arange(26):   # states stamped 10.0 .. 11.25 s
-            node.advance_ramp(stamp)
+        for k in range(26):   # states stamped 10.0 .. 11.25 s, as a bridge's clock counts
+            node.advance_ramp(10 * 10**9 + k * 50_000_000)
             seen.append(node.server.preference.copy())
         seen = np.array(seen)
+        # The bits hypermorl-steering ramps with: the states since the change times the period.
+        expected = ramp_preference(np.array([1.0, 0.0]), np.array([0.0, 1.0]),
+                                   np.arange(26) * 50_000_000, 1.0)
+        assert np.array_equal(seen, expected)
         np.testing.assert_allclose(seen[0], [1.0, 0.0])      # the ramp starts at the first state
         np.testing.assert_allclose(seen[10], [0.5, 0.5])     # halfway at 10.5 s
         np.testing.assert_allclose(seen[20:], [[0.0, 1.0]] * 6)
@@ -203,12 +208,12 @@ def test_preference_ramp_moves_linearly(tmp_path: Path, untrained_model_file) ->
         assert node.ramp is None
         # Time running backwards mid-ramp (a restarted sim) restarts the ramp from where it is.
         node.on_preference(Float64MultiArray(data=[1.0, 0.0]))
-        node.advance_ramp(20.0)
-        node.advance_ramp(20.5)
+        node.advance_ramp(20 * 10**9)
+        node.advance_ramp(20_500_000_000)
         np.testing.assert_allclose(node.server.preference, [0.5, 0.5])
-        node.advance_ramp(2.0)
+        node.advance_ramp(2 * 10**9)
         np.testing.assert_allclose(node.server.preference, [0.5, 0.5])
-        node.advance_ramp(2.5)
+        node.advance_ramp(2_500_000_000)
         np.testing.assert_allclose(node.server.preference, [0.75, 0.25])
         node.close()
         node.destroy_node()

@@ -13,6 +13,7 @@ import pytest
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.core.preferences import ramp_preference
 from hypermorl_ros.envs import make_env
+from hypermorl_ros.envs.problems import control_period_ns
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.evaluation.steering import (SteeringEpisodes, steering_pairs,
                                                steering_rollouts, steering_summary)
@@ -34,18 +35,19 @@ def served_episode(model: HyperMORLModel, start, target, change_step: int,
     Run one episode the way the controller runs it: joint states in, efforts out.
 
     The policy server generates θ again at every state of the ramp, from the preference the
-    controller's ramp gives (elapsed time: the states since the change times dt).
+    controller's ramp gives (elapsed: the states since the change times the bridge's control
+    period; ``test_ros_robustness.py`` checks the controller ramps with these bits).
     """
     server = PolicyServer(model)
     env = make_env(model.env_id)
-    data, dt = env.unwrapped.data, env.unwrapped.dt
+    data, period_ns = env.unwrapped.data, control_period_ns(env.unwrapped.dt)
     env.reset(seed=0)
     total, steps = np.zeros(model.obj_dim), 0
     while True:
         since = steps - change_step
         preference = (np.asarray(start, dtype=np.float64) if since < 0
-                      else ramp_preference(np.asarray(start), np.asarray(target), since * dt,
-                                           ramp_time))
+                      else ramp_preference(np.asarray(start), np.asarray(target),
+                                           since * period_ns, ramp_time))
         server.set_preference(preference)
         positions, velocities, efforts = server.joints.joint_state(data)
         action = server.act(list(server.joints.names), positions, velocities, efforts)

@@ -10,9 +10,9 @@ evaluation's own episodes) as one deterministic episode per change step: prefere
 the change step a linear ramp to b over ``--ramp-time`` sim seconds, as the controller ramps
 (``preference_ramp_time``; 0 switches at once).  The change steps default to the quarters of
 the episode (0, 125, 250, 375 for 500 steps; 0 is a ramp from the reset state, as in the demo).
-It prints the fall rates (episodes the problem's termination ended before the time limit) and
-writes them and every episode to the JSON.  Problems that never terminate (Swimmer,
-HalfCheetah) cannot fall: their rates are 0.
+It prints the fall rates (episodes the problem's termination ended before the time limit: the
+torso too low or tilted, HalfCheetah flipped over) and writes them and every episode to the
+JSON.  Swimmer never terminates, so it cannot fall.
 """
 
 from __future__ import annotations
@@ -33,7 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_model_arguments(parser)
     parser.add_argument("--out", required=True, help="JSON to write")
     parser.add_argument("--points", type=number("[2, inf)", int), default=11,
-                        help="grid points per edge of the simplex (default 11: step 0.1)")
+                        help="grid points per edge of the simplex (default 11: step 0.1; for "
+                             "three objectives 11 gives 66 preferences, 4,356 pairs per change "
+                             "step, and 5 gives 15, 225 pairs)")
     parser.add_argument("--change-steps", type=number("[0, inf)", int), nargs="+",
                         default=None, help="control steps at which the preference changes "
                         "(default: the quarters of the episode)")

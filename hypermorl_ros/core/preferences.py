@@ -39,16 +39,18 @@ def validate_preference(values, obj_dim: int) -> np.ndarray:
     return w / total
 
 
-def ramp_preference(start: np.ndarray, target: np.ndarray, elapsed,
+def ramp_preference(start: np.ndarray, target: np.ndarray, elapsed_ns,
                     duration: float) -> np.ndarray:
     """
-    Return the preference ``elapsed`` s into a linear ramp of ``duration`` s to ``target``.
+    Return the preference ``elapsed_ns`` into a linear ramp of ``duration`` s to ``target``.
 
-    The controller's ``preference_ramp_time`` (``elapsed``: joint-state stamps since the first
-    state after the preference came) and ``hypermorl-steering`` (``elapsed``: steps times dt,
-    one value per row) both ramp with it.  A duration of 0 is a jump to the target.
+    The controller's ``preference_ramp_time`` (``elapsed_ns``: the joint-state stamps since the
+    first state after the preference came) and ``hypermorl-steering`` (the states since the
+    change times the control period, one value per row) both ramp with it.  Elapsed time is
+    counted in whole nanoseconds, as the stamps are, so both get the same bits.  A duration of
+    0 is a jump to the target.
     """
-    elapsed = np.asarray(elapsed, dtype=np.float64)
+    elapsed = np.asarray(elapsed_ns, dtype=np.int64) * 1e-9
     if duration <= 0.0:
         fraction = np.ones_like(elapsed)
     else:

@@ -220,6 +220,11 @@ def end_step(problem: Problem, model: Model, data: Data, before: np.ndarray,
 DISCOUNT = 0.995
 
 
+def control_period_ns(dt: float) -> int:
+    """Return a control period in whole nanoseconds, as the bridge's sim clock counts it."""
+    return int(round(dt * 1e9))
+
+
 # ---------------------------------------------------------------------------------------------
 # Objectives.  `before` is `progress` before the step, `a` the action the robot received.
 

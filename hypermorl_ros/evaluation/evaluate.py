@@ -202,6 +202,6 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
     }
 
 
-def progress_bar(total: int, enabled: bool, desc: str):
+def progress_bar(total: int, enabled: bool, desc: str, unit: str = "pref"):
     from tqdm import tqdm
-    return tqdm(total=total, disable=not enabled, desc=desc, unit="pref", leave=False)
+    return tqdm(total=total, disable=not enabled, desc=desc, unit=unit, leave=False)

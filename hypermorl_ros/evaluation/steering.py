@@ -37,6 +37,7 @@ from hypermorl_ros.core.preferences import preference_grid, ramp_preference
 from hypermorl_ros.core.reproducible import platform_record
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.envs.batched import make_simulator
+from hypermorl_ros.envs.problems import control_period_ns
 from hypermorl_ros.evaluation.evaluate import evaluation_pool, progress_bar, work_chunks
 
 if TYPE_CHECKING:
@@ -82,10 +83,11 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
     # A repeated preference is no change (the controller ignores it), and a ramp from a to a
     # would move a's last bits.
     held = (starts == targets).all(axis=1, keepdims=True)
+    period_ns = control_period_ns(sim.dt)  # the bridge's stamps advance by this much a state
     while alive.any():
         since = lengths - change_steps  # states since the change; < 0: not yet
         wanted = np.where((since < 0)[:, None] | held, starts,
-                          ramp_preference(starts, targets, since * sim.dt, ramp_time))
+                          ramp_preference(starts, targets, since * period_ns, ramp_time))
         moved = alive & (wanted != preferences).any(axis=1)
         if moved.any():
             preferences[moved] = wanted[moved]
@@ -127,7 +129,7 @@ def steering_study(model: "HyperMORLModel", points: int, change_steps: Iterable[
     problem = problem_for(model.env_id)
     if problem is None:
         raise ValueError(f"{model.env_id} is not one of the benchmark problems")
-    change_steps = list(change_steps)
+    change_steps = sorted({int(step) for step in change_steps})
     bad = [step for step in change_steps if not 0 <= step < problem.max_episode_steps]
     if bad:
         raise ValueError(f"change steps must be in [0, {problem.max_episode_steps}) "
@@ -139,7 +141,7 @@ def steering_study(model: "HyperMORLModel", points: int, change_steps: Iterable[
     workers = workers or os.cpu_count() or 1
     chunks = work_chunks(len(starts), workers)
     parts: list[SteeringEpisodes] = []
-    bar = progress_bar(len(starts), progress, f"steering {model.env_id}")
+    bar = progress_bar(len(starts), progress, f"steering {model.env_id}", unit="episode")
     with evaluation_pool(workers) as pool:
         futures = [pool.submit(steering_rollouts, model, starts[chunk], targets[chunk],
                                steps[chunk], ramp_time, None, seed) for chunk in chunks]
@@ -184,13 +186,14 @@ def steering_report(model: "HyperMORLModel", points: int, change_steps: Iterable
                     progress: bool = False, seed: int = 0) -> dict:
     """Return the JSON ``hypermorl-steering`` writes: the summary, then every episode."""
     start = time.perf_counter()
+    change_steps = sorted({int(step) for step in change_steps})
     episodes = steering_study(model, points, change_steps, ramp_time, workers, progress, seed)
     return {
         "env_id": model.env_id,
         "seed": seed,
         "ramp_time_s": ramp_time,
         "grid_points": points,
-        "change_steps": sorted({int(step) for step in change_steps}),
+        "change_steps": change_steps,
         "objective_names": list(model.objective_names),
         "summary": steering_summary(episodes),
         "episodes": [{"start": a.tolist(), "target": b.tolist(), "change_step": int(step),

@@ -108,8 +108,8 @@ class Controller(Node):
         # for the odometry of its own stamp.
         self.odometry: dict[int, Root] = {}
         self.pending_state: JointState | None = None
-        # (start, target, start stamp or None until the first state, duration)
-        self.ramp: tuple[np.ndarray, np.ndarray, float | None, float] | None = None
+        # (start, target, start stamp in ns or None until the first state, duration in s)
+        self.ramp: tuple[np.ndarray, np.ndarray, int | None, float] | None = None
         self._setting_parameter = False
         self.state_timeout = float(self.get_parameter("state_timeout").value)
         self.log = RateLimitedLog(self.get_logger())
@@ -210,9 +210,9 @@ class Controller(Node):
         """Publish ``target`` as the active preference (latched)."""
         self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
 
-    def advance_ramp(self, stamp: float) -> None:
+    def advance_ramp(self, stamp_ns: int) -> None:
         """
-        Move a ramp on to its preference at ``stamp`` (s), the state about to be acted on.
+        Move a ramp on to its preference at ``stamp_ns``, the state about to be acted on.
 
         Stamps, not the node clock: under sim time the /clock and /joint_states messages
         arrive in either order, which would make a lockstep run ramp differently each time.
@@ -221,12 +221,12 @@ class Controller(Node):
         """
         if self.ramp is None:
             return
-        start, target, t0, duration = self.ramp
-        if t0 is None or stamp < t0:
-            start, t0 = self.server.preference.copy(), stamp
-            self.ramp = (start, target, t0, duration)
-        self.server.set_preference(ramp_preference(start, target, stamp - t0, duration))
-        if stamp - t0 >= duration:
+        start, target, t0_ns, duration = self.ramp
+        if t0_ns is None or stamp_ns < t0_ns:
+            start, t0_ns = self.server.preference.copy(), stamp_ns
+            self.ramp = (start, target, t0_ns, duration)
+        self.server.set_preference(ramp_preference(start, target, stamp_ns - t0_ns, duration))
+        if (stamp_ns - t0_ns) * 1e-9 >= duration:
             self.ramp = None
 
     def on_preference(self, msg: Float64MultiArray) -> None:
@@ -312,7 +312,7 @@ class Controller(Node):
                                  "for odometry")
             self.pending_state = msg
             return
-        self.advance_ramp(stamp_ns * 1e-9)
+        self.advance_ramp(stamp_ns)
         self.window.states += 1
         efforts = np.zeros(len(self.server.low))
         try:

@@ -44,7 +44,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs.problems import PROBLEMS, control_period_ns
 from hypermorl_ros.ros.interfaces import (BRIDGE, CLOCK, CLOCK_IN_NAMESPACE, COMMANDS,
                                           JOINT_STATES, LATEST_QOS, OBJECTIVES, ODOM,
                                           RECORDED_QOS, STATE_QOS, StatusPublisher,
@@ -139,7 +139,7 @@ class SimBridge(Node):
         self.sim = self.env.unwrapped
         self.joints = JointMap.from_model(self.sim.model)
         self.seed = int(self.get_parameter("seed").value)
-        self.dt_ns = int(round(self.sim.dt * 1e9))
+        self.dt_ns = control_period_ns(self.sim.dt)
 
     def init_schedule(self) -> None:
         """Set up the stepping state (sim time, held command, schedule) and its statistics."""
