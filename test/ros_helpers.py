@@ -78,10 +78,13 @@ class Probe:
         from rclpy.parameter import parameter_value_to_python
 
         client = self.node.create_client(GetParameters, f"{node_name}/get_parameters")
-        assert self.spin_until(client.service_is_ready, timeout), f"{node_name} has no service"
-        future = client.call_async(GetParameters.Request(names=[name]))
-        assert self.spin_until(future.done, timeout), f"{node_name} did not answer"
-        return parameter_value_to_python(future.result().values[0])
+        try:
+            assert self.spin_until(client.service_is_ready, timeout), f"{node_name}: no service"
+            future = client.call_async(GetParameters.Request(names=[name]))
+            assert self.spin_until(future.done, timeout), f"{node_name} did not answer"
+            return parameter_value_to_python(future.result().values[0])
+        finally:
+            self.node.destroy_client(client)
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds

@@ -84,19 +84,40 @@ def test_falls_are_marked_with_their_length(browser, untrained_model_file,
     assert all(e["fell"] and 0 < e["steps"] < 500 for e in whole), whole
 
 
-def test_an_episode_length_is_known_only_when_every_step_was_seen() -> None:
-    from hypermorl_ros.ros.explorer.watcher import episode_length
+def test_episode_lengths_survive_late_messages_and_a_mid_episode_join() -> None:
+    from hypermorl_ros.ros.explorer.watcher import EpisodeTally, FinishedEpisode
 
-    rewards = np.random.default_rng(0).normal(size=(300, 2))
-    bridge, watcher, short = np.zeros(2), np.zeros(2), np.zeros(2)
-    for i, reward in enumerate(rewards):
-        bridge += reward                                 # the bridge's episode return
-        watcher += np.asarray([float(v) for v in reward])  # the same, as the messages carry it
-        if i < 299:
-            short += reward                              # the last step's message still in flight
-    assert episode_length(watcher, 300, bridge, 500) == (300, True)
-    assert episode_length(watcher, 500, bridge, 500) == (500, False)  # the time limit
-    assert episode_length(short, 299, bridge, 500) == (None, None)
+    rng = np.random.default_rng(0)
+
+    def episode(steps: int) -> tuple[np.ndarray, np.ndarray]:
+        rewards = rng.normal(size=(steps, 2))
+        total = np.zeros(2)
+        for reward in rewards:   # the bridge's episode return, summed as it sums
+            total += reward
+        return rewards, total
+
+    def record() -> FinishedEpisode:
+        return FinishedEpisode(None, [], 0.0, False)
+
+    tally = EpisodeTally(2, max_steps=500)
+    joined, _ = episode(120)           # the watcher joins 80 steps into an episode of 200
+    first, second, third = record(), record(), record()
+    for reward in joined:
+        tally.add_step(reward)
+    tally.end(first, rng.normal(size=2))
+    rewards, total = episode(300)      # a fall after 300 steps; its last 2 messages come late
+    for reward in rewards[:-2]:
+        tally.add_step(reward)
+    tally.end(second, total)
+    assert second.steps is None        # open until they come
+    later, later_total = episode(500)  # a whole episode (the time limit)
+    for reward in [*rewards[-2:], *later]:
+        tally.add_step(reward)
+    assert (second.steps, second.fell) == (300, True)
+    assert tally.steps == 500 and np.array_equal(tally.objectives, later_total)
+    tally.end(third, later_total)
+    assert (first.steps, first.fell) == (None, None)   # joined under way: unknown, not a fall
+    assert (third.steps, third.fell) == (500, False)
 
 
 @pytest.mark.parametrize("args, message", [

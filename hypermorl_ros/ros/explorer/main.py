@@ -43,7 +43,7 @@ from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 # A slider's new preference ramps in over this many sim seconds (hypermorl-steering: the shipped
-# hoppers fell after 0 of 330 mid-episode changes ramped over 2 s, 21 after jumps).
+# MO-Hopper-v2 fell after none of 330 mid-episode changes ramped over 2 s, after 21 jumps).
 DEFAULT_RAMP_TIME = 2.0
 
 
@@ -99,10 +99,14 @@ def start_nodes(processes, args, model_path: Path, env_id: str) -> None:
         "problem": env_id, "lockstep": not args.real_time,
         "real_time_factor": 1.0, "start_paused": False, "pause_at_episode_end": False,
         "seed": args.seed}, namespace=args.ns)
-    ramp_time = DEFAULT_RAMP_TIME if args.ramp_time is None else args.ramp_time
     processes.start("controller", "hypermorl_ros.ros.controller", {
         "model": str(model_path), "use_sim_time": True,
-        "preference_ramp_time": float(ramp_time)}, namespace=args.ns)
+        "preference_ramp_time": ramp_time(args)}, namespace=args.ns)
+
+
+def ramp_time(args: argparse.Namespace) -> float:
+    """Return the controller's preference ramp time the explorer sets (--ramp-time)."""
+    return float(DEFAULT_RAMP_TIME if args.ramp_time is None else args.ramp_time)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -169,7 +173,8 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
         rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
         parts.callback(rclpy.try_shutdown, context=context)
         watcher = Watcher(model, args.ns, bridge=args.bridge or BRIDGE,
-                          controller=args.controller or CONTROLLER, context=context)
+                          controller=args.controller or CONTROLLER,
+                          ramp_time=0.0 if args.attach else ramp_time(args), context=context)
         parts.callback(watcher.destroy_node)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(watcher)

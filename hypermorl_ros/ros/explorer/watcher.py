@@ -48,31 +48,63 @@ class FinishedEpisode:
     preference: list[float] | None
     objectives: list[float]
     end_sim_time: float
-    mixed: bool   # the preference changed during the episode
-    steps: int | None    # its control steps; None where not every step's objectives were seen
-    fell: bool | None    # ended by the robot's termination before the time limit (None: unknown)
+    mixed: bool   # the preference changed during the episode (or was still ramping in)
+    steps: int | None = None   # its control steps; None until every step's objectives came
+    fell: bool | None = None   # ended by the robot's termination before the time limit
 
 
-def episode_length(seen: np.ndarray, seen_steps: int, episode_return: np.ndarray,
-                   max_steps: int) -> tuple[int | None, bool | None]:
+class EpisodeTally:
     """
-    Return (steps, fell) of an episode whose return the bridge just published.
+    The running episode's objectives and steps, counted from the bridge's ``/objectives``.
 
-    The bridge sums the same ``/objectives`` vectors in the same order, so the watcher's sum
-    equals its return to the bit exactly when every step was seen: then the count is the
-    episode's length.  Otherwise (joined mid-episode, or a step's message still in flight)
-    both are unknown rather than a false fall.
+    The bridge publishes an episode's return on another topic right after its last step's
+    objectives, so the return may be taken before the last steps' messages.  Those still count
+    towards the finished episode, never the next one: until they have come its length is open.
+    The bridge sums the same vectors in the same order, so the sum equals the return to the bit
+    exactly when every step has come.  An episode the watcher joined under way, or one whose
+    steps did not all arrive by the time another ended, keeps an unknown length.
     """
-    if not np.array_equal(seen, episode_return):
-        return None, None
-    return seen_steps, seen_steps < max_steps
+
+    def __init__(self, obj_dim: int, max_steps: int):
+        self.max_steps = max_steps
+        self.objectives = np.zeros(obj_dim)
+        self.steps = 0
+        self.seen_start = False   # an episode ended since the watcher started
+        self._open: tuple[FinishedEpisode, np.ndarray, np.ndarray, int] | None = None
+
+    def add_step(self, objectives: np.ndarray) -> None:
+        """Count one step's objectives: the finished episode's while its length is open."""
+        if self._open is not None:
+            episode, total, sum_so_far, steps = self._open
+            sum_so_far += objectives
+            self._open = (episode, total, sum_so_far, steps + 1)
+            if np.array_equal(sum_so_far, total):
+                self._close(episode, steps + 1)
+            return
+        self.objectives += objectives
+        self.steps += 1
+
+    def end(self, episode: FinishedEpisode, episode_return: np.ndarray) -> None:
+        """Close the running episode (``episode``, whose return the bridge just published)."""
+        self._open = None   # an earlier one still open lost a step: it stays unknown
+        if np.array_equal(self.objectives, episode_return):
+            self._close(episode, self.steps)
+        elif self.seen_start:
+            self._open = (episode, episode_return.copy(), self.objectives.copy(), self.steps)
+        self.objectives[:] = 0.0
+        self.steps, self.seen_start = 0, True
+
+    def _close(self, episode: FinishedEpisode, steps: int) -> None:
+        episode.steps, episode.fell = steps, steps < self.max_steps
+        self._open = None
 
 
 class Watcher(Node):
     """Publishes preferences and keeps the newest of everything the pair publishes."""
 
     def __init__(self, model: HyperMORLModel, namespace: str = "", bridge: str = BRIDGE,
-                 controller: str = CONTROLLER, **kwargs):
+                 controller: str = CONTROLLER, ramp_time: float = 0.0, **kwargs):
+        """``ramp_time``: the controller's preference_ramp_time, where the explorer set it."""
         super().__init__("explorer", namespace=namespace or "/", **kwargs)
         self.names = list(model.objective_names)
         self.problem = problem_for(model.env_id)
@@ -82,9 +114,11 @@ class Watcher(Node):
         self.lock = threading.Lock()
         self.active: np.ndarray | None = None
         self.requested: np.ndarray | None = None
-        self.running = np.zeros(len(self.names))
-        self.running_steps = 0
+        self.tally = EpisodeTally(len(self.names), self.problem.max_episode_steps)
         self.mixed = False
+        # An episode that starts before a ramp has ended is mixed too.
+        self.ramp_ns = int(round(ramp_time * 1e9))
+        self.ramp_until_ns = 0
         self.episodes: deque[FinishedEpisode] = deque(maxlen=EPISODES_KEPT)
         self.sim_time_ns: int | None = None
         self.joint_state: JointState | None = None
@@ -128,8 +162,8 @@ class Watcher(Node):
                 "preference": _listed(self.active),
                 "requested": _listed(self.requested),
                 "sim_time": None if self.sim_time_ns is None else self.sim_time_ns * 1e-9,
-                "running": {"steps": self.running_steps,
-                            "objectives": dict(zip(self.names, self.running.tolist())),
+                "running": {"steps": self.tally.steps,
+                            "objectives": dict(zip(self.names, self.tally.objectives.tolist())),
                             "mixed": self.mixed},
                 "last_episode": None if last is None else self._episode(last),
                 "episodes": [self._episode(e) for e in self.episodes],
@@ -168,8 +202,9 @@ class Watcher(Node):
             return  # a controller of another model: the joint-state check names it
         with self.lock:
             self.seen["controller"] = time.monotonic()
-            if self.active is not None and self.running_steps:
-                self.mixed = True
+            if self.active is not None and not np.array_equal(self.active, msg.data):
+                self.mixed = self.mixed or self.tally.steps > 0
+                self.ramp_until_ns = (self.sim_time_ns or 0) + self.ramp_ns
             self.active = np.array(msg.data)
 
     def on_joint_state(self, msg: JointState) -> None:
@@ -184,20 +219,17 @@ class Watcher(Node):
         if len(msg.data) != len(self.names):
             return  # another problem's bridge: the joint-state check names it
         with self.lock:
-            self.running += np.asarray(msg.data)
-            self.running_steps += 1
+            self.tally.add_step(np.asarray(msg.data))
 
     def on_episode_return(self, msg: Float64MultiArray) -> None:
         if len(msg.data) != len(self.names):
             return
         with self.lock:
-            steps, fell = episode_length(self.running, self.running_steps,
-                                         np.asarray(msg.data), self.problem.max_episode_steps)
-            self.episodes.append(FinishedEpisode(
-                _listed(self.active), [float(v) for v in msg.data],
-                (self.sim_time_ns or 0) * 1e-9, self.mixed, steps, fell))
-            self.running[:] = 0.0
-            self.running_steps, self.mixed = 0, False
+            episode = FinishedEpisode(_listed(self.active), [float(v) for v in msg.data],
+                                      (self.sim_time_ns or 0) * 1e-9, self.mixed)
+            self.tally.end(episode, np.asarray(msg.data))
+            self.episodes.append(episode)
+            self.mixed = (self.sim_time_ns or 0) < self.ramp_until_ns
 
     def on_clock(self, msg: Clock) -> None:
         with self.lock:

@@ -8,7 +8,8 @@ Routes (every error is a 4xx or 5xx with ``{"error": "one line"}``; the robot ke
 * ``GET /api/model``: problem, objective names, model file and its SHA-256, dense-grid status;
 * ``GET /api/front``: the evaluated front (preferences and objectives);
 * ``GET /api/state``: active and requested preference, sim time, running and finished
-  episodes' objectives, the prediction at the active preference, node and renderer status;
+  episodes' objectives (a finished one's ``steps`` and ``fell`` are null while unknown), the
+  prediction at the active preference, node and renderer status;
 * ``POST /api/preference`` ``{"preference": [0.8, 0.2]}``: publish it (normalized);
 * ``POST /api/target`` ``{"constraints": [{"objective": "speed", "min": 3000}],
   "maximize": "jump height"}``: the best grid preference, ``{"preference", "predicted",
