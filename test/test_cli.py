@@ -128,7 +128,7 @@ def test_ros_arguments_are_stripped_as_rclpy_strips_them() -> None:
 
 @pytest.mark.parametrize("tool", ["evaluate", "query", "report", "steering", "sweep", "train"])
 def test_help_answers_without_loading_torch(tool: str) -> None:
-    """``--help`` (and a bad argument) answer in about 0.5 s: torch's import takes 2 s more."""
+    """``--help`` answers in about 0.5 s: torch's import would take 2 s more."""
     code = (f"import sys\nfrom hypermorl_ros.cli import {tool} as cli\n"
             "try:\n    cli.main(['--help'])\nexcept SystemExit as stop:\n"
             "    print('exit', stop.code, 'torch' in sys.modules)\n")

@@ -10,8 +10,7 @@ import pytest
 from hypermorl_ros.analysis.targets import CACHE_NAME, DENSE_SIZE
 from hypermorl_ros.core.model_file import HyperMORLModel, file_sha256
 from hypermorl_ros.evaluation.evaluate import evaluate_model, evaluate_thetas
-from hypermorl_ros.shipped import (DEFAULT_PROBLEM, MODELS, default_model_path, shipped_model_path,
-                                   shipped_problems)
+from hypermorl_ros.shipped import DEFAULT_PROBLEM, MODELS, default_model_path, shipped_problems
 
 SHIPPED = shipped_problems()
 # Every shipped model folder: one per problem, and alternatives inside a problem's folder
@@ -34,8 +33,8 @@ def test_alternatives_are_not_problems() -> None:
 def test_shipped_model_has_its_papers(name: str) -> None:
     """Config, log, evaluation, Pareto-front picture and a summary next to every model."""
     folder = MODELS / name
-    for name in ("config.yaml", "log.csv", "results.json", "front.png", "README.md"):
-        assert (folder / name).is_file(), name
+    for paper in ("config.yaml", "log.csv", "results.json", "front.png", "README.md"):
+        assert (folder / paper).is_file(), paper
     results = json.loads((folder / "results.json").read_text())
     assert results["method"] == "Hyper-MORL" and results["protocol"] == "pgmorl"
     config = HyperMORLModel.load(folder / "model.pt").training_config
@@ -60,16 +59,16 @@ def test_shipped_model_reproduces_its_results(name: str) -> None:
     assert model.training_config["total_steps"] >= 12_000_000
 
 
-@pytest.mark.parametrize("problem", SHIPPED)
-def test_shipped_dense_front_is_the_models(problem: str) -> None:
+@pytest.mark.parametrize("name", FOLDERS)
+def test_shipped_dense_front_is_the_models(name: str) -> None:
     """The cached dense front ``hypermorl-query`` answers from is this model's, bit for bit."""
-    path = shipped_model_path(problem)
+    path = MODELS / name / "model.pt"
     front = json.loads((path.parent / CACHE_NAME).read_text())
     assert front["model_sha256"] == file_sha256(path)
     model = HyperMORLModel.load(path)
     assert front["num_prefs"] == DENSE_SIZE[model.obj_dim] == len(front["objectives"])
     rows = np.linspace(0, front["num_prefs"] - 1, 5).astype(int)
     prefs = np.array(front["preferences"])[rows]
-    result = evaluate_thetas(problem, model.layout, model.generate(prefs), model.obs_mean,
+    result = evaluate_thetas(model.env_id, model.layout, model.generate(prefs), model.obs_mean,
                              model.obs_var, workers=1)
     assert result.objectives.tolist() == [front["objectives"][i] for i in rows]
