@@ -118,6 +118,16 @@ def test_episode_lengths_survive_late_messages_and_a_mid_episode_join() -> None:
     tally.end(third, later_total)
     assert (first.steps, first.fell) == (None, None)   # joined under way: unknown, not a fall
     assert (third.steps, third.fell) == (500, False)
+    # A message lost for good: that episode and the one whose messages it waited on stay
+    # unknown, and the next one is counted again.
+    lost, lender, after = record(), record(), record()
+    for records, (rewards, total) in ((lost, episode(400)), (lender, episode(450)),
+                                      (after, episode(350))):
+        for i, reward in enumerate(rewards):
+            if records is not lost or i != 100:
+                tally.add_step(reward)
+        tally.end(records, total)
+    assert lost.steps is None and lender.steps is None and (after.steps, after.fell) == (350, True)
 
 
 @pytest.mark.parametrize("args, message", [

@@ -36,6 +36,9 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE, BRIDGE_STAT
 from hypermorl_ros.serving.joints import JointMap, StateError, joint_source, other_problems
 
 EPISODES_KEPT = 100
+# Every step's objectives count towards the running episode: a deep queue, and as many of a
+# finished episode's steps may still be on their way when its return comes.
+OBJECTIVES_DEPTH = 200
 SEEN_WITHIN_S = 3.0   # a node counts as running while its messages are this recent
 LEVELS = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
           DiagnosticStatus.ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
@@ -61,38 +64,43 @@ class EpisodeTally:
     objectives, so the return may be taken before the last steps' messages.  Those still count
     towards the finished episode, never the next one: until they have come its length is open.
     The bridge sums the same vectors in the same order, so the sum equals the return to the bit
-    exactly when every step has come.  An episode the watcher joined under way, or one whose
-    steps did not all arrive by the time another ended, keeps an unknown length.
+    exactly when every step has come.  An episode the watcher joined under way keeps an unknown
+    length; so does one whose sum is still short after ``OBJECTIVES_DEPTH`` more messages (one
+    was lost), and then the episode that lent it those messages too, and no other.
     """
 
     def __init__(self, obj_dim: int, max_steps: int):
         self.max_steps = max_steps
         self.objectives = np.zeros(obj_dim)
         self.steps = 0
-        self.seen_start = False   # an episode ended since the watcher started
-        self._open: tuple[FinishedEpisode, np.ndarray, np.ndarray, int] | None = None
+        self.whole = False        # the running episode got all its messages so far
+        # (episode, its return, the sum so far, its steps so far, late messages taken)
+        self._open: tuple[FinishedEpisode, np.ndarray, np.ndarray, int, int] | None = None
 
     def add_step(self, objectives: np.ndarray) -> None:
         """Count one step's objectives: the finished episode's while its length is open."""
         if self._open is not None:
-            episode, total, sum_so_far, steps = self._open
-            sum_so_far += objectives
-            self._open = (episode, total, sum_so_far, steps + 1)
-            if np.array_equal(sum_so_far, total):
-                self._close(episode, steps + 1)
-            return
+            episode, total, sum_so_far, steps, late = self._open
+            if late < OBJECTIVES_DEPTH:
+                sum_so_far += objectives
+                self._open = (episode, total, sum_so_far, steps + 1, late + 1)
+                if np.array_equal(sum_so_far, total):
+                    self._close(episode, steps + 1)
+                return
+            self._open, self.whole = None, False  # one was lost; this one's first went there
         self.objectives += objectives
         self.steps += 1
 
     def end(self, episode: FinishedEpisode, episode_return: np.ndarray) -> None:
         """Close the running episode (``episode``, whose return the bridge just published)."""
-        self._open = None   # an earlier one still open lost a step: it stays unknown
+        if self._open is not None:   # the one before lost a step and took this one's messages
+            self._open, self.whole = None, False
         if np.array_equal(self.objectives, episode_return):
             self._close(episode, self.steps)
-        elif self.seen_start:
-            self._open = (episode, episode_return.copy(), self.objectives.copy(), self.steps)
+        elif self.whole:
+            self._open = (episode, episode_return.copy(), self.objectives.copy(), self.steps, 0)
         self.objectives[:] = 0.0
-        self.steps, self.seen_start = 0, True
+        self.steps, self.whole = 0, True
 
     def _close(self, episode: FinishedEpisode, steps: int) -> None:
         episode.steps, episode.fell = steps, steps < self.max_steps
@@ -133,9 +141,8 @@ class Watcher(Node):
         self.create_subscription(JointState, JOINT_STATES, self.on_joint_state, LATEST_QOS)
         if self.joints.free_qpos_adr is not None:
             self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS)
-        # Every step's objectives count towards the running episode: a deep queue.
         self.create_subscription(Float64MultiArray, OBJECTIVES, self.on_objectives,
-                                 QoSProfile(depth=200))
+                                 QoSProfile(depth=OBJECTIVES_DEPTH))
         self.create_subscription(Float64MultiArray, of_node(EPISODE_RETURN, bridge),
                                  self.on_episode_return, STATE_QOS)
         self.create_subscription(Clock, CLOCK, self.on_clock, STATE_QOS)
