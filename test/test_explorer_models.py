@@ -74,13 +74,15 @@ def test_falls_are_marked_with_their_length(browser, untrained_model_file,
     with running_explorer("--model", str(model_file), "--ns", "/falls",
                           log=tmp_path / "explorer.log") as url:
         wait_running(url)
-        state = wait_for(lambda: len((s := http(f"{url}/api/state")[1])["episodes"]) >= 3
-                         and s, 60, "three episodes")
+
+        def whole_episodes() -> list[dict]:
+            # The first may be unknown (joined under way), the newest open for a moment (its
+            # last steps' messages still on their way); the rest are counted.
+            return [e for e in http(f"{url}/api/state")[1]["episodes"] if e["steps"] is not None]
+        whole = wait_for(lambda: len(found := whole_episodes()) >= 2 and found, 60,
+                         "two counted episodes")
         browser.get(f"{url}/")
         wait_for(lambda: " fell" in element(browser, "sim-time").text, 30, "the page's count")
-    # The explorer joins mid-episode, so its first one may be unknown; the others are whole.
-    whole = [e for e in state["episodes"] if e["steps"] is not None]
-    assert len(whole) >= 2
     assert all(e["fell"] and 0 < e["steps"] < 500 for e in whole), whole
 
 
