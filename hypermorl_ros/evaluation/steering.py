@@ -186,14 +186,13 @@ def steering_report(model: "HyperMORLModel", points: int, change_steps: Iterable
                     progress: bool = False, seed: int = 0) -> dict:
     """Return the JSON ``hypermorl-steering`` writes: the summary, then every episode."""
     start = time.perf_counter()
-    change_steps = sorted({int(step) for step in change_steps})
     episodes = steering_study(model, points, change_steps, ramp_time, workers, progress, seed)
     return {
         "env_id": model.env_id,
         "seed": seed,
         "ramp_time_s": ramp_time,
         "grid_points": points,
-        "change_steps": change_steps,
+        "change_steps": np.unique(episodes.change_steps).tolist(),
         "objective_names": list(model.objective_names),
         "summary": steering_summary(episodes),
         "episodes": [{"start": a.tolist(), "target": b.tolist(), "change_step": int(step),
