@@ -126,10 +126,13 @@ def test_ros_arguments_are_stripped_as_rclpy_strips_them() -> None:
         assert strip_ros_args(argv) == remove_ros_args(["tool", *argv])[1:], argv
 
 
-@pytest.mark.parametrize("tool", ["evaluate", "query", "report", "steering", "sweep", "train"])
+@pytest.mark.parametrize("tool", [
+    *(f"cli.{name}" for name in ("evaluate", "import_reference", "query", "report", "steering",
+                                 "sweep", "train")),
+    "ros.controller", "ros.explorer.main"])
 def test_help_answers_without_loading_torch(tool: str) -> None:
     """``--help`` answers in about 0.5 s: torch's import would take 2 s more."""
-    code = (f"import sys\nfrom hypermorl_ros.cli import {tool} as cli\n"
+    code = (f"import sys\nimport hypermorl_ros.{tool} as cli\n"
             "try:\n    cli.main(['--help'])\nexcept SystemExit as stop:\n"
             "    print('exit', stop.code, 'torch' in sys.modules)\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

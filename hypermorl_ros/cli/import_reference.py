@@ -11,8 +11,6 @@ import sys
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, output_folder, strip_ros_args
-from hypermorl_ros.evaluation.importer import import_reference
-from hypermorl_ros.core.model_file import ModelFileError
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,6 +22,11 @@ def main(argv: list[str] | None = None) -> int:
                         default=None, help="env id, if args.txt is missing")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     output_folder(Path(args.out).parent)
+    # Imported once the arguments are good: they load torch, which --help and a bad argument
+    # do not need.
+    from hypermorl_ros.core.model_file import ModelFileError
+    from hypermorl_ros.evaluation.importer import import_reference
+
     try:
         model = import_reference(args.checkpoint, args.env)
     except ModelFileError as exc:

@@ -42,8 +42,6 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.evaluation.importer import load_model
-from hypermorl_ros.core.model_file import ModelFileError, file_sha256
 from hypermorl_ros.shipped import (DEFAULT_PROBLEM, default_model_path, shipped_model_path,
                                    shipped_problems)
 from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER,
@@ -56,7 +54,6 @@ from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
 from hypermorl_ros.core.preferences import PreferenceError, ramp_preference, validate_preference
-from hypermorl_ros.serving.policy_server import PolicyServer
 
 
 # Odometry messages held for the joint states of their stamps (which may come after them).
@@ -130,6 +127,11 @@ class Controller(Node):
 
     def load_model(self) -> None:
         """Load the model and its joint names; declare ``preference`` with its default."""
+        # Imported here, not at the top: they load torch, which --help does not need.
+        from hypermorl_ros.core.model_file import ModelFileError
+        from hypermorl_ros.evaluation.importer import load_model
+        from hypermorl_ros.serving.policy_server import PolicyServer
+
         path = self.get_parameter("model").value or self._shipped_model()
         try:
             model = load_model(path)
@@ -438,6 +440,8 @@ class Controller(Node):
         target = self.get_parameter("record").value
         if not target:
             return None
+        from hypermorl_ros.core.model_file import file_sha256
+
         identity = file_sha256(self.model_path) if os.path.isfile(self.model_path) else ""
         topics = [(PREFERENCE, Float64MultiArray, STATE_QOS),
                   (self.active_pub.topic_name, Float64MultiArray, LATCHED_QOS),

@@ -35,9 +35,7 @@ import threading
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, number
-from hypermorl_ros.core.model_file import MODEL_FILENAME, file_sha256
 from hypermorl_ros.envs import problem_for
-from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.ros.interfaces import BRIDGE, CONTROLLER
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
@@ -125,6 +123,11 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:
         fail(f"the explorer needs aiohttp and plotly ({exc.name} is missing): "
              "pip install 'hypermorl_ros[explorer]'")
+    # Imported once the arguments are good: they load torch, which --help and a bad argument
+    # do not need.
+    from hypermorl_ros.core.model_file import MODEL_FILENAME
+    from hypermorl_ros.evaluation.importer import load_model_or_fail
+
     path, origin = resolve_model(args.env, args.model)
     model_file = path / MODEL_FILENAME if path.is_dir() else path
     if not model_file.is_file():
@@ -153,6 +156,7 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from hypermorl_ros.core.model_file import file_sha256
     from hypermorl_ros.ros.explorer.front import FrontStore
     from hypermorl_ros.ros.explorer.watcher import RobotView, Watcher
     from hypermorl_ros.ros.explorer.web import Explorer, build_app
