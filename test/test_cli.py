@@ -129,7 +129,7 @@ def test_ros_arguments_are_stripped_as_rclpy_strips_them() -> None:
 @pytest.mark.parametrize("tool", [
     *(f"cli.{name}" for name in ("evaluate", "import_reference", "query", "report", "steering",
                                  "sweep", "train")),
-    "ros.controller", "ros.explorer.main"])
+    "ros.controller", "ros.demo", "ros.explorer.main"])
 def test_help_answers_without_loading_torch(tool: str) -> None:
     """``--help`` answers in about 0.5 s: torch's import would take 2 s more."""
     code = (f"import sys\nimport hypermorl_ros.{tool} as cli\n"

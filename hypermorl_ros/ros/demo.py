@@ -31,6 +31,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import rclpy
@@ -45,15 +46,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import SetBool
 
 from hypermorl_ros.core.command_line import fail, number, output_folder
-from hypermorl_ros.evaluation.importer import load_model_or_fail
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs.problems import PROBLEMS
 from hypermorl_ros.core.preferences import covering_grid, preference_grid
-from hypermorl_ros.evaluation.evaluate import rollout_deterministic
-from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
-from hypermorl_ros.analysis.plots import demo_figure, save
-from hypermorl_ros.analysis.rendering import render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOCK,
                                           EPISODE_RETURN, JOINT_STATES, LATCHED_QOS, ODOM, PAUSE,
@@ -62,6 +58,9 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOC
 from hypermorl_ros.serving.joints import JointMap
 from hypermorl_ros.ros.node_main import own_arguments
 from hypermorl_ros.ros.processes import NodeProcesses
+
+if TYPE_CHECKING:
+    from hypermorl_ros.core.model_file import HyperMORLModel
 
 STARTUP_TIMEOUT_S = 90.0
 
@@ -265,6 +264,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else ["hypermorl-demo", *argv]
     args = build_parser().parse_args(own_arguments(argv))
+    # Imported once the arguments are good: they load torch, which --help and a bad argument
+    # do not need.
+    from hypermorl_ros.analysis.plots import demo_figure, save
+    from hypermorl_ros.analysis.rendering import render_gifs
+    from hypermorl_ros.evaluation.evaluate import rollout_deterministic
+    from hypermorl_ros.evaluation.importer import load_model_or_fail
+
     path, origin = resolve_model(args.env, args.model)
     model = load_model_or_fail(path)
     problem = problem_for(model.env_id)
