@@ -178,6 +178,25 @@ def test_option_runs_resume_exactly_and_save_float64(tmp_path: Path, name: str) 
             == (tmp_path / "whole" / "model.pt").read_bytes())
 
 
+def test_how_often_a_run_is_scored_does_not_change_what_it_trains(tmp_path: Path) -> None:
+    """A run resumed with another eval_interval trains the same θ network, bit for bit."""
+    config = TrainConfig(**SMALL)
+    whole = Trainer(config, tmp_path / "whole").run()
+    stopped = Trainer(config, tmp_path / "run",
+                      stop_requested=lambda: stopped.stage == "psl" and stopped.iteration >= 1)
+    with pytest.raises(TrainingStopped):
+        stopped.run()
+    resumed = Trainer(config.replace(eval_interval=1), tmp_path / "run", resume=True).run()
+    for name, tensor in whole.hypernet.state_dict().items():
+        assert torch.equal(resumed.hypernet.state_dict()[name], tensor), name
+
+    def scored(run: Path) -> list[int]:
+        return [int(r["iteration"]) for r in _rows(run) if r["stage"] == "psl" and r["hv"]]
+    assert scored(tmp_path / "whole") == [0, 2, 3]  # every 2 PSL iterations and the last
+    assert scored(tmp_path / "run") == [0, 1, 2, 3]  # resumed at 1, then every one
+    assert yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["eval_interval"] == 1
+
+
 def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
     process, run = _start_small_run(tmp_path, rows=2)
     os.killpg(process.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
@@ -255,6 +274,16 @@ def test_set_changes_single_keys_of_the_problems_config(tmp_path: Path) -> None:
     args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out", str(tmp_path / "r"),
                                       "--set", "seed=1", "--seed", "2"])
     assert resolve_config(args).seed == 2
+    # --resume may change only what does not change the training.
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text(yaml.safe_dump(paper.to_dict()))
+    resume = ["--out", str(run), "--resume", "--set", "eval_interval=50"]
+    assert resolve_config(build_parser().parse_args(resume)) == paper.replace(eval_interval=50)
+    with pytest.raises(ConfigError, match="may change only eval_interval, num_workers, not "
+                                          "clip, ppo_epochs"):
+        resolve_config(build_parser().parse_args(resume + ["--set", "ppo_epochs=5",
+                                                           "--set", "clip=0.1"]))
     for item, said in (("ppo_epoch=5", "unknown option(s) ppo_epoch"),
                        ("ppo_epochs", "--set 'ppo_epochs' is not KEY=VALUE")):
         args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out",

@@ -9,7 +9,9 @@ Without --config the problem's ``config/train/<problem>.yaml`` (the paper's sett
 ``--set K=V`` changes single keys of it (``--set scalarization=tchebycheff``).
 DIR receives config.yaml, checkpoint.pt (every iteration, written atomically), log.csv,
 tensorboard/, evaluations/ and, at the end, model.pt.  A run stopped at any moment (Ctrl-C
-saves and exits 0; even SIGKILL) continues with --resume.
+saves and exits 0; even SIGKILL) continues with --resume, which may ``--set`` the options that
+do not change what it trains: ``num_workers`` and ``eval_interval`` (a long run scored less
+often: ``--resume --set eval_interval=50``).
 
 ``--ray`` places the envs' physics on Ray actors (``local``: a Ray instance on this machine;
 ``auto`` or ``HOST:PORT``: an existing cluster), one shard per node unless ``--ray-shards``
@@ -28,8 +30,8 @@ from pathlib import Path
 from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
 from hypermorl_ros.envs import check_env_id
 from hypermorl_ros.training.progress import ProgressReporter
-from hypermorl_ros.training.config import (ConfigError, TrainConfig, default_config_path,
-                                           load_config, parse_overrides)
+from hypermorl_ros.training.config import (NOT_TRAINING, ConfigError, TrainConfig,
+                                           default_config_path, load_config, parse_overrides)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,11 +65,15 @@ def resolve_config(args: argparse.Namespace) -> TrainConfig:
         saved = Path(args.out) / "config.yaml"
         if not saved.is_file():
             raise ConfigError(f"{args.out}: nothing to resume (no config.yaml)")
-        if args.config or args.overrides or args.total_steps is not None \
-                or args.seed is not None:
+        if args.config or args.total_steps is not None or args.seed is not None:
             raise ConfigError("--resume continues a run with its own config; drop --config, "
-                              "--set, --total-steps and --seed")
-        return load_config(saved)
+                              "--total-steps and --seed")
+        overrides = parse_overrides(args.overrides, "--set")
+        training = sorted(set(overrides) - NOT_TRAINING)
+        if training:
+            raise ConfigError(f"--resume keeps what the run trains: --set may change only "
+                              f"{', '.join(sorted(NOT_TRAINING))}, not {', '.join(training)}")
+        return load_config(saved).replace(**overrides)
     if args.env:
         check_env_id(args.env)  # before "no budget": an unknown id has no config to give one
     if args.config:

@@ -30,8 +30,9 @@ class ConfigError(ValueError):
     """A configuration that cannot be trained; the message is one line."""
 
 
-# Options that change how fast a run goes, not what it computes: a run may resume with others.
-SPEED_ONLY = frozenset({"num_workers"})
+# Options that do not change what a run trains (how fast it goes, how often the trainer
+# scores it): a run may resume with others (``hypermorl-train --resume --set eval_interval=50``).
+NOT_TRAINING = frozenset({"num_workers", "eval_interval"})
 
 UPDATE_DTYPES = ("float64", "float32")
 
@@ -83,7 +84,7 @@ def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     """
     defaults = TrainConfig().to_dict()
     return sorted(key for key in set(a) | set(b)
-                  if key not in SPEED_ONLY and a.get(key, defaults.get(key))
+                  if key not in NOT_TRAINING and a.get(key, defaults.get(key))
                   != b.get(key, defaults.get(key)))
 
 
