@@ -127,8 +127,8 @@ def test_ros_arguments_are_stripped_as_rclpy_strips_them() -> None:
 
 
 @pytest.mark.parametrize("tool", [
-    *(f"cli.{name}" for name in ("evaluate", "import_reference", "query", "report", "steering",
-                                 "sweep", "train")),
+    *(f"cli.{name}" for name in ("ablation", "evaluate", "import_reference", "pgmorl", "query",
+                                 "report", "rollout", "steering", "sweep", "train")),
     "ros.controller", "ros.demo", "ros.explorer.main"])
 def test_help_answers_without_loading_torch(tool: str) -> None:
     """``--help`` answers in about 0.5 s: torch's import would take 2 s more."""

@@ -19,8 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from hypermorl_ros.core.model_file import MODEL_FILENAME
-
 
 STUDIES = {
     # study -> (config field, values in the paper, reference value of the percentage)
@@ -35,8 +33,9 @@ def run_folder(out: Path, study: str, value: float, seed: int) -> Path:
 
 def train_one(config, folder: Path, quiet: bool) -> float:
     """Train (or resume, or just read) one run; returns its final HV."""
-    from hypermorl_ros.training.progress import ProgressReporter
     from hypermorl_ros.analysis.plots import read_hv_curve
+    from hypermorl_ros.core.model_file import MODEL_FILENAME
+    from hypermorl_ros.training.progress import ProgressReporter
     from hypermorl_ros.training.trainer import Trainer
 
     if not (folder / MODEL_FILENAME).is_file():

@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hypermorl_ros.analysis import pgmorl
-from hypermorl_ros.analysis.pgmorl import run_pgmorl
-from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import (fail, module_docstring, number, output_folder,
+                                             strip_ros_args)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hypermorl-pgmorl", description=pgmorl.__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="hypermorl-pgmorl", description=module_docstring("hypermorl_ros.analysis.pgmorl"),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", "--problem", dest="env",
                         required=True, help="problem, e.g. MO-Swimmer-v2")
     parser.add_argument("--total-steps", type=number("[1, inf)", int), required=True,
@@ -22,6 +22,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
                         help="evaluation processes")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+
+    from hypermorl_ros.analysis.pgmorl import run_pgmorl
+
     try:
         report = run_pgmorl(args.env, args.total_steps, output_folder(args.out), args.seed,
                             args.workers)

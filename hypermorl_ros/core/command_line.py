@@ -7,6 +7,8 @@ Used by the tools in cli/ and by the ROS executables in ros/.
 from __future__ import annotations
 
 import argparse
+import ast
+import importlib.util
 import math
 import os
 import sys
@@ -18,6 +20,18 @@ def fail(message: str, code: int = 2) -> NoReturn:
     """Print ``error: message`` on one line to stderr and exit."""
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def module_docstring(name: str) -> str | None:
+    """
+    Return the docstring of module ``name`` without importing it.
+
+    A tool's ``--help`` shows the docstring of the module it drives; importing that module
+    would load torch (2 s) before any argument is read.
+    """
+    spec = importlib.util.find_spec(name)
+    return ast.get_docstring(ast.parse(Path(spec.origin).read_text(encoding="utf-8")),
+                             clean=False)
 
 
 def in_interval(value: float, interval: str) -> bool:
