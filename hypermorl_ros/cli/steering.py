@@ -1,7 +1,7 @@
 """
 ``hypermorl-steering``: how often the robot falls when its preference changes under way.
 
-    hypermorl-steering [--problem P | --model PATH] --out steering.json [--points 11]
+    hypermorl-steering [--problem P | --model PATH] --out steering.json [--points N]
                        [--change-steps S ...] [--ramp-time 0.5] [--seed 0] [--workers N]
                        [--quiet]
 
@@ -32,10 +32,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_model_arguments(parser)
     parser.add_argument("--out", required=True, help="JSON to write")
-    parser.add_argument("--points", type=number("[2, inf)", int), default=11,
-                        help="grid points per edge of the simplex (default 11: step 0.1; for "
-                             "three objectives 11 gives 66 preferences, 4,356 pairs per change "
-                             "step, and 5 gives 15, 225 pairs)")
+    parser.add_argument("--points", type=number("[2, inf)", int), default=None,
+                        help="grid points per edge of the simplex (default: 11, step 0.1, for "
+                             "two objectives; 5, step 0.25, for three: 15 preferences, 225 "
+                             "pairs per change step, where 11 would give 66 and 4,356)")
     parser.add_argument("--change-steps", type=number("[0, inf)", int), nargs="+",
                         default=None, help="control steps at which the preference changes "
                         "(default: the quarters of the episode)")
@@ -69,18 +69,19 @@ def main(argv: list[str] | None = None) -> int:
     problem = problem_for(model.env_id)
     if problem is None:
         fail(f"{model.env_id} is not one of the benchmark problems")
+    points = args.points or (11 if model.layout.obj_dim == 2 else 5)
     steps = args.change_steps
     if steps is None:
         steps = [problem.max_episode_steps * i // 4 for i in range(4)]
     try:
-        report = steering_report(model, args.points, steps, args.ramp_time, args.workers,
+        report = steering_report(model, points, steps, args.ramp_time, args.workers,
                                  progress=not args.quiet, seed=args.seed)
     except ValueError as exc:
         fail(str(exc))
     out.write_text(json.dumps(report, indent=1))
     summary = report["summary"]
     print(f"{model.env_id} ({origin}), ramp {args.ramp_time:g} s, "
-          f"{args.points}-point grid, {report['wall_time_s']:.1f} s -> {out}")
+          f"{points}-point grid, {report['wall_time_s']:.1f} s -> {out}")
     print(_line("preference changed", summary["changed"]))
     for step, rate in summary["changed_by_step"].items():
         print(_line(f"  changed at step {step}", rate))
