@@ -31,5 +31,5 @@ scalarization: linear
 tchebycheff_temperature: 0.1
 psl_statistics: shared
 shared_noise: false
-eval_interval: 10
+eval_interval: 50
 eval_num_prefs: 0
