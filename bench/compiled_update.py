@@ -1,26 +1,34 @@
 """
-The PPO update eager against ``torch.compile``d, compile time included, in the same run.
+The PPO update three ways, compile time included, in the same run.
 
-    python bench/compiled_update.py [--problem MO-HalfCheetah-v2] [--updates 3]
+    python bench/compiled_update.py [--problem MO-HalfCheetah-v2] [--updates 5]
 
 One update is the trainer's: the config's epochs x minibatches (10 x 32), each an Adam step on
-the mean of the K preferences' clipped PPO losses
-(:func:`hypermorl_ros.training.ppo.ppo_update`), at the problem's sizes and with its config's
-settings (``update_dtype`` included), on random data. Both stages run: the warm-up's (one
-policy, K = 1) and Pareto-set learning's (the hypernet, K preferences). The compiled variant
-compiles the loss with its hand-written backward pass, and the gradient clip with the Adam
-step, as two ``torch.compile`` graphs. Printed per stage: seconds per update each way, the
-ratio, the compile seconds, after how many updates compiling pays, and how far the two ways'
-θ(ω) lie apart after one update from the same start. Fused kernels round differently, so they
-do not agree bit for bit: the trainer keeps eager, whose bits the shipped models were trained
-with. ``torch.compile`` on the CPU needs a C++ compiler (inductor's backend); without one the
-compiled variant fails to build.
+the mean of the K preferences' clipped PPO losses, at the problem's sizes and with its config's
+settings (``update_dtype`` included), on random data.  Both stages run: the warm-up's (one
+policy, K = 1) and Pareto-set learning's (the hypernet, K preferences).  The three ways:
+
+* ``autograd``: the loss through autograd (:func:`hypermorl_ros.training.ppo.ppo_losses`, its
+  hand-written backward pass as an autograd function) and ``backward()``, as the trainer did
+  before ``ppo_update`` called the two passes directly;
+* ``direct``: the trainer's :func:`hypermorl_ros.training.ppo.ppo_update`;
+* ``compiled``: ``autograd`` with the loss and the gradient clip with the Adam step as two
+  ``torch.compile`` graphs.
+
+Printed per stage: the median seconds of an update each way (the ways take turns, so that
+a VM's drifting speed weighs on each alike), the ratios to ``autograd``, the compile seconds,
+after how many updates compiling pays, and how far each way's θ(ω) lies from ``autograd``'s
+after one update from the same start.  ``direct`` must agree bit for bit (0.0e+00); fused
+kernels round differently, so ``compiled`` does not, and the trainer does not compile: the
+shipped models were trained with eager bits.  ``torch.compile`` on the CPU needs a C++
+compiler (inductor's backend); without one the compiled variant fails to build.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import statistics
 import time
 
 import torch
@@ -64,8 +72,24 @@ def one_update(config: TrainConfig, step, batch: ppo.Batch, rng: torch.Generator
         step(minibatch)
 
 
+def make_update(config: TrainConfig, way: str, generator: torch.nn.Module,
+                optimizer: torch.optim.Optimizer, preferences: torch.Tensor,
+                layout: PolicyLayout, batch: ppo.Batch):
+    """Return one whole update (epochs x minibatches) done ``way``, with its own shuffle."""
+    rng = torch.Generator().manual_seed(1)
+    if way == "direct":
+        return lambda: ppo.ppo_update(
+            generator, optimizer, preferences, layout, batch, epochs=config.ppo_epochs,
+            num_minibatches=config.num_minibatches, clip=config.clip,
+            value_coef=config.value_coef, entropy_coef=config.entropy_coef,
+            max_grad_norm=config.max_grad_norm, rng=rng)
+    step = make_step(config, generator, optimizer, preferences, layout,
+                     compiled=way == "compiled")
+    return lambda: one_update(config, step, batch, rng)
+
+
 def stage(problem: str, k: int, updates: int) -> None:
-    """Time eager against compiled updates at K = ``k`` preferences; print the comparison."""
+    """Time the three ways at K = ``k`` preferences; print the comparison."""
     spec, config = describe_env(problem), load_config(default_config_path(problem))
     dtype = getattr(torch, config.update_dtype)
     layout = PolicyLayout(spec.obs_dim, spec.act_dim, spec.obj_dim, tuple(config.policy_hidden))
@@ -84,32 +108,39 @@ def stage(problem: str, k: int, updates: int) -> None:
                         tuple(config.hypernet_hidden), dtype=dtype)
     with torch.no_grad():
         hypernet.b.copy_(theta)
-    seconds, after_one = {}, {}
-    for compiled in (False, True):
-        # The same start both ways: the warm-up's policy, or the hypernet's initial state.
+    updaters, first, after_one = {}, {}, {}
+    for way in ("autograd", "direct", "compiled"):
+        # The same start each way: the warm-up's policy, or the hypernet's initial state.
         generator = ppo.SinglePolicy(theta) if k == 1 else copy.deepcopy(hypernet)
-        # Eager is the trainer's own (fused Adam); compiled, inductor fuses the plain Adam.
+        # The trainer's optimizer (fused Adam); compiled, inductor fuses the plain Adam.
         optimizer = torch.optim.Adam(generator.parameters(),
                                      lr=config.warmup_lr if k == 1 else config.psl_lr,
-                                     eps=config.adam_eps, fused=not compiled)
-        step = make_step(config, generator, optimizer, preferences, layout, compiled)
-        rng = torch.Generator().manual_seed(1)
+                                     eps=config.adam_eps, fused=way != "compiled")
+        updaters[way] = update = make_update(config, way, generator, optimizer, preferences,
+                                             layout, batch)
         start = time.perf_counter()
-        one_update(config, step, batch, rng)  # the first: compiles, or warms the eager path
-        first = time.perf_counter() - start
-        after_one[compiled] = generator(preferences).detach().clone()
-        start = time.perf_counter()
-        for _ in range(updates):
-            one_update(config, step, batch, rng)
-        seconds[compiled] = (time.perf_counter() - start) / updates, first
-    (eager, _), (fast, first) = seconds[False], seconds[True]
-    compile_s = first - fast
-    pays = compile_s / (eager - fast) if eager > fast else float("inf")
-    differ = float((after_one[True] - after_one[False]).abs().max())
+        update()  # the first: compiles, or warms the eager path
+        first[way] = time.perf_counter() - start
+        after_one[way] = generator(preferences).detach().clone()
+    times: dict[str, list[float]] = {way: [] for way in updaters}
+    for _ in range(updates):
+        for way, update in updaters.items():
+            start = time.perf_counter()
+            update()
+            times[way].append(time.perf_counter() - start)
+    seconds = {way: statistics.median(t) for way, t in times.items()}
+    base, direct, fast = seconds["autograd"], seconds["direct"], seconds["compiled"]
+    compile_s = first["compiled"] - fast
+    pays = compile_s / (base - fast) if base > fast else float("inf")
+
+    def apart(way: str) -> float:
+        return float((after_one[way] - after_one["autograd"]).abs().max())
+
     name = "warmup" if k == 1 else "psl"
-    print(f"{problem:18} {name:6} K={k:<3} {config.update_dtype}  eager {eager:6.3f} s  "
-          f"compiled {fast:6.3f} s  x{eager / fast:4.2f}  compile {compile_s:5.1f} s  "
-          f"pays after {pays:7.1f} updates  max |Δθ| after one update {differ:.1e}")
+    print(f"{problem:18} {name:6} K={k:<3} {config.update_dtype}  autograd {base:6.3f} s  "
+          f"direct {direct:6.3f} s  x{base / direct:4.2f}  |Δθ| {apart('direct'):.1e}  "
+          f"compiled {fast:6.3f} s  x{base / fast:4.2f}  |Δθ| {apart('compiled'):.1e}  "
+          f"compile {compile_s:5.1f} s  pays after {pays:6.1f} updates")
 
 
 def main() -> None:
@@ -117,7 +148,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--problem", default="MO-HalfCheetah-v2")
-    parser.add_argument("--updates", type=int, default=3, help="timed updates per variant")
+    parser.add_argument("--updates", type=int, default=5,
+                        help="timed updates of each way, taken in turns")
     args = parser.parse_args()
     config = load_config(default_config_path(args.problem))
     for k in (1, config.num_preferences(describe_env(args.problem).obj_dim)):

@@ -12,7 +12,8 @@ from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, from_dict,
                                            training_differences)
-from hypermorl_ros.training.ppo import Batch, ppo_losses
+from hypermorl_ros.training.ppo import (Batch, SinglePolicy, minibatches, ppo_losses,
+                                        ppo_update)
 from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.training.rollout import (Rollout, RolloutCollector, RewardScaler,
                                             compute_returns)
@@ -273,6 +274,42 @@ def test_hand_written_ppo_gradient_equals_autograd_and_finite_differences() -> N
     (losses32 * weights.float()).sum().backward()
     assert c.grad.dtype == torch.float32
     torch.testing.assert_close(c.grad.double(), b.grad, rtol=1e-3, atol=1e-5)
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+@pytest.mark.parametrize("K", [1, 3])
+def test_update_calls_the_passes_directly_with_autograds_bits(K: int, dtype) -> None:
+    """ppo_update's direct gradient trains the same bits as the loss through autograd."""
+    torch.manual_seed(2)
+    layout = PolicyLayout(5, 2, 2, hidden=(8, 8))
+    theta = initial_theta(layout, dtype=dtype)
+    if K == 1:
+        net = SinglePolicy(theta)
+    else:
+        net = Hypernet(2, layout.n, d=4, hidden=(16, 16), dtype=dtype)
+        with torch.no_grad():
+            net.b.copy_(theta)
+    prefs = torch.rand(K, 2, dtype=dtype)
+    batch = _random_batch(K, 64, 5, 2, 2, dtype=dtype)
+    settings = dict(clip=0.2, value_coef=0.5, entropy_coef=0.01)
+    shuffle = dict(epochs=3, num_minibatches=4)
+    nets = [net, copy.deepcopy(net)]
+    optimizers = [torch.optim.Adam(n.parameters(), lr=3e-3, fused=True) for n in nets]
+
+    stats = ppo_update(nets[0], optimizers[0], prefs, layout, batch, **shuffle, **settings,
+                       max_grad_norm=0.5, rng=torch.Generator().manual_seed(3))
+    totals = []
+    for mb in minibatches(batch, **shuffle, rng=torch.Generator().manual_seed(3)):
+        losses, diagnostics = ppo_losses(layout, nets[1](prefs), mb, **settings)
+        optimizers[1].zero_grad()
+        losses.mean().backward()
+        torch.nn.utils.clip_grad_norm_(list(nets[1].parameters()), 0.5)
+        optimizers[1].step()
+        totals.append(float(diagnostics["approx_kl"]))
+    for a, b in zip(*(n.parameters() for n in nets)):
+        assert torch.equal(a, b)
+    assert not torch.equal(nets[0](prefs), theta.expand(K, -1))  # it did train
+    assert stats.approx_kl == sum(totals) / len(totals)
 
 
 def test_config_validation() -> None:

@@ -87,6 +87,9 @@ class UpdateStats:
     clip_fraction: float
 
 
+DIAGNOSTICS = ("policy_loss", "value_loss", "approx_kl", "clip_fraction")
+
+
 def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, clip: float,
                value_coef: float, entropy_coef: float
                ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
@@ -101,8 +104,112 @@ def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, 
     """
     loss, diagnostics = _PPOLoss.apply(thetas, layout, minibatch, clip, value_coef,
                                        entropy_coef)
-    names = ("policy_loss", "value_loss", "approx_kl", "clip_fraction")
-    return loss, dict(zip(names, diagnostics))
+    return loss, dict(zip(DIAGNOSTICS, diagnostics))
+
+
+def ppo_loss_gradient(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *,
+                      clip: float, value_coef: float, entropy_coef: float,
+                      loss_weights: torch.Tensor
+                      ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """
+    :func:`ppo_losses` and the gradient of ``Σ_k loss_weights_k · L_k`` in ``thetas``.
+
+    The same forward and backward passes as :func:`ppo_losses` followed by autograd's
+    ``backward``, bit for bit, but called directly: :func:`ppo_update` runs them 320 times an
+    iteration, and skips autograd's bookkeeping around them (the function's context, the graph
+    of the mean, θ split twice; ``bench/compiled_update.py``: 1.13-1.16x faster Pareto-set-
+    learning updates, the warm-up's unchanged).  Returns the losses ``(K,)``, the
+    :data:`DIAGNOSTICS` as one tensor ``(4,)`` and the gradient ``(K, n)``.
+    """
+    with torch.no_grad():
+        params = layout.split(thetas)
+        loss, diagnostics, saved = _loss_forward(layout, params, minibatch, clip, value_coef,
+                                                 entropy_coef)
+        return loss, diagnostics, _loss_backward(layout, params, saved, loss_weights)
+
+
+@dataclass
+class _Saved:
+    """What the backward pass needs from the forward pass (shapes (K, b, ...))."""
+
+    actor_inputs: list[torch.Tensor]
+    critic_inputs: list[torch.Tensor]
+    z: torch.Tensor
+    inv_std: torch.Tensor
+    ratio: torch.Tensor
+    advantages: torch.Tensor
+    weight: torch.Tensor
+    value_direction: torch.Tensor
+    value_coef: float
+    entropy_coef: float
+
+
+def _loss_forward(layout: PolicyLayout, params: Params, mb: Batch, clip: float,
+                  value_coef: float, entropy_coef: float
+                  ) -> tuple[torch.Tensor, torch.Tensor, _Saved]:
+    """Return the K losses, the diagnostics and what :func:`_loss_backward` needs."""
+    actor_inputs: list[torch.Tensor] = []
+    mean = mlp_forward(mlp_layers(layout, params, "actor"), mb.obs, actor_inputs)
+    log_std = params["log_std"]                                               # (K, A)
+    inv_std = torch.exp(-log_std).unsqueeze(1)
+    z = (mb.actions - mean) * inv_std                                         # (K, b, A)
+    new_log_probs = (-0.5 * z.square().sum(-1) - log_std.sum(-1, keepdim=True)
+                     - 0.5 * layout.act_dim * math.log(2.0 * math.pi))
+    ratio = torch.exp(new_log_probs - mb.log_probs)
+    clipped_ratio = ratio.clamp(1.0 - clip, 1.0 + clip)
+    surrogate, surrogate_clipped = ratio * mb.advantages, clipped_ratio * mb.advantages
+    policy_loss = -torch.minimum(surrogate, surrogate_clipped).mean(1)
+    # d min(ρÂ, clip(ρ)Â)/dρ = Â·weight: the clip passes the gradient inside its range.
+    to_plain = _tie_split(surrogate, surrogate_clipped, smaller=True)
+    in_range = (ratio >= 1.0 - clip) & (ratio <= 1.0 + clip)
+    weight = to_plain + (1.0 - to_plain) * in_range
+
+    critic_inputs: list[torch.Tensor] = []
+    new_values = mlp_forward(mlp_layers(layout, params, "critic"), mb.obs, critic_inputs)
+    delta = new_values - mb.values
+    delta_clipped = delta.clamp(-clip, clip)
+    error, error_clipped = new_values - mb.returns, mb.values + delta_clipped - mb.returns
+    squared, squared_clipped = error.square(), error_clipped.square()
+    value_loss = 0.5 * torch.maximum(squared, squared_clipped).mean((1, 2))
+    # ½ d max(e², e_clip²)/dV, e_clip through the clamp (which passes inside its range).
+    to_plain = _tie_split(squared, squared_clipped, smaller=False)
+    value_direction = (to_plain * error
+                       + (1.0 - to_plain) * (delta.abs() <= clip) * error_clipped)
+    entropy = (log_std + 0.5 * math.log(2.0 * math.pi * math.e)).sum(-1)
+    loss = policy_loss + value_coef * value_loss - entropy_coef * entropy
+
+    diagnostics = torch.stack([policy_loss.mean(), value_loss.mean(),
+                               (mb.log_probs - new_log_probs).mean(),
+                               ((ratio - 1.0).abs() > clip).to(ratio.dtype).mean()])
+    saved = _Saved(actor_inputs, critic_inputs, z, inv_std, ratio, mb.advantages, weight,
+                   value_direction, value_coef, entropy_coef)
+    return loss, diagnostics, saved
+
+
+def _loss_backward(layout: PolicyLayout, params: Params, saved: _Saved,
+                   grad_loss: torch.Tensor) -> torch.Tensor:
+    """Return the gradient in θ ``(K, n)`` of ``Σ_k grad_loss_k · L_k``."""
+    value_coef, entropy_coef = saved.value_coef, saved.entropy_coef
+    z, inv_std, ratio = saved.z, saved.inv_std, saved.ratio
+    b = ratio.shape[1]
+    g = grad_loss.unsqueeze(1)                                                # (K, 1)
+
+    # Policy: d/dρ of −mean(min(ρÂ, clip(ρ)Â)), then through ρ = exp(log π − log π_old).
+    grad_log_prob = -(g / b) * saved.advantages * saved.weight * ratio        # (K, b)
+    grad_mean = grad_log_prob.unsqueeze(-1) * z * inv_std                     # (K, b, A)
+    grad_log_std = ((grad_log_prob.unsqueeze(-1) * (z.square() - 1.0)).sum(1)
+                    - entropy_coef * g)                                       # (K, A)
+
+    # Value: d/dV of value_coef · 0.5·mean(max(e², e_clip²)).
+    m = saved.value_direction.shape[2]
+    grad_values = g.unsqueeze(-1) * (value_coef / (b * m)) * saved.value_direction
+
+    grads: dict[str, torch.Tensor] = {"log_std": grad_log_std}
+    _mlp_backward(params, layer_names(layout, "actor"), saved.actor_inputs, grad_mean, grads)
+    _mlp_backward(params, layer_names(layout, "critic"), saved.critic_inputs, grad_values,
+                  grads)
+    K = ratio.shape[0]
+    return torch.cat([grads[name].reshape(K, -1) for name, _ in layout.entries], 1)
 
 
 def _mlp_backward(params: Params, names: list[str], inputs: list[torch.Tensor],
@@ -131,73 +238,18 @@ class _PPOLoss(torch.autograd.Function):
     @staticmethod
     def forward(ctx, thetas: torch.Tensor, layout: PolicyLayout, mb: Batch, clip: float,
                 value_coef: float, entropy_coef: float):
-        params = layout.split(thetas)
-        actor_inputs: list[torch.Tensor] = []
-        mean = mlp_forward(mlp_layers(layout, params, "actor"), mb.obs, actor_inputs)
-        log_std = params["log_std"]                                           # (K, A)
-        inv_std = torch.exp(-log_std).unsqueeze(1)
-        z = (mb.actions - mean) * inv_std                                     # (K, b, A)
-        new_log_probs = (-0.5 * z.square().sum(-1) - log_std.sum(-1, keepdim=True)
-                         - 0.5 * layout.act_dim * math.log(2.0 * math.pi))
-        ratio = torch.exp(new_log_probs - mb.log_probs)
-        clipped_ratio = ratio.clamp(1.0 - clip, 1.0 + clip)
-        surrogate, surrogate_clipped = ratio * mb.advantages, clipped_ratio * mb.advantages
-        policy_loss = -torch.minimum(surrogate, surrogate_clipped).mean(1)
-        # d min(ρÂ, clip(ρ)Â)/dρ = Â·weight: the clip passes the gradient inside its range.
-        to_plain = _tie_split(surrogate, surrogate_clipped, smaller=True)
-        in_range = (ratio >= 1.0 - clip) & (ratio <= 1.0 + clip)
-        weight = to_plain + (1.0 - to_plain) * in_range
-
-        critic_inputs: list[torch.Tensor] = []
-        new_values = mlp_forward(mlp_layers(layout, params, "critic"), mb.obs, critic_inputs)
-        delta = new_values - mb.values
-        delta_clipped = delta.clamp(-clip, clip)
-        error, error_clipped = new_values - mb.returns, mb.values + delta_clipped - mb.returns
-        squared, squared_clipped = error.square(), error_clipped.square()
-        value_loss = 0.5 * torch.maximum(squared, squared_clipped).mean((1, 2))
-        # ½ d max(e², e_clip²)/dV, e_clip through the clamp (which passes inside its range).
-        to_plain = _tie_split(squared, squared_clipped, smaller=False)
-        value_direction = (to_plain * error
-                           + (1.0 - to_plain) * (delta.abs() <= clip) * error_clipped)
-        entropy = (log_std + 0.5 * math.log(2.0 * math.pi * math.e)).sum(-1)
-        loss = policy_loss + value_coef * value_loss - entropy_coef * entropy
-
-        ctx.layout, ctx.coefs = layout, (value_coef, entropy_coef)
-        ctx.actor_inputs, ctx.critic_inputs = actor_inputs, critic_inputs
+        loss, diagnostics, ctx.saved = _loss_forward(layout, layout.split(thetas), mb, clip,
+                                                     value_coef, entropy_coef)
+        ctx.layout = layout
         ctx.save_for_backward(thetas)
-        ctx.policy = (z, inv_std, ratio, mb.advantages, weight)
-        ctx.value_direction = value_direction
-        diagnostics = torch.stack([policy_loss.mean(), value_loss.mean(),
-                                   (mb.log_probs - new_log_probs).mean(),
-                                   ((ratio - 1.0).abs() > clip).to(ratio.dtype).mean()])
         ctx.mark_non_differentiable(diagnostics)
         return loss, diagnostics
 
     @staticmethod
     def backward(ctx, grad_loss: torch.Tensor, _grad_diagnostics: torch.Tensor):
-        layout, (value_coef, entropy_coef) = ctx.layout, ctx.coefs
         (thetas,) = ctx.saved_tensors
-        params = layout.split(thetas)
-        z, inv_std, ratio, advantages, weight = ctx.policy
-        b = ratio.shape[1]
-        g = grad_loss.unsqueeze(1)                                            # (K, 1)
-
-        # Policy: d/dρ of −mean(min(ρÂ, clip(ρ)Â)), then through ρ = exp(log π − log π_old).
-        grad_log_prob = -(g / b) * advantages * weight * ratio                # (K, b)
-        grad_mean = grad_log_prob.unsqueeze(-1) * z * inv_std                 # (K, b, A)
-        grad_log_std = ((grad_log_prob.unsqueeze(-1) * (z.square() - 1.0)).sum(1)
-                        - entropy_coef * g)                                   # (K, A)
-
-        # Value: d/dV of value_coef · 0.5·mean(max(e², e_clip²)).
-        m = ctx.value_direction.shape[2]
-        grad_values = g.unsqueeze(-1) * (value_coef / (b * m)) * ctx.value_direction
-
-        grads: dict[str, torch.Tensor] = {"log_std": grad_log_std}
-        _mlp_backward(params, layer_names(layout, "actor"), ctx.actor_inputs, grad_mean, grads)
-        _mlp_backward(params, layer_names(layout, "critic"), ctx.critic_inputs, grad_values,
-                      grads)
-        K = thetas.shape[0]
-        grad_thetas = torch.cat([grads[name].reshape(K, -1) for name, _ in layout.entries], 1)
+        grad_thetas = _loss_backward(ctx.layout, ctx.layout.split(thetas), ctx.saved,
+                                     grad_loss)
         return grad_thetas, None, None, None, None, None
 
 
@@ -233,17 +285,20 @@ def ppo_update(generator: nn.Module, optimizer: torch.optim.Optimizer,
                num_minibatches: int, clip: float, value_coef: float, entropy_coef: float,
                max_grad_norm: float, rng: torch.Generator) -> UpdateStats:
     """``epochs`` x ``num_minibatches`` Adam steps, each on the mean of the K losses."""
-    totals = dict.fromkeys(("policy_loss", "value_loss", "approx_kl", "clip_fraction"), 0.0)
+    totals = torch.zeros(len(DIAGNOSTICS), dtype=torch.float64)
     parameters = [p for p in generator.parameters() if p.requires_grad]
+    K = len(preferences)
+    # d mean_k(L_k)/dL_k, computed as the backward pass of mean() computes it.
+    loss_weights = torch.ones(K, dtype=batch.advantages.dtype) / K
     for minibatch in minibatches(batch, epochs=epochs, num_minibatches=num_minibatches,
                                  rng=rng):
-        losses, diagnostics = ppo_losses(layout, generator(preferences), minibatch, clip=clip,
-                                         value_coef=value_coef, entropy_coef=entropy_coef)
+        thetas = generator(preferences)
+        _, diagnostics, grad_thetas = ppo_loss_gradient(
+            layout, thetas.detach(), minibatch, clip=clip, value_coef=value_coef,
+            entropy_coef=entropy_coef, loss_weights=loss_weights)
         optimizer.zero_grad(set_to_none=True)
-        losses.mean().backward()
+        thetas.backward(grad_thetas)
         nn.utils.clip_grad_norm_(parameters, max_grad_norm)
         optimizer.step()
-        for key, value in diagnostics.items():
-            totals[key] += float(value)
-    steps = epochs * num_minibatches
-    return UpdateStats(**{key: value / steps for key, value in totals.items()})
+        totals += diagnostics.double()
+    return UpdateStats(*(totals / (epochs * num_minibatches)).tolist())
