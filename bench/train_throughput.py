@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+import warnings
 
 from env_throughput import steps_per_second  # bench/ is on sys.path when run as a script
 from hypermorl_ros.core.training_log import read_training_log
@@ -87,6 +88,9 @@ def main() -> None:
     parser.add_argument("--raw-steps", type=int, default=20000)
     parser.add_argument("--update-dtype", action="append", choices=("float64", "float32"))
     args = parser.parse_args()
+    # The runs' one evaluation (2-3 preferences of a barely trained policy) often finds no
+    # point that dominates the reference point; that says nothing about throughput.
+    warnings.filterwarnings("ignore", message="hypervolume of an empty front")
     print(f"{'problem':<20} {'update':<8}{'stage':<7} {'(a) raw/s':>10} {'(b) trainer/s':>14} "
           f"{'b/a':>5}   seconds per iteration: stepping / policy / update / other"
           f"   full budget h (authors')")

@@ -15,8 +15,9 @@ from hypermorl_ros.core.preferences import ramp_preference
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.problems import control_period_ns
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
-from hypermorl_ros.evaluation.steering import (SteeringEpisodes, steering_pairs,
-                                               steering_rollouts, steering_summary)
+from hypermorl_ros.evaluation.steering import (SteeringEpisodes, default_points,
+                                               steering_pairs, steering_rollouts,
+                                               steering_summary)
 from hypermorl_ros.serving.policy_server import PolicyServer
 from hypermorl_ros.shipped import shipped_model_path
 
@@ -94,6 +95,12 @@ def test_pairs_and_summary() -> None:
     assert list(np.bincount(steps)[[0, 100]]) == [9, 9]
     assert {tuple(row) for row in starts} == {(0.0, 1.0), (0.5, 0.5), (1.0, 0.0)}
     assert len(steering_pairs(3, 3, [0])[0]) == 36  # 6 preferences, every ordered pair
+    # The defaults: step 0.1 for two objectives (121 pairs), 0.25 for three (15 preferences).
+    for obj_dim, pairs in ((2, 121), (3, 225)):
+        points = default_points(obj_dim)
+        grid_starts, _, _ = steering_pairs(obj_dim, points, [0])
+        assert len(grid_starts) == pairs
+        assert np.allclose(np.unique(grid_starts.round(12)), np.arange(points) / (points - 1))
     fell = np.zeros(18, dtype=bool)
     fell[[1, 2, 11]] = True  # two changes at step 0, one at 100 (row 11: (0, 1) -> (1, 0))
     episodes = SteeringEpisodes(starts, targets, steps, np.zeros((18, 2)),

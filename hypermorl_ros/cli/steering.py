@@ -62,14 +62,14 @@ def main(argv: list[str] | None = None) -> int:
     # Imported once the arguments are good: they load torch, which --help and a bad argument
     # do without (test/test_cli.py).
     from hypermorl_ros.evaluation.importer import load_model_or_fail
-    from hypermorl_ros.evaluation.steering import steering_report
+    from hypermorl_ros.evaluation.steering import default_points, steering_report
 
     path, origin = resolve_model(args.env, args.model)
     model = load_model_or_fail(path)
     problem = problem_for(model.env_id)
     if problem is None:
         fail(f"{model.env_id} is not one of the benchmark problems")
-    points = args.points or (11 if model.layout.obj_dim == 2 else 5)
+    points = args.points or default_points(model.layout.obj_dim)
     steps = args.change_steps
     if steps is None:
         steps = [problem.max_episode_steps * i // 4 for i in range(4)]

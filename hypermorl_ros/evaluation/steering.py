@@ -104,6 +104,16 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
     return SteeringEpisodes(starts, targets, change_steps, totals, lengths, fell)
 
 
+def default_points(obj_dim: int) -> int:
+    """
+    Return the default grid points per edge: 11 (step 0.1) for two objectives, 5 for three.
+
+    Three objectives at 11 points would be 66 preferences and 4,356 pairs per change step; 5
+    (step 0.25) gives 15 preferences and 225 pairs.
+    """
+    return 11 if obj_dim == 2 else 5
+
+
 def steering_pairs(obj_dim: int, points: int, change_steps: Iterable[int]
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
