@@ -301,4 +301,5 @@ def ppo_update(generator: nn.Module, optimizer: torch.optim.Optimizer,
         nn.utils.clip_grad_norm_(parameters, max_grad_norm)
         optimizer.step()
         totals += diagnostics.double()
-    return UpdateStats(*(totals / (epochs * num_minibatches)).tolist())
+    means = (totals / (epochs * num_minibatches)).tolist()
+    return UpdateStats(**dict(zip(DIAGNOSTICS, means)))
