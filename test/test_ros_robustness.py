@@ -308,8 +308,9 @@ def test_the_age_check_refuses_states_ahead_and_keeps_an_explicit_wall_clock(
         node = Controller(context=context, parameter_overrides=[model])
         now = node.get_clock().now().nanoseconds
         node.check_age(now + 400_000_000)   # 0.4 s ahead, inside state_timeout 0.5
-        with pytest.raises(StateError, match="stamped 10.0.. s ahead of this node's wall "
-                                             "clock.*synchronize"):
+        # 10 s less the time since ``now`` was read (a few ms, more under load).
+        with pytest.raises(StateError, match=r"stamped (9\.\d{3}|10\.000) s ahead of this "
+                                             r"node's wall clock.*synchronize"):
             node.check_age(now + 10 * 10**9)
         clock = node.create_publisher(Clock, "/clock", 10)
         # At least: a bridge of an earlier test that ended under load may still be listed
