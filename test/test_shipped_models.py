@@ -9,7 +9,10 @@ import pytest
 
 from hypermorl_ros.analysis.targets import CACHE_NAME, DENSE_SIZE
 from hypermorl_ros.core.model_file import HyperMORLModel, file_sha256
-from hypermorl_ros.evaluation.evaluate import evaluate_model, evaluate_thetas
+from hypermorl_ros.core.preferences import evaluation_preferences
+from hypermorl_ros.core.reproducible import platform_record
+from hypermorl_ros.evaluation.evaluate import evaluate_thetas, evaluation_pool, front_report
+from hypermorl_ros.evaluation.protocols import PROTOCOLS
 from hypermorl_ros.shipped import DEFAULT_PROBLEM, MODELS, default_model_path, shipped_problems
 
 SHIPPED = shipped_problems()
@@ -42,18 +45,43 @@ def test_shipped_model_has_its_papers(name: str) -> None:
     assert results["training"]["env_steps"] >= 0.99 * config["total_steps"]
 
 
+# Every fourth preference of the published evaluation (and the last) is rolled out again: a
+# last-bit difference anywhere (θ(ω), an action, the physics) grows into another episode on
+# these chaotic gaits, so a quarter of the episodes catches it as surely as all of them, in a
+# quarter of the time (the full evaluation, ``hypermorl-evaluate``, is what shipped them).
+STRIDE = 4
+
+
+@pytest.fixture(scope="module")
+def pool():
+    """One pair of evaluation workers for every model (spawning them takes seconds)."""
+    with evaluation_pool(2) as workers:
+        yield workers
+
+
 @pytest.mark.parametrize("name", FOLDERS)
-def test_shipped_model_reproduces_its_results(name: str) -> None:
+def test_shipped_model_reproduces_its_results(name: str, pool) -> None:
     path = MODELS / name / "model.pt"
     model = HyperMORLModel.load(path)
     assert model.env_id == name.split("/")[0]  # MO-Hopper-v2/seed52016 is a Hopper too
     published = json.loads((path.parent / "results.json").read_text())
-    report = evaluate_model(model, num_prefs=published["num_prefs"], seed=published["seed"])
+    prefs = evaluation_preferences(model.obj_dim, published["num_prefs"])
+    assert prefs.tolist() == published["preferences"]
+    # The metrics are those of the published objective vectors, to the last bit.
+    report = front_report(np.array(published["objectives"]), prefs,
+                          PROTOCOLS[published["protocol"]])
+    assert {key: report[key] for key in ("hv", "sparsity", "eu", "num_nondominated")} == {
+        key: published[key] for key in ("hv", "sparsity", "eu", "num_nondominated")}
     # θ(ω) and the actions come from CPU-independent arithmetic (hypermorl_ros.core.reproducible),
     # so the episodes are the published ones bit for bit, whichever x86-64 machine scored them.
-    assert report["objectives"] == published["objectives"], (
-        f"published on {published['platform']}, evaluated on {report['platform']}")
-    assert report["hv"] == published["hv"]
+    rows = np.unique(np.r_[np.arange(0, len(prefs), STRIDE), len(prefs) - 1])
+    result = evaluate_thetas(model.env_id, model.layout, model.generate(prefs[rows]),
+                             model.obs_mean, model.obs_var, seed=published["seed"], workers=2,
+                             pool=pool)
+    objectives = [published["objectives"][i] for i in rows]
+    assert result.objectives.tolist() == objectives, (
+        f"published on {published['platform']}, evaluated on {platform_record()}")
+    assert result.lengths.tolist() == [published["episode_lengths"][i] for i in rows]
     assert {"cpu", "numpy_simd", "torch_cpu_capability", "mkl", "torch", "numpy",
             "mujoco"} <= set(published["platform"])
     assert model.training_config["total_steps"] >= 12_000_000
