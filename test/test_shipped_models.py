@@ -67,11 +67,15 @@ def test_shipped_model_reproduces_its_results(name: str, pool) -> None:
     published = json.loads((path.parent / "results.json").read_text())
     prefs = evaluation_preferences(model.obj_dim, published["num_prefs"])
     assert prefs.tolist() == published["preferences"]
-    # The metrics are those of the published objective vectors, to the last bit.
+    # The metrics are those of the published objective vectors: HV (moocore's C) to the last
+    # bit; sparsity and EU end in numpy reductions, whose summation order may follow the CPU's
+    # vector width, so to within a few ulps.
     report = front_report(np.array(published["objectives"]), prefs,
                           PROTOCOLS[published["protocol"]])
-    assert {key: report[key] for key in ("hv", "sparsity", "eu", "num_nondominated")} == {
-        key: published[key] for key in ("hv", "sparsity", "eu", "num_nondominated")}
+    assert (report["hv"], report["num_nondominated"]) == (published["hv"],
+                                                          published["num_nondominated"])
+    for key in ("sparsity", "eu"):
+        assert report[key] == pytest.approx(published[key], rel=1e-12, abs=0.0), key
     # θ(ω) and the actions come from CPU-independent arithmetic (hypermorl_ros.core.reproducible),
     # so the episodes are the published ones bit for bit, whichever x86-64 machine scored them.
     rows = np.unique(np.r_[np.arange(0, len(prefs), STRIDE), len(prefs) - 1])
