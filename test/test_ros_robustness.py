@@ -309,12 +309,12 @@ def test_the_age_check_refuses_states_ahead_and_keeps_an_explicit_wall_clock(
         node = Controller(context=context, parameter_overrides=[model])
         now = node.get_clock().now().nanoseconds
         node.check_age(now + 400_000_000)   # 0.4 s ahead, inside state_timeout 0.5
-        with pytest.raises(StateError, match=r"stamped (\d+\.\d{3}) s ahead of this node's "
-                                             r"wall clock.*synchronize") as refused:
+        refusal = r"stamped (\d+\.\d{3}) s ahead of this node's wall clock.*synchronize"
+        with pytest.raises(StateError, match=refusal) as refused:
             node.check_age(now + 10 * 10**9)
         # 10 s less the time since ``now`` was read (a few ms; more under load).
         since = (node.get_clock().now().nanoseconds - now) / 1e9
-        ahead = float(re.search(r"stamped (\S+) s", str(refused.value)).group(1))
+        ahead = float(re.search(refusal, str(refused.value)).group(1))
         assert 10.0 - since - 0.001 <= ahead <= 10.0
         clock = node.create_publisher(Clock, "/clock", 10)
         # At least: a bridge of an earlier test that ended under load may still be listed
