@@ -91,7 +91,7 @@ def evaluation_preferences(obj_dim: int, num_prefs: int | None = None) -> np.nda
     num_prefs = num_prefs or default_num_prefs(obj_dim)
     if obj_dim == 2:
         if num_prefs < 2:
-            raise ValueError("--num-prefs must be at least 2")
+            raise ValueError(f"at least 2 preferences are needed, not {num_prefs}")
         return preference_grid(2, num_prefs - 1)
     k = int(round((math.sqrt(8 * num_prefs + 1) - 3) / 2))  # grid_size(3, k) = num_prefs
     if k < 1 or grid_size(3, k) != num_prefs:

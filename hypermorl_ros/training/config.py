@@ -21,7 +21,7 @@ from typing import Any
 import yaml
 
 from hypermorl_ros.core.command_line import in_interval
-from hypermorl_ros.core.preferences import grid_size
+from hypermorl_ros.core.preferences import evaluation_preferences, grid_size
 from hypermorl_ros.envs.problems import DISCOUNT
 from hypermorl_ros.training.scalarization import SCALARIZATIONS
 
@@ -217,6 +217,11 @@ class TrainConfig:
         if not self.env_id:
             raise ConfigError("no env id (--env or env_id in the config)")
         self.check_values()
+        if self.eval_num_prefs:
+            try:  # (a size the evaluations cannot use, refused before training, not at PSL 0)
+                evaluation_preferences(obj_dim, self.eval_num_prefs)
+            except ValueError as error:
+                raise ConfigError(f"eval_num_prefs: {error}") from None
         _, psl = self.iterations(obj_dim)
         if psl < 1:
             need = int(self.num_preferences(obj_dim) * self.steps_per_iteration
