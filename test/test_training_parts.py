@@ -12,8 +12,8 @@ from hypermorl_ros.core.hypernet import Hypernet
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, from_dict,
                                            training_differences)
-from hypermorl_ros.training.ppo import (Batch, SinglePolicy, minibatches, ppo_losses,
-                                        ppo_update)
+from hypermorl_ros.training.ppo import (Batch, ClippedAdamStep, SinglePolicy, minibatches,
+                                        ppo_losses, ppo_update)
 from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.training.rollout import (Rollout, RolloutCollector, RewardScaler,
                                             compute_returns)
@@ -312,6 +312,33 @@ def test_update_calls_the_passes_directly_with_autograds_bits(K: int, dtype) -> 
     assert stats.approx_kl == sum(totals) / len(totals)
 
 
+@pytest.mark.parametrize("fused", [True, False])
+def test_clipped_adam_step_has_torchs_bits(fused: bool) -> None:
+    """ClippedAdamStep = clip_grad_norm_ then Adam.step(), clipping or not, bit for bit."""
+    torch.manual_seed(4)
+    nets = [torch.nn.Sequential(torch.nn.Linear(6, 5), torch.nn.Tanh(), torch.nn.Linear(5, 3))]
+    nets.append(copy.deepcopy(nets[0]))
+    optimizers = [torch.optim.Adam(n.parameters(), lr=1e-2, eps=1e-5, fused=fused)
+                  for n in nets]
+    ours = ClippedAdamStep(optimizers[0], max_grad_norm=0.5)
+    assert ours.direct == fused  # (unfused: torch's own path, which must agree as well)
+    clipped = []
+    for i in range(6):
+        x, scale = torch.randn(16, 6), 1e-4 if i % 2 else 10.0  # 1e-4: the norm stays < 0.5
+        for net in nets:
+            net.zero_grad(set_to_none=True)
+            (scale * net(x).square().sum()).backward()
+        norm = torch.nn.utils.clip_grad_norm_(list(nets[1].parameters()), 0.5)
+        clipped.append(bool(norm > 0.5))
+        optimizers[1].step()
+        ours()
+        for a, b in zip(nets[0].parameters(), nets[1].parameters()):
+            assert torch.equal(a, b) and torch.equal(a.grad, b.grad)
+    assert True in clipped and False in clipped
+    state = [optimizers[0].state[p] for p in nets[0].parameters()]
+    assert all(int(s["step"]) == 6 for s in state)
+
+
 def test_config_validation() -> None:
     with pytest.raises(ConfigError, match="unknown option"):
         from_dict({"env_id": "MO-Hopper-v2", "learning_rate": 1.0})
@@ -321,6 +348,8 @@ def test_config_validation() -> None:
         TrainConfig(env_id="x", total_steps=10**7, update_dtype="half").validate(obj_dim=2)
     with pytest.raises(ConfigError, match="scalarization must be one of linear, tchebycheff"):
         TrainConfig(env_id="x", total_steps=10**7, scalarization="pd").validate(obj_dim=2)
+    with pytest.raises(ConfigError, match="eval_num_prefs: 2 preferences do not form a 3-obj"):
+        TrainConfig(env_id="x", total_steps=10**8, eval_num_prefs=2).validate(obj_dim=3)
     with pytest.raises(ConfigError, match="psl_statistics must be one of shared, per-slot"):
         TrainConfig(env_id="x", total_steps=10**7, psl_statistics="own").validate(obj_dim=2)
     # Values no run can train with are refused where a config is built, not mid-run.

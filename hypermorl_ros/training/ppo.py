@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from hypermorl_ros.core.normalization import EPSILON
-from hypermorl_ros.core.policy import (Params, PolicyLayout, layer_names, mlp_forward,
+from hypermorl_ros.core.policy import (Layers, Params, PolicyLayout, layer_names, mlp_forward,
                                        mlp_layers)
 from hypermorl_ros.training.rollout import Rollout
 
@@ -90,6 +90,21 @@ class UpdateStats:
 DIAGNOSTICS = ("policy_loss", "value_loss", "approx_kl", "clip_fraction")
 
 
+@dataclass
+class _Views:
+    """θ of K preferences laid out for the passes: its named views and each trunk's layers."""
+
+    params: Params
+    actor: Layers
+    critic: Layers
+
+
+def _views(layout: PolicyLayout, thetas: torch.Tensor) -> _Views:
+    params = layout.split(thetas)
+    return _Views(params, mlp_layers(layout, params, "actor"),
+                  mlp_layers(layout, params, "critic"))
+
+
 def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, clip: float,
                value_coef: float, entropy_coef: float
                ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
@@ -107,25 +122,21 @@ def ppo_losses(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *, 
     return loss, dict(zip(DIAGNOSTICS, diagnostics))
 
 
-def ppo_loss_gradient(layout: PolicyLayout, thetas: torch.Tensor, minibatch: Batch, *,
-                      clip: float, value_coef: float, entropy_coef: float,
-                      loss_weights: torch.Tensor
-                      ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _loss_gradient(layout: PolicyLayout, views: _Views, minibatch: Batch, *, clip: float,
+                   value_coef: float, entropy_coef: float, loss_weights: torch.Tensor
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
     """
-    :func:`ppo_losses` and the gradient of ``Σ_k loss_weights_k · L_k`` in ``thetas``.
+    The :data:`DIAGNOSTICS` ``(4,)`` and the gradient ``(K, n)`` of ``Σ_k loss_weights_k · L_k``.
 
     The same forward and backward passes as :func:`ppo_losses` followed by autograd's
     ``backward``, bit for bit, but called directly: :func:`ppo_update` runs them 320 times an
     iteration, and skips autograd's bookkeeping around them (the function's context, the graph
-    of the mean, θ split twice; ``bench/compiled_update.py``: 1.13-1.16x faster Pareto-set-
-    learning updates, the warm-up's unchanged).  Returns the losses ``(K,)``, the
-    :data:`DIAGNOSTICS` as one tensor ``(4,)`` and the gradient ``(K, n)``.
+    of the mean, θ split twice).
     """
     with torch.no_grad():
-        params = layout.split(thetas)
-        loss, diagnostics, saved = _loss_forward(layout, params, minibatch, clip, value_coef,
-                                                 entropy_coef)
-        return loss, diagnostics, _loss_backward(layout, params, saved, loss_weights)
+        _, diagnostics, saved = _loss_forward(layout, views, minibatch, clip, value_coef,
+                                              entropy_coef)
+        return diagnostics, _loss_backward(layout, views, saved, loss_weights)
 
 
 @dataclass
@@ -144,13 +155,13 @@ class _Saved:
     entropy_coef: float
 
 
-def _loss_forward(layout: PolicyLayout, params: Params, mb: Batch, clip: float,
+def _loss_forward(layout: PolicyLayout, views: _Views, mb: Batch, clip: float,
                   value_coef: float, entropy_coef: float
                   ) -> tuple[torch.Tensor, torch.Tensor, _Saved]:
     """Return the K losses, the diagnostics and what :func:`_loss_backward` needs."""
     actor_inputs: list[torch.Tensor] = []
-    mean = mlp_forward(mlp_layers(layout, params, "actor"), mb.obs, actor_inputs)
-    log_std = params["log_std"]                                               # (K, A)
+    mean = mlp_forward(views.actor, mb.obs, actor_inputs)
+    log_std = views.params["log_std"]                                         # (K, A)
     inv_std = torch.exp(-log_std).unsqueeze(1)
     z = (mb.actions - mean) * inv_std                                         # (K, b, A)
     new_log_probs = (-0.5 * z.square().sum(-1) - log_std.sum(-1, keepdim=True)
@@ -165,7 +176,7 @@ def _loss_forward(layout: PolicyLayout, params: Params, mb: Batch, clip: float,
     weight = to_plain + (1.0 - to_plain) * in_range
 
     critic_inputs: list[torch.Tensor] = []
-    new_values = mlp_forward(mlp_layers(layout, params, "critic"), mb.obs, critic_inputs)
+    new_values = mlp_forward(views.critic, mb.obs, critic_inputs)
     delta = new_values - mb.values
     delta_clipped = delta.clamp(-clip, clip)
     error, error_clipped = new_values - mb.returns, mb.values + delta_clipped - mb.returns
@@ -186,7 +197,7 @@ def _loss_forward(layout: PolicyLayout, params: Params, mb: Batch, clip: float,
     return loss, diagnostics, saved
 
 
-def _loss_backward(layout: PolicyLayout, params: Params, saved: _Saved,
+def _loss_backward(layout: PolicyLayout, views: _Views, saved: _Saved,
                    grad_loss: torch.Tensor) -> torch.Tensor:
     """Return the gradient in θ ``(K, n)`` of ``Σ_k grad_loss_k · L_k``."""
     value_coef, entropy_coef = saved.value_coef, saved.entropy_coef
@@ -205,8 +216,9 @@ def _loss_backward(layout: PolicyLayout, params: Params, saved: _Saved,
     grad_values = g.unsqueeze(-1) * (value_coef / (b * m)) * saved.value_direction
 
     grads: dict[str, torch.Tensor] = {"log_std": grad_log_std}
-    _mlp_backward(params, layer_names(layout, "actor"), saved.actor_inputs, grad_mean, grads)
-    _mlp_backward(params, layer_names(layout, "critic"), saved.critic_inputs, grad_values,
+    _mlp_backward(views.params, layer_names(layout, "actor"), saved.actor_inputs, grad_mean,
+                  grads)
+    _mlp_backward(views.params, layer_names(layout, "critic"), saved.critic_inputs, grad_values,
                   grads)
     K = ratio.shape[0]
     return torch.cat([grads[name].reshape(K, -1) for name, _ in layout.entries], 1)
@@ -238,18 +250,15 @@ class _PPOLoss(torch.autograd.Function):
     @staticmethod
     def forward(ctx, thetas: torch.Tensor, layout: PolicyLayout, mb: Batch, clip: float,
                 value_coef: float, entropy_coef: float):
-        loss, diagnostics, ctx.saved = _loss_forward(layout, layout.split(thetas), mb, clip,
-                                                     value_coef, entropy_coef)
-        ctx.layout = layout
-        ctx.save_for_backward(thetas)
+        ctx.layout, ctx.views = layout, _views(layout, thetas)
+        loss, diagnostics, ctx.saved = _loss_forward(layout, ctx.views, mb, clip, value_coef,
+                                                     entropy_coef)
         ctx.mark_non_differentiable(diagnostics)
         return loss, diagnostics
 
     @staticmethod
     def backward(ctx, grad_loss: torch.Tensor, _grad_diagnostics: torch.Tensor):
-        (thetas,) = ctx.saved_tensors
-        grad_thetas = _loss_backward(ctx.layout, ctx.layout.split(thetas), ctx.saved,
-                                     grad_loss)
+        grad_thetas = _loss_backward(ctx.layout, ctx.views, ctx.saved, grad_loss)
         return grad_thetas, None, None, None, None, None
 
 
@@ -286,20 +295,82 @@ def ppo_update(generator: nn.Module, optimizer: torch.optim.Optimizer,
                max_grad_norm: float, rng: torch.Generator) -> UpdateStats:
     """``epochs`` x ``num_minibatches`` Adam steps, each on the mean of the K losses."""
     totals = torch.zeros(len(DIAGNOSTICS), dtype=torch.float64)
-    parameters = [p for p in generator.parameters() if p.requires_grad]
     K = len(preferences)
     # d mean_k(L_k)/dL_k, computed as the backward pass of mean() computes it.
     loss_weights = torch.ones(K, dtype=batch.advantages.dtype) / K
+    step = ClippedAdamStep(optimizer, max_grad_norm)
+    # The warm-up's θ is the parameter itself, which Adam changes in place: its views are laid
+    # out once, and its gradient is the K = 1 row (what autograd's sum over the row gives).
+    leaf = generator.theta if isinstance(generator, SinglePolicy) else None
+    views = _views(layout, leaf.detach().unsqueeze(0)) if leaf is not None else None
     for minibatch in minibatches(batch, epochs=epochs, num_minibatches=num_minibatches,
                                  rng=rng):
-        thetas = generator(preferences)
-        _, diagnostics, grad_thetas = ppo_loss_gradient(
-            layout, thetas.detach(), minibatch, clip=clip, value_coef=value_coef,
+        thetas = None
+        if leaf is None:
+            thetas = generator(preferences)
+            views = _views(layout, thetas.detach())
+        diagnostics, grad_thetas = _loss_gradient(
+            layout, views, minibatch, clip=clip, value_coef=value_coef,
             entropy_coef=entropy_coef, loss_weights=loss_weights)
-        optimizer.zero_grad(set_to_none=True)
-        thetas.backward(grad_thetas)
-        nn.utils.clip_grad_norm_(parameters, max_grad_norm)
-        optimizer.step()
+        if thetas is None:
+            leaf.grad = grad_thetas[0]
+        else:
+            optimizer.zero_grad(set_to_none=True)
+            thetas.backward(grad_thetas)
+        step()
         totals += diagnostics.double()
     means = (totals / (epochs * num_minibatches)).tolist()
     return UpdateStats(**dict(zip(DIAGNOSTICS, means)))
+
+
+class ClippedAdamStep:
+    """
+    ``clip_grad_norm_(params, max_norm)`` then a fused ``Adam.step()``, without their Python.
+
+    The same kernels in the same order as torch 2.13's own functions (``_foreach_norm``, the
+    norm of the norms, ``_foreach_mul_`` by ``min(max_norm / (norm + 1e-6), 1)``, then
+    ``_foreach_add_`` of the steps and ``_fused_adam_``), so the bits are theirs
+    (``test/test_training_parts.py`` checks it against them); what is skipped is their Python
+    around the kernels: about 0.35 ms of a warm-up Adam step's 2.5 ms on the development
+    machine.  The optimizer's state stays the optimizer's, so checkpoints are unchanged.  Any
+    optimizer other than the trainer's (fused Adam, one parameter group, no AMSGrad, weight
+    decay or maximizing) takes torch's own path.
+    """
+
+    def __init__(self, optimizer: torch.optim.Optimizer, max_grad_norm: float):
+        self.optimizer, self.max_norm = optimizer, float(max_grad_norm)
+        groups = optimizer.param_groups
+        self.group = group = groups[0]
+        self.params = [p for g in groups for p in g["params"] if p.requires_grad]
+        self.direct = (isinstance(optimizer, torch.optim.Adam) and len(groups) == 1
+                       and group["fused"]
+                       and not (group["amsgrad"] or group["maximize"] or group["weight_decay"]
+                                or group["capturable"] or group["differentiable"]
+                                or group.get("decoupled_weight_decay")))
+        self.state: tuple[list[torch.Tensor], ...] | None = None
+
+    def __call__(self) -> None:
+        grads = [p.grad for p in self.params]
+        if (not self.direct or any(g is None for g in grads)
+                or self.state is None and not self._read_state()):
+            nn.utils.clip_grad_norm_(self.params, self.max_norm)
+            self.optimizer.step()  # (the first step lays out Adam's state)
+            return
+        norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads, 2.0)), 2.0)
+        torch._foreach_mul_(grads, torch.clamp(self.max_norm / (norm + 1e-6), max=1.0))
+        steps, exp_avgs, exp_avg_sqs = self.state
+        torch._foreach_add_(steps, 1)
+        beta1, beta2 = self.group["betas"]
+        torch._fused_adam_(self.params, grads, exp_avgs, exp_avg_sqs, [], steps,
+                           amsgrad=False, lr=self.group["lr"], beta1=beta1, beta2=beta2,
+                           weight_decay=0.0, eps=self.group["eps"], maximize=False,
+                           grad_scale=None, found_inf=None)
+
+    def _read_state(self) -> bool:
+        """Hold the optimizer's state tensors once it has them (they change in place)."""
+        states = [self.optimizer.state.get(p) for p in self.params]
+        if not all(states):
+            return False
+        self.state = tuple([state[key] for state in states]
+                           for key in ("step", "exp_avg", "exp_avg_sq"))
+        return True

@@ -51,16 +51,20 @@ def compute_returns(rollout: Rollout, gamma: float, gae_lambda: float) -> torch.
 
     A step that ended in a time-limit truncation gets advantage 0 (its return is its own value):
     the reference's ``use_proper_time_limits`` rule, which neither bootstraps nor penalises it.
+    Only the recursion itself runs step by step, on numpy views of the tensors: the same
+    float64 operations in the same order as the step-by-step formula in torch (so the same
+    bits), at a fraction of its cost (2,048 steps each iteration).
     """
-    values, rewards = rollout.values, rollout.rewards
-    masks, bad = rollout.masks.unsqueeze(-1), rollout.bad_masks.unsqueeze(-1)
-    returns = torch.zeros_like(rewards)
-    gae = torch.zeros_like(values[0])
+    values, rewards = rollout.values.numpy(), rollout.rewards.numpy()
+    masks, bad = rollout.masks.numpy()[1:, ..., None], rollout.bad_masks.numpy()[1:, ..., None]
+    deltas = rewards + gamma * values[1:] * masks - values[:-1]
+    decays = gamma * gae_lambda * masks
+    advantages = np.zeros_like(rewards)
+    gae = np.zeros_like(values[0])
     for t in reversed(range(rewards.shape[0])):
-        delta = rewards[t] + gamma * values[t + 1] * masks[t + 1] - values[t]
-        gae = (delta + gamma * gae_lambda * masks[t + 1] * gae) * bad[t + 1]
-        returns[t] = gae + values[t]
-    return returns
+        gae = (deltas[t] + decays[t] * gae) * bad[t]
+        advantages[t] = gae
+    return torch.from_numpy(advantages + values[:-1])
 
 
 class SlotStatistics:
