@@ -51,9 +51,10 @@ def compute_returns(rollout: Rollout, gamma: float, gae_lambda: float) -> torch.
 
     A step that ended in a time-limit truncation gets advantage 0 (its return is its own value):
     the reference's ``use_proper_time_limits`` rule, which neither bootstraps nor penalises it.
-    Only the recursion itself runs step by step, on numpy views of the tensors: the same
-    float64 operations in the same order as the step-by-step formula in torch (so the same
-    bits), at a fraction of its cost (2,048 steps each iteration).
+    The TD errors δ_t and the decays γλ·mask_{t+1} are computed for all steps at once, and only
+    the recursion runs step by step (2,048 steps an iteration), on numpy views of the tensors:
+    numpy costs a fraction of torch per small operation, and every element goes through the
+    same float64 operations in the same order as in the per-step recursion, so the same bits.
     """
     values, rewards = rollout.values.numpy(), rollout.rewards.numpy()
     masks, bad = rollout.masks.numpy()[1:, ..., None], rollout.bad_masks.numpy()[1:, ..., None]
