@@ -314,7 +314,7 @@ def test_update_calls_the_passes_directly_with_autograds_bits(K: int, dtype) -> 
 
 @pytest.mark.parametrize("fused", [True, False])
 def test_clipped_adam_step_has_torchs_bits(fused: bool) -> None:
-    """ClippedAdamStep = clip_grad_norm_ then Adam.step(), clipping or not, bit for bit."""
+    """The direct clip and Adam step are clip_grad_norm_ and Adam.step(), bit for bit."""
     torch.manual_seed(4)
     nets = [torch.nn.Sequential(torch.nn.Linear(6, 5), torch.nn.Tanh(), torch.nn.Linear(5, 3))]
     nets.append(copy.deepcopy(nets[0]))

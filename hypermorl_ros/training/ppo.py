@@ -126,12 +126,12 @@ def _loss_gradient(layout: PolicyLayout, views: _Views, minibatch: Batch, *, cli
                    value_coef: float, entropy_coef: float, loss_weights: torch.Tensor
                    ) -> tuple[torch.Tensor, torch.Tensor]:
     """
-    The :data:`DIAGNOSTICS` ``(4,)`` and the gradient ``(K, n)`` of ``Σ_k loss_weights_k · L_k``.
+    Return the :data:`DIAGNOSTICS` ``(4,)`` and the gradient ``(K, n)`` of ``Σ_k w_k · L_k``.
 
-    The same forward and backward passes as :func:`ppo_losses` followed by autograd's
-    ``backward``, bit for bit, but called directly: :func:`ppo_update` runs them 320 times an
-    iteration, and skips autograd's bookkeeping around them (the function's context, the graph
-    of the mean, θ split twice).
+    ``w`` is ``loss_weights``.  The same forward and backward passes as :func:`ppo_losses`
+    followed by autograd's ``backward``, bit for bit, but called directly: :func:`ppo_update`
+    runs them 320 times an iteration, and skips autograd's bookkeeping around them (the
+    function's context, the graph of the mean, θ split twice).
     """
     with torch.no_grad():
         _, diagnostics, saved = _loss_forward(layout, views, minibatch, clip, value_coef,
