@@ -21,6 +21,15 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 101 + 1))
 os.environ.pop("RMW_IMPLEMENTATION", None)
 
 
+@pytest.fixture(autouse=True)
+def _no_node_outlives_its_test():
+    """No node of a test runs on into the next, whichever assertion failed."""
+    yield
+    helpers = sys.modules.get("ros_helpers")  # (only tests that start nodes import it)
+    if helpers is not None:
+        helpers.reap_nodes()
+
+
 @pytest.fixture
 def untrained_model_file(tmp_path: Path):
     """

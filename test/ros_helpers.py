@@ -18,6 +18,7 @@ from rclpy.node import Node
 
 BIN = Path(sys.executable).parent
 SWIMMER_JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints
+_STARTED: list[subprocess.Popen] = []  # every node started, for reap_nodes
 
 
 def start_node(executable: str, *parameters: str, log: Path | None = None,
@@ -35,8 +36,10 @@ def start_node(executable: str, *parameters: str, log: Path | None = None,
     for parameter in parameters:
         args += ["-p", parameter]
     output = open(log, "w") if log else subprocess.DEVNULL
-    return subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+    process = subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT,
+                               start_new_session=True)
+    _STARTED.append(process)
+    return process
 
 
 def stop_node(process: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20) -> int:
@@ -47,6 +50,21 @@ def stop_node(process: subprocess.Popen, sig: int = signal.SIGINT, timeout: floa
     except subprocess.TimeoutExpired:
         os.killpg(process.pid, signal.SIGKILL)
         return process.wait()
+
+
+def reap_nodes() -> None:
+    """
+    Kill every node a test started and left running (the conftest calls this after each test).
+
+    A test that fails between its nodes' stops (``assert stop_node(a) == 0`` raising before
+    ``stop_node(b)``) would otherwise leave a node in the domain, where it answers the next
+    test's messages: an orphaned lockstep bridge kept a later test's controller busy forever.
+    """
+    while _STARTED:
+        process = _STARTED.pop()
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
 
 
 class Probe:

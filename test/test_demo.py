@@ -5,10 +5,12 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -95,6 +97,69 @@ def test_demo_bad_input_is_one_line(tmp_path: Path) -> None:
         result = demo(*args, "--out", str(tmp_path / "out"), timeout=60)
         assert result.returncode == 2, result.stdout + result.stderr
         assert expected in result.stderr and result.stderr.startswith("error: ")
+
+
+def _children(pid: int) -> list[int]:
+    """Return the ids of the live processes whose parent is ``pid`` (read off /proc)."""
+    return [int(stat.parent.name) for stat in Path("/proc").glob("[0-9]*/stat")
+            if (fields := _stat_fields(stat.parent.name)) and int(fields[1]) == pid]
+
+
+def _stat_fields(pid: int | str) -> list[str]:
+    """Return /proc/PID/stat after the command: state, parent, ...; [] once it is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return []
+
+
+def _running(pid: int) -> bool:
+    fields = _stat_fields(pid)
+    return bool(fields) and fields[0] != "Z"  # (an exited orphan may wait to be reaped)
+
+
+@pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["kill", "kill -9"])
+def test_a_killed_demo_stops_its_nodes_and_closes_its_recording(tmp_path: Path,
+                                                                sig: int) -> None:
+    """
+    ``kill`` stops the demo as Ctrl-C does; after ``kill -9`` its nodes stop themselves.
+
+    The nodes run in process groups of their own, so nothing else would stop them: they
+    stepped and published in the domain on and on.  Either way the controller closes the
+    recording (its summary and footer are written).
+    """
+    process = subprocess.Popen([str(BIN / "hypermorl-demo"), "--problem", "MO-Swimmer-v2",
+                                "--no-gif", "--out", str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    nodes: list[int] = []
+    try:
+        output, deadline = "", time.monotonic() + 120
+        while "episode 0" not in output:  # the nodes are up and running the sweep
+            assert process.poll() is None and time.monotonic() < deadline, output
+            if select.select([process.stdout], [], [], 1.0)[0]:
+                output += process.stdout.readline()
+        nodes = _children(process.pid)
+        assert len(nodes) == 2, nodes  # the sim bridge and the controller
+        process.send_signal(sig)
+        _, errors = process.communicate(timeout=60)
+        if sig == signal.SIGTERM:
+            assert process.returncode == 130 and "interrupted" in errors, errors
+        else:
+            assert process.returncode == -signal.SIGKILL
+        deadline = time.monotonic() + 20
+        while any(_running(pid) for pid in nodes):
+            assert time.monotonic() < deadline, [_stat_fields(pid) for pid in nodes]
+            time.sleep(0.1)
+    finally:
+        process.kill()
+        process.wait()
+        for pid in nodes:
+            if _running(pid):
+                os.kill(pid, signal.SIGKILL)
+    recording = read_recording(tmp_path / "demo.mcap")
+    assert not recording.truncated
+    assert "/joint_states" in {m.topic for m in recording.messages}
 
 
 def test_sweep_covers_the_simplex() -> None:

@@ -118,7 +118,10 @@ def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path, untrained_mode
 
             # Let the controller work through what it queued, until it falls quiet.
             quiet_since, last = time.monotonic(), len(commands)
+            deadline = quiet_since + 120.0
             while time.monotonic() - quiet_since < 0.5:
+                assert time.monotonic() < deadline, \
+                    "commands kept coming for 2 min after the input stopped: another node?"
                 probe.spin_for(0.05)
                 if len(commands) != last:
                     quiet_since, last = time.monotonic(), len(commands)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -292,6 +293,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{mode}, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}", flush=True)
 
     started = time.perf_counter()
+    # A plain `kill` (SIGTERM) stops the demo as Ctrl-C does: nodes stopped, recording closed.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     processes = NodeProcesses(out)
     conductor = None
     try:

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import re
+import signal
 import sys
+import threading
 import time
 from typing import Callable
 
@@ -77,6 +80,34 @@ def own_arguments(argv: list[str]) -> list[str]:
         fail(re.sub(r"(, at [^,]+\.c:\d+)+", "", str(exc).strip().splitlines()[0]))
 
 
+# Set by a command that runs nodes as its children (the demo, the explorer): its process id.
+PARENT_PID_VARIABLE = "HYPERMORL_PARENT_PID"
+
+
+def exit_with_parent(period: float = 0.5) -> None:
+    """
+    Interrupt this node (SIGINT: its clean shutdown) once the command that started it is gone.
+
+    A command that runs the bridge and the controller as its children stops them itself when it
+    ends, but not when it is killed (SIGKILL, or a crash); its nodes would then run on, in
+    their own process groups, stepping a robot and publishing in the domain with nobody in
+    charge.  Such a command sets :data:`PARENT_PID_VARIABLE`; a thread here checks every
+    ``period`` seconds that the process is still this node's parent (an orphan is taken over
+    by another), and otherwise interrupts the node as Ctrl-C does, so that a recording is
+    still closed.
+    """
+    parent = os.environ.get(PARENT_PID_VARIABLE)
+    if not parent:
+        return
+
+    def watch() -> None:
+        while os.getppid() == int(parent):
+            time.sleep(period)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def run_node(factory: Callable[..., Node], name: str, description: str,
              args: list[str] | None = None) -> int:
     """
@@ -97,6 +128,7 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
     # controller's p99 latency fell from 11 ms to 3.5 ms).
     sys.setswitchinterval(0.0005)
     rclpy.init(args=argv)
+    exit_with_parent()  # (after rclpy.init, whose signal handler makes SIGINT a clean stop)
     node = None
     try:
         try:

@@ -3,7 +3,9 @@ The sim bridge and controller as child processes of a command that drives them (
 
 Each node runs in its own process group with its log in a file, so a Ctrl-C of the command
 reaches the nodes through :meth:`NodeProcesses.stop` (SIGINT, the nodes' clean shutdown) and a
-node that dies is reported with the last lines of its log.
+node that dies is reported with the last lines of its log.  A command that is killed cannot
+stop its nodes: they stop themselves once their parent is gone
+(:func:`hypermorl_ros.ros.node_main.exit_with_parent`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+from hypermorl_ros.ros.node_main import PARENT_PID_VARIABLE
 
 
 def parameter_value(value: object) -> str:
@@ -49,9 +53,9 @@ class NodeProcesses:
         for key, value in parameters.items():
             args += ["-p", f"{key}:={parameter_value(value)}"]
         self.logs.append(open(self.out / f"{name}.log", "w"))
-        self.processes[name] = subprocess.Popen(args, stdout=self.logs[-1],
-                                                stderr=subprocess.STDOUT,
-                                                start_new_session=True)
+        self.processes[name] = subprocess.Popen(
+            args, stdout=self.logs[-1], stderr=subprocess.STDOUT, start_new_session=True,
+            env={**os.environ, PARENT_PID_VARIABLE: str(os.getpid())})
 
     def check_alive(self) -> None:
         for name, process in self.processes.items():
