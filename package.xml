@@ -39,6 +39,7 @@
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>domain_coordinator</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

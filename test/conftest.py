@@ -1,11 +1,13 @@
 """
-Test environment: the ament index, loopback-only DDS and a per-run ROS domain.
+Test environment: the ament index, loopback-only DDS and a ROS domain of the run's own.
 
 These must be set before anything initialises rclpy, and are inherited by the subprocesses
 (nodes, CLIs) that tests start.
 """
 
+import contextlib
 import dataclasses
+import itertools
 import os
 import shutil
 import sys
@@ -13,12 +15,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from domain_coordinator import domain_id
 
 sys.path.insert(0, os.path.dirname(__file__))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 101 + 1))
 os.environ.pop("RMW_IMPLEMENTATION", None)
+
+
+def _domains_but(taken: str | None):
+    """Return domain_coordinator's candidates: 1..100 from a per-process start, not ``taken``."""
+    candidates = (n % 100 + 1 for n in itertools.count(os.getpid()))
+    return (d for d in candidates if str(d) != taken).__next__
+
+
+# The run holds its domain for as long as it runs (ROS's domain_coordinator, as launch_testing
+# uses it: a port per domain), so two test runs on one machine never share one, and it is never
+# the domain exported in the shell, where the developer's own nodes may be running.
+_DOMAIN = contextlib.ExitStack()
+os.environ["ROS_DOMAIN_ID"] = str(_DOMAIN.enter_context(
+    domain_id(_domains_but(os.environ.get("ROS_DOMAIN_ID")))))
 
 
 @pytest.fixture(autouse=True)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import os
+import socket
 from pathlib import Path
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
@@ -107,3 +110,14 @@ def test_a_command_line_clock_remap_has_its_way(untrained_model_file) -> None:
             rclpy.try_shutdown(context=context)
     assert clock_remap(["x", "--ros-args", "-r", "a:=b", "--", "-r", "/clock:=c"], "x") != []
     assert clock_remap(["x", "--ros-args", "-r", "other:/clock:=c"], "controller") != []
+
+
+def test_the_run_holds_a_ros_domain_of_its_own() -> None:
+    """The conftest's domain is reserved: another run's domain_coordinator cannot take it."""
+    from domain_coordinator.impl import PORT_BASE
+
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    assert 1 <= domain <= 100
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as other:
+        with pytest.raises(OSError):
+            other.bind(("", PORT_BASE + domain))
