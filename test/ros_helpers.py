@@ -58,7 +58,8 @@ def reap_nodes() -> None:
 
     A test that fails between its nodes' stops (``assert stop_node(a) == 0`` raising before
     ``stop_node(b)``) would otherwise leave a node in the domain, where it answers the next
-    test's messages: an orphaned lockstep bridge kept a later test's controller busy forever.
+    test's messages: an orphaned lockstep bridge answers every state's command of any
+    controller, so a later test waiting for its controller to fall quiet would wait forever.
     """
     while _STARTED:
         process = _STARTED.pop()

@@ -125,8 +125,8 @@ def test_a_killed_demo_stops_its_nodes_and_closes_its_recording(tmp_path: Path,
     """
     ``kill`` stops the demo as Ctrl-C does; after ``kill -9`` its nodes stop themselves.
 
-    The nodes run in process groups of their own, so nothing else would stop them: they
-    stepped and published in the domain on and on.  Either way the controller closes the
+    The nodes run in process groups of their own, so nothing else stops them: before, both
+    were still running 20 s after either kill.  Either way the controller closes the
     recording (its summary and footer are written).
     """
     process = subprocess.Popen([str(BIN / "hypermorl-demo"), "--problem", "MO-Swimmer-v2",
