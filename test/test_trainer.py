@@ -222,6 +222,14 @@ def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
     _check_completed(run)
 
 
+def test_kill_stops_a_run_as_ctrl_c_does(tmp_path: Path) -> None:
+    process, run = _start_small_run(tmp_path, rows=2)  # (a row is logged, then checkpointed)
+    process.terminate()  # SIGTERM
+    _, err = process.communicate(timeout=300)
+    assert process.returncode == 0 and "--resume" in err, err
+    assert (run / "checkpoint.pt").is_file()
+
+
 @pytest.mark.parametrize("args,message", [
     (["--env", "MO-Nope-v1", "--total-steps", "100000"], "unknown env id"),
     (["--env", "MO-Nope-v1"], "unknown env id 'MO-Nope-v1'"),  # not "no budget"
