@@ -100,22 +100,16 @@ def test_demo_bad_input_is_one_line(tmp_path: Path) -> None:
 
 
 def _children(pid: int) -> list[int]:
-    """Return the ids of the live processes whose parent is ``pid`` (read off /proc)."""
-    return [int(stat.parent.name) for stat in Path("/proc").glob("[0-9]*/stat")
-            if (fields := _stat_fields(stat.parent.name)) and int(fields[1]) == pid]
-
-
-def _stat_fields(pid: int | str) -> list[str]:
-    """Return /proc/PID/stat after the command: state, parent, ...; [] once it is gone."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
-        return []
-
-
-def _running(pid: int) -> bool:
-    fields = _stat_fields(pid)
-    return bool(fields) and fields[0] != "Z"  # (an exited orphan may wait to be reaped)
+    """Return the ids of the processes whose parent is ``pid`` (read off /proc)."""
+    children = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue  # (gone meanwhile)
+        if parent == pid:
+            children.append(int(stat.parent.name))
+    return children
 
 
 @pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
@@ -129,35 +123,39 @@ def test_a_killed_demo_stops_its_nodes_and_closes_its_recording(tmp_path: Path,
     were still running 20 s after either kill.  Either way the controller closes the
     recording (its summary and footer are written).
     """
+    errors = tmp_path / "stderr.txt"
     process = subprocess.Popen([str(BIN / "hypermorl-demo"), "--problem", "MO-Swimmer-v2",
-                                "--no-gif", "--out", str(tmp_path)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    nodes: list[int] = []
+                                "--no-gif", "--out", str(tmp_path / "out")],
+                               stdout=subprocess.PIPE, stderr=open(errors, "w"))
+    nodes: list[int] = []  # pidfds: they name the nodes' processes, not ids another may reuse
     try:
-        output, deadline = "", time.monotonic() + 120
-        while "episode 0" not in output:  # the nodes are up and running the sweep
+        output, deadline = b"", time.monotonic() + 120
+        while b"episode 0" not in output:  # the nodes are up and running the sweep
             assert process.poll() is None and time.monotonic() < deadline, output
             if select.select([process.stdout], [], [], 1.0)[0]:
-                output += process.stdout.readline()
-        nodes = _children(process.pid)
+                output += os.read(process.stdout.fileno(), 4096)
+        nodes = [os.pidfd_open(pid) for pid in _children(process.pid)]
         assert len(nodes) == 2, nodes  # the sim bridge and the controller
         process.send_signal(sig)
-        _, errors = process.communicate(timeout=60)
+        process.wait(timeout=60)
         if sig == signal.SIGTERM:
-            assert process.returncode == 130 and "interrupted" in errors, errors
+            assert process.returncode == 130, errors.read_text()
+            assert "interrupted" in errors.read_text()
         else:
             assert process.returncode == -signal.SIGKILL
-        deadline = time.monotonic() + 20
-        while any(_running(pid) for pid in nodes):
-            assert time.monotonic() < deadline, [_stat_fields(pid) for pid in nodes]
-            time.sleep(0.1)
+        running, deadline = set(nodes), time.monotonic() + 20
+        while running:  # (a pidfd reads ready once its process has exited)
+            left = deadline - time.monotonic()
+            assert left > 0, "a node still runs 20 s after its demo was killed"
+            running -= set(select.select(list(running), [], [], left)[0])
     finally:
         process.kill()
         process.wait()
-        for pid in nodes:
-            if _running(pid):
-                os.kill(pid, signal.SIGKILL)
-    recording = read_recording(tmp_path / "demo.mcap")
+        for pidfd in nodes:
+            with contextlib.suppress(ProcessLookupError):  # (gone, as it should be)
+                signal.pidfd_send_signal(pidfd, signal.SIGKILL)
+            os.close(pidfd)
+    recording = read_recording(tmp_path / "out" / "demo.mcap")
     assert not recording.truncated
     assert "/joint_states" in {m.topic for m in recording.messages}
 

@@ -118,8 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     output_folder(args.out)
     progress.start(trainer)
     # Ctrl-C: stop where we are; the last completed iteration is already checkpointed.  A
-    # plain `kill` (SIGTERM, what a scheduler sends before its time limit) stops it the same
-    # way, and a local Ray instance the run started is shut down with it.
+    # plain `kill` (SIGTERM) stops it the same way, and a local Ray instance the run started
+    # is shut down with it.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     ray_errors: tuple[type[Exception], ...] = ()

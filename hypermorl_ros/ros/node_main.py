@@ -94,16 +94,18 @@ def exit_with_parent(period: float = 0.5) -> None:
     charge.  Such a command sets :data:`PARENT_PID_VARIABLE`; a thread here checks every
     ``period`` seconds that the process is still this node's parent (an orphan is taken over
     by another), and otherwise interrupts the node as Ctrl-C does, so that a recording is
-    still closed.
+    still closed; not when the node is already stopping, where a second interrupt would cut
+    its closing short.
     """
-    parent = os.environ.get(PARENT_PID_VARIABLE)
+    parent = os.environ.pop(PARENT_PID_VARIABLE, None)  # (not for processes this one starts)
     if not parent:
         return
 
     def watch() -> None:
         while os.getppid() == int(parent):
             time.sleep(period)
-        os.kill(os.getpid(), signal.SIGINT)
+        if rclpy.ok():
+            os.kill(os.getpid(), signal.SIGINT)
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
@@ -128,9 +130,9 @@ def run_node(factory: Callable[..., Node], name: str, description: str,
     # controller's p99 latency fell from 11 ms to 3.5 ms).
     sys.setswitchinterval(0.0005)
     rclpy.init(args=argv)
-    exit_with_parent()  # (after rclpy.init, whose signal handler makes SIGINT a clean stop)
     node = None
     try:
+        exit_with_parent()  # (here, where its SIGINT ends the node as Ctrl-C's does)
         try:
             node = factory(cli_args=clock_remap(argv, name))
         except (ValueError, ParameterException, NameValidationException) as exc:
