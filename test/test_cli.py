@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+
+from process_helpers import evaluation_workers, still_running
 
 
 BIN = Path(sys.executable).parent
@@ -29,6 +34,38 @@ def test_evaluate_writes_results(tmp_path: Path, hopper_model) -> None:
     assert report["env_id"] == "MO-Hopper-v2" and report["num_prefs"] == 10
     assert len(report["objectives"]) == 10 and len(report["model_sha256"]) == 64
     assert report["hv"] >= 0.0 and report["ref_point"] == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("after_s", [0.0, 5.0], ids=["workers importing", "workers running"])
+def test_ctrl_c_stops_an_evaluation_in_one_line(tmp_path: Path, untrained_model_file,
+                                                after_s: float) -> None:
+    """
+    Ctrl-C signals the tool and its evaluation workers (one process group): one line, 130.
+
+    Before, each worker printed a KeyboardInterrupt traceback of its own, interleaved, and the
+    tool one more.  ``after_s`` after the workers started they still import (the first
+    seconds) or roll out; either way none is left running.
+    """
+    out = tmp_path / "results.json"
+    process = subprocess.Popen(
+        [str(BIN / "hypermorl-evaluate"), "--model", str(untrained_model_file()),
+         "--out", str(out), "--num-prefs", "2000", "--workers", "2", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    workers = []
+    try:
+        workers = evaluation_workers(process.pid, 2)
+        time.sleep(after_s)
+        os.killpg(process.pid, signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+        assert process.returncode == 130, err
+        assert err.splitlines() == ["hypermorl-evaluate: interrupted"]
+        assert not still_running(workers, 10)
+        assert not out.exists()
+    finally:
+        process.kill()
+        process.wait()
+        for pidfd in workers:
+            os.close(pidfd)
 
 
 def test_evaluate_bad_input_is_one_line(tmp_path: Path, hopper_model) -> None:

@@ -22,6 +22,7 @@ from hypermorl_ros.analysis.plots import demo_figure
 from hypermorl_ros.analysis.rendering import frame_plan, render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.demo import sweep_preferences
+from process_helpers import children, still_running
 
 
 BIN = Path(sys.executable).parent
@@ -99,19 +100,6 @@ def test_demo_bad_input_is_one_line(tmp_path: Path) -> None:
         assert expected in result.stderr and result.stderr.startswith("error: ")
 
 
-def _children(pid: int) -> list[int]:
-    """Return the ids of the processes whose parent is ``pid`` (read off /proc)."""
-    children = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-        except (OSError, IndexError, ValueError):
-            continue  # (gone meanwhile)
-        if parent == pid:
-            children.append(int(stat.parent.name))
-    return children
-
-
 @pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["kill", "kill -9"])
 def test_a_killed_demo_stops_its_nodes_and_closes_its_recording(tmp_path: Path,
@@ -134,7 +122,7 @@ def test_a_killed_demo_stops_its_nodes_and_closes_its_recording(tmp_path: Path,
             assert process.poll() is None and time.monotonic() < deadline, output
             if select.select([process.stdout], [], [], 1.0)[0]:
                 output += os.read(process.stdout.fileno(), 4096)
-        nodes = [os.pidfd_open(pid) for pid in _children(process.pid)]
+        nodes = [os.pidfd_open(pid) for pid in children(process.pid)]
         assert len(nodes) == 2, nodes  # the sim bridge and the controller
         process.send_signal(sig)
         process.wait(timeout=60)
@@ -143,11 +131,7 @@ def test_a_killed_demo_stops_its_nodes_and_closes_its_recording(tmp_path: Path,
             assert "interrupted" in errors.read_text()
         else:
             assert process.returncode == -signal.SIGKILL
-        running, deadline = set(nodes), time.monotonic() + 20
-        while running:  # (a pidfd reads ready once its process has exited)
-            left = deadline - time.monotonic()
-            assert left > 0, "a node still runs 20 s after its demo was killed"
-            running -= set(select.select(list(running), [], [], left)[0])
+        assert not still_running(nodes, 20), "a node still runs 20 s after its demo was killed"
     finally:
         process.kill()
         process.wait()

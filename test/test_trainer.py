@@ -27,6 +27,7 @@ from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.training.config import TrainConfig
 from hypermorl_ros.core.training_log import read_training_log
 from hypermorl_ros.training.trainer import Trainer, TrainingStopped
+from process_helpers import evaluation_workers, still_running
 
 BIN = Path(sys.executable).parent
 
@@ -228,6 +229,64 @@ def test_kill_stops_a_run_as_ctrl_c_does(tmp_path: Path) -> None:
     _, err = process.communicate(timeout=300)
     assert process.returncode == 0 and "--resume" in err, err
     assert (run / "checkpoint.pt").is_file()
+
+
+def test_ctrl_c_between_evaluations_is_one_line(tmp_path: Path) -> None:
+    """
+    Ctrl-C in a terminal reaches the run's evaluation workers too, idle between evaluations.
+
+    Before, each of them printed a KeyboardInterrupt traceback beside the resume line.
+    """
+    config = tmp_path / "small.yaml"  # (8+ preferences: evaluated by the pool of 2 workers)
+    config.write_text(yaml.safe_dump({**SMALL, "total_steps": 40 * 6 * 512,
+                                      "eval_num_prefs": 16, "eval_interval": 50,
+                                      "num_workers": 2}))
+    run = tmp_path / "run"
+    process = _start(["--config", str(config), "--out", str(run)])
+    deadline = time.monotonic() + 120
+    while not (run / "log.csv").exists() or not any(row["hv"] for row in _rows(run)):
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.05)  # (the evaluation at PSL iteration 0 is done; 34 are left)
+    workers = evaluation_workers(process.pid, 2)
+    try:
+        os.killpg(process.pid, signal.SIGINT)
+        _, err = process.communicate(timeout=120)
+        assert process.returncode == 0
+        assert err.splitlines() == [f"interrupted: continue with  hypermorl-train --out {run} "
+                                    "--resume"]
+        assert not still_running(workers, 10)
+    finally:
+        for pidfd in workers:
+            os.close(pidfd)
+
+
+def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Path) -> None:
+    """
+    A worker killed between evaluations (the OOM killer, a stray kill) breaks the next one.
+
+    Before, the run ended there with BrokenProcessPool's traceback.  The iteration before
+    the evaluation is checkpointed, so the resume evaluates it and goes on.
+    """
+    config = tmp_path / "small.yaml"
+    config.write_text(yaml.safe_dump({**SMALL, "eval_num_prefs": 16, "num_workers": 2}))
+    run = tmp_path / "run"
+    process = _start(["--config", str(config), "--out", str(run)])
+    deadline = time.monotonic() + 120
+    while not (run / "log.csv").exists() or not any(row["hv"] for row in _rows(run)):
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.05)  # (the evaluation at PSL iteration 0 is done; the next at 2)
+    workers = evaluation_workers(process.pid, 2)
+    signal.pidfd_send_signal(workers[0], signal.SIGKILL)
+    for pidfd in workers:
+        os.close(pidfd)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 2
+    assert err.splitlines() == ["error: an evaluation worker process died; continue with  "
+                                f"hypermorl-train --out {run} --resume"]
+    resumed = _start(["--out", str(run), "--resume"])
+    out, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0 and "done:" in out, err
+    _check_completed(run)
 
 
 @pytest.mark.parametrize("args,message", [

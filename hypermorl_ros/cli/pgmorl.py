@@ -6,9 +6,10 @@ import argparse
 import sys
 
 from hypermorl_ros.core.command_line import (fail, module_docstring, number, output_folder,
-                                             strip_ros_args)
+                                             stops_on_ctrl_c, strip_ros_args)
 
 
+@stops_on_ctrl_c
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="hypermorl-pgmorl", description=module_docstring("hypermorl_ros.analysis.pgmorl"),

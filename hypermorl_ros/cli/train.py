@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
@@ -135,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
         progress.close()
         print(f"interrupted: continue with  {resume}", file=sys.stderr)
         return 0
+    except BrokenProcessPool:  # an evaluation worker killed (out of memory, a stray kill)
+        progress.close()
+        fail(f"an evaluation worker process died; continue with  {resume}")
     except ray_errors as exc:  # a node or a simulation shard lost
         progress.close()
         fail(f"the Ray simulation failed ({type(exc).__name__}: "

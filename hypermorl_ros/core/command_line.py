@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
 import importlib.util
 import math
 import os
@@ -20,6 +21,23 @@ def fail(message: str, code: int = 2) -> NoReturn:
     """Print ``error: message`` on one line to stderr and exit."""
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def stops_on_ctrl_c(main: Callable[..., int]) -> Callable[..., int]:
+    """
+    Make Ctrl-C end a long-running tool with one line and status 130 (128 + SIGINT).
+
+    Without it Python prints the KeyboardInterrupt's traceback.  (The training tools handle
+    Ctrl-C themselves: they say how to resume.)
+    """
+    @functools.wraps(main)
+    def interruptible(argv: list[str] | None = None) -> int:
+        try:
+            return main(argv)
+        except KeyboardInterrupt:
+            print(f"{Path(sys.argv[0]).name}: interrupted", file=sys.stderr)
+            return 130
+    return interruptible
 
 
 def module_docstring(name: str) -> str | None:

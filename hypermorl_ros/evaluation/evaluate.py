@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -88,13 +89,43 @@ def work_chunks(n: int, workers: int) -> list[np.ndarray]:
     return [np.arange(start, min(n, start + size)) for start in range(0, n, size)]
 
 
-def evaluation_pool(workers: int | None = None) -> ProcessPoolExecutor:
+class EvaluationPool(ProcessPoolExecutor):
     """
-    Return a pool of rollout workers.
+    Rollout worker processes that leave Ctrl-C to the process that started them.
 
     Spawned, not forked, since the parent may hold torch threads or a live rclpy context.
+    Ctrl-C in a terminal signals every process of the foreground group, the workers too, and a
+    worker raising KeyboardInterrupt prints a traceback of its own (one per worker, interleaved,
+    wherever it was: importing the package, or idle between tasks).  Here a worker instead
+    ends at once and in silence (SIGINT's default action), and the parent stops as its own
+    Ctrl-C says.  A worker is spawned inside :meth:`submit` and inherits the calling thread's
+    signal mask: SIGINT is held there, so that one arriving while the worker still imports
+    waits until :func:`_end_on_interrupt` has run.  (A SIGINT the parent receives meanwhile is
+    handled by another of its threads, or on release: none is lost.)
     """
-    return ProcessPoolExecutor(workers or os.cpu_count() or 1, mp_context=get_context("spawn"))
+
+    def __init__(self, workers: int | None = None):
+        super().__init__(workers or os.cpu_count() or 1, mp_context=get_context("spawn"),
+                         initializer=_end_on_interrupt)
+
+    def submit(self, fn, /, *args, **kwargs):
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            return super().submit(fn, *args, **kwargs)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+def _end_on_interrupt() -> None:
+    """In a worker: let SIGINT end the process without Python (see :class:`EvaluationPool`)."""
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # (as the parent's, if ignored)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def evaluation_pool(workers: int | None = None) -> EvaluationPool:
+    """Return a pool of rollout workers (one per core by default) to reuse across calls."""
+    return EvaluationPool(workers)
 
 
 def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_mean: np.ndarray,
