@@ -239,14 +239,14 @@ def test_ctrl_c_between_evaluations_is_one_line(tmp_path: Path) -> None:
     """
     config = tmp_path / "small.yaml"  # (8+ preferences: evaluated by the pool of 2 workers)
     config.write_text(yaml.safe_dump({**SMALL, "total_steps": 40 * 6 * 512,
-                                      "eval_num_prefs": 16, "eval_interval": 50,
-                                      "num_workers": 2}))
+                                      "warmup_fraction": 0.02, "eval_num_prefs": 16,
+                                      "eval_interval": 50, "num_workers": 2}))
     run = tmp_path / "run"
     process = _start(["--config", str(config), "--out", str(run)])
     deadline = time.monotonic() + 120
     while not (run / "log.csv").exists() or not any(row["hv"] for row in _rows(run)):
         assert process.poll() is None and time.monotonic() < deadline, process.communicate()
-        time.sleep(0.05)  # (the evaluation at PSL iteration 0 is done; 34 are left)
+        time.sleep(0.05)  # (the evaluation at PSL iteration 0 is done; 39 are left)
     workers = evaluation_workers(process.pid, 2)
     try:
         os.killpg(process.pid, signal.SIGINT)
