@@ -231,6 +231,13 @@ def test_kill_stops_a_run_as_ctrl_c_does(tmp_path: Path) -> None:
     assert (run / "checkpoint.pt").is_file()
 
 
+def _wait_for_first_evaluation(run: Path, process: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 120
+    while not (run / "log.csv").exists() or not any(row["hv"] for row in _rows(run)):
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.05)
+
+
 def test_ctrl_c_between_evaluations_is_one_line(tmp_path: Path) -> None:
     """
     Ctrl-C in a terminal reaches the run's evaluation workers too, idle between evaluations.
@@ -243,10 +250,7 @@ def test_ctrl_c_between_evaluations_is_one_line(tmp_path: Path) -> None:
                                       "eval_interval": 50, "num_workers": 2}))
     run = tmp_path / "run"
     process = _start(["--config", str(config), "--out", str(run)])
-    deadline = time.monotonic() + 120
-    while not (run / "log.csv").exists() or not any(row["hv"] for row in _rows(run)):
-        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
-        time.sleep(0.05)  # (the evaluation at PSL iteration 0 is done; 39 are left)
+    _wait_for_first_evaluation(run, process)  # (at PSL iteration 0; 39 are left)
     workers = evaluation_workers(process.pid, 2)
     try:
         os.killpg(process.pid, signal.SIGINT)
@@ -271,10 +275,7 @@ def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Pa
     config.write_text(yaml.safe_dump({**SMALL, "eval_num_prefs": 16, "num_workers": 2}))
     run = tmp_path / "run"
     process = _start(["--config", str(config), "--out", str(run)])
-    deadline = time.monotonic() + 120
-    while not (run / "log.csv").exists() or not any(row["hv"] for row in _rows(run)):
-        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
-        time.sleep(0.05)  # (the evaluation at PSL iteration 0 is done; the next at 2)
+    _wait_for_first_evaluation(run, process)  # (at PSL iteration 0; the next at 2)
     workers = evaluation_workers(process.pid, 2)
     signal.pidfd_send_signal(workers[0], signal.SIGKILL)
     for pidfd in workers:
