@@ -36,7 +36,7 @@ def test_evaluate_writes_results(tmp_path: Path, hopper_model) -> None:
     assert report["hv"] >= 0.0 and report["ref_point"] == [0.0, 0.0]
 
 
-@pytest.mark.parametrize("after_s", [0.0, 5.0], ids=["workers importing", "workers running"])
+@pytest.mark.parametrize("after_s", [0.0, 4.0], ids=["workers importing", "workers running"])
 def test_ctrl_c_stops_an_evaluation_in_one_line(tmp_path: Path, untrained_model_file,
                                                 after_s: float) -> None:
     """
@@ -44,12 +44,13 @@ def test_ctrl_c_stops_an_evaluation_in_one_line(tmp_path: Path, untrained_model_
 
     Before, each worker printed a KeyboardInterrupt traceback of its own, interleaved, and the
     tool one more.  ``after_s`` after the workers started they still import (the first
-    seconds) or roll out; either way none is left running.
+    seconds) or roll out (6,000 Swimmer episodes of 500 steps: 2.5 min on the two cores here);
+    either way none is left running.
     """
     out = tmp_path / "results.json"
     process = subprocess.Popen(
         [str(BIN / "hypermorl-evaluate"), "--model", str(untrained_model_file()),
-         "--out", str(out), "--num-prefs", "2000", "--workers", "2", "--quiet"],
+         "--out", str(out), "--num-prefs", "6000", "--workers", "2", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     workers = []
     try:
