@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -16,6 +18,7 @@ from hypermorl_ros.core.training_log import LOG_FIELDS
 from hypermorl_ros.shipped import shipped_model_path
 from hypermorl_ros.analysis.plots import front_figure, learning_curve_figure, save, tsne_embedding
 from hypermorl_ros.analysis.report import PAPER_HV, load_results, results_table
+from process_helpers import evaluation_workers
 
 BIN = Path(sys.executable).parent
 
@@ -213,9 +216,25 @@ def test_evaluate_rejects_a_model_for_another_env(tmp_path: Path, hopper_model) 
 
 
 def test_ablation_driver_trains_resumes_and_tabulates(tmp_path: Path) -> None:
-    """Two tiny d-ablation runs; the second call finds them finished and only tabulates."""
+    """
+    Two tiny d-ablation runs, the first stopped by a killed evaluation worker.
+
+    The second call continues and finishes both; the third finds them finished and only
+    tabulates.
+    """
     args = ["--study", "d", "--env", "MO-Swimmer-v2", "--total-steps", "60000",
-            "--values", "1", "10", "--eval-num-prefs", "6", "--out", str(tmp_path), "--quiet"]
+            "--values", "1", "10", "--eval-num-prefs", "8", "--out", str(tmp_path), "--quiet"]
+    killed = subprocess.Popen([str(BIN / "hypermorl-ablation"), *args], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    # (the d = 1 run's first evaluation: 8 or more preferences go to the worker pool)
+    workers = evaluation_workers(killed.pid, 2)
+    signal.pidfd_send_signal(workers[0], signal.SIGKILL)
+    for pidfd in workers:
+        os.close(pidfd)
+    _, err = killed.communicate(timeout=120)
+    assert killed.returncode == 2 and err.splitlines()[-1] == (
+        "error: an evaluation worker process died; run the same command again to continue "
+        f"({tmp_path})")
     first = run("hypermorl-ablation", *args)
     assert first.returncode == 0, first.stdout[-2000:] + first.stderr
     table = first.stdout[first.stdout.index("| d |"):].strip().splitlines()

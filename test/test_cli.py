@@ -69,6 +69,36 @@ def test_ctrl_c_stops_an_evaluation_in_one_line(tmp_path: Path, untrained_model_
             os.close(pidfd)
 
 
+def test_a_killed_evaluation_worker_ends_an_evaluation_in_one_line(tmp_path: Path,
+                                                                   untrained_model_file) -> None:
+    """
+    A worker killed on its own (the out-of-memory killer, say) breaks the process pool.
+
+    Before, the tool ended in BrokenProcessPool's traceback; now one ``error:`` line, status 2,
+    the other worker stopped and nothing written.
+    """
+    out = tmp_path / "results.json"
+    process = subprocess.Popen(
+        [str(BIN / "hypermorl-evaluate"), "--model", str(untrained_model_file()),
+         "--out", str(out), "--num-prefs", "6000", "--workers", "2", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    workers = []
+    try:
+        workers = evaluation_workers(process.pid, 2)
+        signal.pidfd_send_signal(workers[0], signal.SIGKILL)
+        _, err = process.communicate(timeout=60)
+        assert process.returncode == 2, err
+        assert err.splitlines() == ["error: a worker process died (out of memory or killed); "
+                                    "nothing was written: run the command again"]
+        assert not still_running(workers, 10)
+        assert not out.exists()
+    finally:
+        process.kill()
+        process.wait()
+        for pidfd in workers:
+            os.close(pidfd)
+
+
 def test_evaluate_bad_input_is_one_line(tmp_path: Path, hopper_model) -> None:
     cases = [
         ["--model", str(tmp_path / "missing.pt")],

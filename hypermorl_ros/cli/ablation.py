@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from concurrent.futures.process import BrokenProcessPool
 
 from hypermorl_ros.analysis import ablation
 from hypermorl_ros.analysis.ablation import STUDIES, run_folder, summarize, train_one
@@ -52,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"interrupted: run the same command again to continue ({out})", file=sys.stderr)
         return 130
+    except BrokenProcessPool:  # an evaluation worker killed (out of memory, a stray kill)
+        fail(f"an evaluation worker process died; run the same command again to continue "
+             f"({out})")
     table, xs, means, stds = summarize(args.study, hv)
     print(f"\n{args.env}, {args.total_steps:,} env steps per run\n\n{table}")
     (out / "ablation.md").write_text(f"{args.env}, {args.total_steps:,} env steps per run\n\n"

@@ -20,7 +20,7 @@ import json
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import (fail, number, output_folder, stops_on_ctrl_c,
+from hypermorl_ros.core.command_line import (ends_in_one_line, fail, number, output_folder,
                                              strip_ros_args)
 from hypermorl_ros.core.preferences import evaluation_preferences
 from hypermorl_ros.envs.problems import DISCOUNT
@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-@stops_on_ctrl_c
+@ends_in_one_line
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     out = output_folder(Path(args.out).parent) / Path(args.out).name

@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hypermorl_ros.core.command_line import (fail, module_docstring, number, output_folder,
-                                             stops_on_ctrl_c, strip_ros_args)
+from hypermorl_ros.core.command_line import (ends_in_one_line, fail, module_docstring, number,
+                                             output_folder, strip_ros_args)
 
 
-@stops_on_ctrl_c
+@ends_in_one_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="hypermorl-pgmorl", description=module_docstring("hypermorl_ros.analysis.pgmorl"),

@@ -17,7 +17,7 @@ import argparse
 import json
 import sys
 
-from hypermorl_ros.core.command_line import fail, number, stops_on_ctrl_c, strip_ros_args
+from hypermorl_ros.core.command_line import ends_in_one_line, fail, number, strip_ros_args
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 
@@ -38,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-@stops_on_ctrl_c
+@ends_in_one_line
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     # Imported once the arguments are good: they load torch, which --help and a bad argument

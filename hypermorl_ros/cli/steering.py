@@ -22,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import (fail, number, output_folder, stops_on_ctrl_c,
+from hypermorl_ros.core.command_line import (ends_in_one_line, fail, number, output_folder,
                                              strip_ros_args)
 from hypermorl_ros.envs import problem_for
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
@@ -55,7 +55,7 @@ def _line(label: str, rate: dict) -> str:
     return f"  {label}: {rate['falls']} of {rate['episodes']} fell ({percent:.1f} %)"
 
 
-@stops_on_ctrl_c
+@ends_in_one_line
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     out = output_folder(Path(args.out).parent) / Path(args.out).name

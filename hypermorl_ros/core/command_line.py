@@ -13,6 +13,7 @@ import importlib.util
 import math
 import os
 import sys
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable, NoReturn
 
@@ -23,21 +24,26 @@ def fail(message: str, code: int = 2) -> NoReturn:
     raise SystemExit(code)
 
 
-def stops_on_ctrl_c(main: Callable[..., int]) -> Callable[..., int]:
+def ends_in_one_line(main: Callable[..., int]) -> Callable[..., int]:
     """
-    Make Ctrl-C end a long-running tool with one line and status 130 (128 + SIGINT).
+    Make a long-running tool end with one line, not a traceback, when it is stopped.
 
-    Without it Python prints the KeyboardInterrupt's traceback.  (The training tools handle
-    Ctrl-C themselves: they say how to resume.)
+    Ctrl-C: ``<tool>: interrupted``, status 130 (128 + SIGINT).  A worker process killed on
+    its own (the out-of-memory killer, a stray ``kill``) breaks the tool's process pool:
+    ``error: ...``, status 2.  Both stop the tool before it writes its outputs.  (The training
+    tools handle both themselves: they say how to resume.)
     """
     @functools.wraps(main)
-    def interruptible(argv: list[str] | None = None) -> int:
+    def one_line(argv: list[str] | None = None) -> int:
         try:
             return main(argv)
         except KeyboardInterrupt:
             print(f"{Path(sys.argv[0]).name}: interrupted", file=sys.stderr)
             return 130
-    return interruptible
+        except BrokenProcessPool:
+            fail("a worker process died (out of memory or killed); nothing was written: "
+                 "run the command again")
+    return one_line
 
 
 def module_docstring(name: str) -> str | None:
