@@ -88,8 +88,8 @@ def test_a_killed_evaluation_worker_ends_an_evaluation_in_one_line(tmp_path: Pat
         signal.pidfd_send_signal(workers[0], signal.SIGKILL)
         _, err = process.communicate(timeout=60)
         assert process.returncode == 2, err
-        assert err.splitlines() == ["error: a worker process died (out of memory or killed); "
-                                    "nothing was written: run the command again"]
+        assert err.splitlines() == ["error: a worker process died (out of memory or killed) "
+                                    "before the tool finished: run the command again"]
         assert not still_running(workers, 10)
         assert not out.exists()
     finally:

@@ -30,8 +30,8 @@ def ends_in_one_line(main: Callable[..., int]) -> Callable[..., int]:
 
     Ctrl-C: ``<tool>: interrupted``, status 130 (128 + SIGINT).  A worker process killed on
     its own (the out-of-memory killer, a stray ``kill``) breaks the tool's process pool:
-    ``error: ...``, status 2.  Both stop the tool before it writes its outputs.  (The training
-    tools handle both themselves: they say how to resume.)
+    ``error: ...``, status 2.  (The training tools handle both themselves: they say how to
+    resume.)
     """
     @functools.wraps(main)
     def one_line(argv: list[str] | None = None) -> int:
@@ -41,7 +41,7 @@ def ends_in_one_line(main: Callable[..., int]) -> Callable[..., int]:
             print(f"{Path(sys.argv[0]).name}: interrupted", file=sys.stderr)
             return 130
         except BrokenProcessPool:
-            fail("a worker process died (out of memory or killed); nothing was written: "
+            fail("a worker process died (out of memory or killed) before the tool finished: "
                  "run the command again")
     return one_line
 
