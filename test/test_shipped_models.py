@@ -22,8 +22,8 @@ FOLDERS = sorted(str(path.parent.relative_to(MODELS)) for path in MODELS.glob("*
 
 
 def test_the_trained_problems_are_shipped_and_hopper_is_the_default() -> None:
-    assert {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2", "MO-Walker2d-v2",
-            "MO-Ant-v2", "MO-Hopper-v3"} <= set(SHIPPED)
+    assert set(SHIPPED) == {"MO-Hopper-v2", "MO-Swimmer-v2", "MO-HalfCheetah-v2",
+                            "MO-Walker2d-v2", "MO-Ant-v2", "MO-Hopper-v3", "MO-Humanoid-v2"}
     assert DEFAULT_PROBLEM == "MO-Hopper-v2"
     assert default_model_path() == MODELS / "MO-Hopper-v2" / "model.pt"
 
