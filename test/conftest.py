@@ -10,6 +10,7 @@ import dataclasses
 import itertools
 import os
 import shutil
+import signal
 import sys
 from pathlib import Path
 
@@ -21,6 +22,12 @@ sys.path.insert(0, os.path.dirname(__file__))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("RMW_IMPLEMENTATION", None)
+
+# A shell starts a background job (`./quickstart.sh test &`, nohup) with SIGINT ignored, and
+# an ignored signal stays ignored across exec: every tool and node a test started would then
+# ignore the Ctrl-C that the tests send them.  A handled one is reset to the default on exec.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _domains_but(taken: str | None):

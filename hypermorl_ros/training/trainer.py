@@ -354,12 +354,12 @@ class Trainer:
         row = {"stage": self.stage, "iteration": self.iteration, "env_steps": self.env_steps,
                "wall_time_s": round(self.wall_time, 3), **values}
         path = self.out / "log.csv"
-        new = not path.exists()
+        if not path.exists():  # (created whole with its header: a reader never finds it empty)
+            header = io.StringIO()
+            csv.DictWriter(header, fieldnames=LOG_FIELDS).writeheader()
+            atomic_write_bytes(path, header.getvalue().encode())
         with open(path, "a", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=LOG_FIELDS)
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+            csv.DictWriter(handle, fieldnames=LOG_FIELDS).writerow(row)
         self._tensorboard(row)
         if self.on_iteration is not None:
             self.on_iteration({**row, "last_hv": self.last_hv})
