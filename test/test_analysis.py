@@ -226,12 +226,16 @@ def test_ablation_driver_trains_resumes_and_tabulates(tmp_path: Path) -> None:
             "--values", "1", "10", "--eval-num-prefs", "8", "--out", str(tmp_path), "--quiet"]
     killed = subprocess.Popen([str(BIN / "hypermorl-ablation"), *args], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
-    # (the d = 1 run's first evaluation: 8 or more preferences go to the worker pool)
-    workers = evaluation_workers(killed.pid, 2)
-    signal.pidfd_send_signal(workers[0], signal.SIGKILL)
-    for pidfd in workers:
-        os.close(pidfd)
-    _, err = killed.communicate(timeout=120)
+    try:
+        # (the d = 1 run's first evaluation: 8 or more preferences go to the worker pool)
+        workers = evaluation_workers(killed.pid, 2)
+        signal.pidfd_send_signal(workers[0], signal.SIGKILL)
+        for pidfd in workers:
+            os.close(pidfd)
+        _, err = killed.communicate(timeout=120)
+    finally:
+        killed.kill()
+        killed.wait()
     assert killed.returncode == 2 and err.splitlines()[-1] == (
         "error: an evaluation worker process died; run the same command again to continue "
         f"({tmp_path})")
