@@ -23,8 +23,8 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("RMW_IMPLEMENTATION", None)
 
-# A shell starts a background job (`./quickstart.sh test &`, nohup) with SIGINT ignored, and
-# an ignored signal stays ignored across exec: every tool and node a test started would then
+# A script starts a background job (`./quickstart.sh test &`) with SIGINT ignored, and an
+# ignored signal stays ignored across exec: every tool and node a test started would then
 # ignore the Ctrl-C that the tests send them.  A handled one is reset to the default on exec.
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
