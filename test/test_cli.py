@@ -36,16 +36,30 @@ def test_evaluate_writes_results(tmp_path: Path, hopper_model) -> None:
     assert report["hv"] >= 0.0 and report["ref_point"] == [0.0, 0.0]
 
 
-@pytest.mark.parametrize("after_s", [0.0, 4.0], ids=["workers importing", "workers running"])
-def test_ctrl_c_stops_an_evaluation_in_one_line(tmp_path: Path, untrained_model_file,
-                                                after_s: float) -> None:
-    """
-    Ctrl-C signals the tool and its evaluation workers (one process group): one line, 130.
+def _ctrl_c(process: subprocess.Popen, workers: list[int]) -> None:
+    os.killpg(process.pid, signal.SIGINT)  # (a terminal signals the whole process group)
 
-    Before, each worker printed a KeyboardInterrupt traceback of its own, interleaved, and the
-    tool one more.  ``after_s`` after the workers started they still import (the first
-    seconds) or roll out (6,000 Swimmer episodes of 500 steps: 2.5 min on the two cores here);
-    either way none is left running.
+
+def _kill_a_worker(process: subprocess.Popen, workers: list[int]) -> None:
+    signal.pidfd_send_signal(workers[0], signal.SIGKILL)  # (as the out-of-memory killer does)
+
+
+@pytest.mark.parametrize("after_s,stop,status,line", [
+    (0.0, _ctrl_c, 130, "hypermorl-evaluate: interrupted"),
+    (4.0, _ctrl_c, 130, "hypermorl-evaluate: interrupted"),
+    (0.0, _kill_a_worker, 2, "error: a worker process died (out of memory or killed) before "
+                             "the tool finished: run the command again"),
+], ids=["ctrl-c, workers importing", "ctrl-c, workers running", "a worker killed"])
+def test_a_stopped_evaluation_ends_in_one_line(tmp_path: Path, untrained_model_file,
+                                               after_s: float, stop, status: int,
+                                               line: str) -> None:
+    """
+    Ctrl-C, or a worker killed on its own: one line, no worker left running, nothing written.
+
+    Before, Ctrl-C made each worker print a KeyboardInterrupt traceback of its own,
+    interleaved, and the tool one more; a killed worker ended the tool in BrokenProcessPool's
+    traceback.  ``after_s`` after the workers started they still import (the first seconds)
+    or roll out (6,000 Swimmer episodes of 500 steps: 2.5 min on the two cores here).
     """
     out = tmp_path / "results.json"
     process = subprocess.Popen(
@@ -56,40 +70,10 @@ def test_ctrl_c_stops_an_evaluation_in_one_line(tmp_path: Path, untrained_model_
     try:
         workers = evaluation_workers(process.pid, 2)
         time.sleep(after_s)
-        os.killpg(process.pid, signal.SIGINT)
+        stop(process, workers)
         _, err = process.communicate(timeout=60)
-        assert process.returncode == 130, err
-        assert err.splitlines() == ["hypermorl-evaluate: interrupted"]
-        assert not still_running(workers, 10)
-        assert not out.exists()
-    finally:
-        process.kill()
-        process.wait()
-        for pidfd in workers:
-            os.close(pidfd)
-
-
-def test_a_killed_evaluation_worker_ends_an_evaluation_in_one_line(tmp_path: Path,
-                                                                   untrained_model_file) -> None:
-    """
-    A worker killed on its own (the out-of-memory killer, say) breaks the process pool.
-
-    Before, the tool ended in BrokenProcessPool's traceback; now one ``error:`` line, status 2,
-    the other worker stopped and nothing written.
-    """
-    out = tmp_path / "results.json"
-    process = subprocess.Popen(
-        [str(BIN / "hypermorl-evaluate"), "--model", str(untrained_model_file()),
-         "--out", str(out), "--num-prefs", "6000", "--workers", "2", "--quiet"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    workers = []
-    try:
-        workers = evaluation_workers(process.pid, 2)
-        signal.pidfd_send_signal(workers[0], signal.SIGKILL)
-        _, err = process.communicate(timeout=60)
-        assert process.returncode == 2, err
-        assert err.splitlines() == ["error: a worker process died (out of memory or killed) "
-                                    "before the tool finished: run the command again"]
+        assert process.returncode == status, err
+        assert err.splitlines() == [line]
         assert not still_running(workers, 10)
         assert not out.exists()
     finally:
