@@ -1,5 +1,5 @@
 """
-A training run's ``log.csv``: its columns, and the one reader every tool uses.
+A training run's ``log.csv``: its columns, its text, and the one reader every tool uses.
 
 The trainer appends a row per iteration and per evaluation, so a run killed while writing
 leaves its last row cut short, without its line end.  :func:`read_training_log` leaves such a
@@ -13,12 +13,22 @@ import csv
 import io
 import os
 from pathlib import Path
+from typing import Iterable
 
 LOG_FIELDS = ["stage", "iteration", "env_steps", "wall_time_s", "lr", "policy_loss",
               "value_loss", "approx_kl", "clip_fraction", "rollout_s", "update_s",
               "step_s", "policy_s", "steps_per_s", "mean_reward", "hv", "eval_objectives"]
 # The columns every log has had, old ones included: what makes a file a training log.
 REQUIRED_FIELDS = ("stage", "iteration", "env_steps", "wall_time_s")
+
+
+def log_text(rows: Iterable[dict] = ()) -> bytes:
+    """Return a whole ``log.csv``: the header, then ``rows``."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=LOG_FIELDS)
+    writer.writeheader()
+    writer.writerows(rows)
+    return text.getvalue().encode()
 
 
 def log_path(run: str | os.PathLike) -> Path:

@@ -44,7 +44,7 @@ from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, atomic_write_bytes
 from hypermorl_ros.core.normalization import RunningMeanStd
 from hypermorl_ros.core.policy import PolicyLayout, initial_theta
-from hypermorl_ros.core.training_log import LOG_FIELDS, read_training_log
+from hypermorl_ros.core.training_log import LOG_FIELDS, log_text, read_training_log
 from hypermorl_ros.training.config import ConfigError, TrainConfig, training_differences
 from hypermorl_ros.training.parallel_envs import SimulatorFactory
 from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, raw_scale, scalarized_batch
@@ -355,9 +355,7 @@ class Trainer:
                "wall_time_s": round(self.wall_time, 3), **values}
         path = self.out / "log.csv"
         if not path.exists():  # (created whole with its header: a reader never finds it empty)
-            header = io.StringIO()
-            csv.DictWriter(header, fieldnames=LOG_FIELDS).writeheader()
-            atomic_write_bytes(path, header.getvalue().encode())
+            atomic_write_bytes(path, log_text())
         with open(path, "a", newline="") as handle:
             csv.DictWriter(handle, fieldnames=LOG_FIELDS).writerow(row)
         self._tensorboard(row)
@@ -463,11 +461,7 @@ class Trainer:
         keep = [row for row in rows
                 if (STAGES.index(row["stage"]), int(row["iteration"]))
                 <= (order, self.iteration)]
-        text = io.StringIO()
-        writer = csv.DictWriter(text, fieldnames=LOG_FIELDS)
-        writer.writeheader()
-        writer.writerows(keep)
-        atomic_write_bytes(path, text.getvalue().encode())
+        atomic_write_bytes(path, log_text(keep))
 
     @property
     def planned_env_steps(self) -> int:
