@@ -1,7 +1,7 @@
 """
 Hyper-MORL against PG-MORL (MORL-Baselines) at one env-step budget, in one run.
 
-    python bench/compare_pgmorl.py [--env MO-Swimmer-v2] [--total-steps 1000000]
+    python bench/compare_pgmorl.py [--problem MO-Swimmer-v2] [--total-steps 1000000]
                                    [--seed 470241] [--out runs/compare]
 
 Needs the pgmorl extra (``pip install -e '.[pgmorl]'``).  Both methods train on the same
@@ -27,6 +27,7 @@ from hypermorl_ros.analysis.pgmorl import run_pgmorl
 from hypermorl_ros.analysis.report import results_table
 from hypermorl_ros.training.config import default_config_path, load_config
 from hypermorl_ros.training.trainer import Trainer
+from record import recorded  # (bench/record.py: the docs' data file)
 
 
 def hyper_morl(env_id: str, total_steps: int, seed: int, out: Path) -> dict:
@@ -40,16 +41,18 @@ def hyper_morl(env_id: str, total_steps: int, seed: int, out: Path) -> dict:
     trainer = Trainer(config, out)
     model = trainer.run()
     training = {"env_steps": trainer.env_steps, "wall_time_s": time.perf_counter() - start}
-    report = {"method": "Hyper-MORL", "model": str(out / "model.pt"), "training": training,
+    report = {"method": "Hyper-MORL", "model": str(out / "model.safetensors"),
+              "training": training,
               **evaluate_model(model)}
     results.write_text(json.dumps(report, indent=1))
     return report
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", "--problem", dest="env", default="MO-Swimmer-v2")
+    parser.add_argument("--problem", dest="env", default="MO-Swimmer-v2")
     parser.add_argument("--total-steps", type=int, default=1_000_000)
     parser.add_argument("--seed", type=int, default=470241)
     parser.add_argument("--out", default="runs/compare")

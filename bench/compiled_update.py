@@ -33,11 +33,13 @@ import time
 
 import torch
 
-from hypermorl_ros.core.hypernet import Hypernet
-from hypermorl_ros.core.policy import PolicyLayout, initial_theta
+from hypermorl_ros.training.hypernet import Hypernet
+from hypermorl_ros.core.policy import PolicyLayout
+from hypermorl_ros.training.policy_net import initial_theta
 from hypermorl_ros.training import ppo
 from hypermorl_ros.training.config import TrainConfig, default_config_path, load_config
 from hypermorl_ros.training.trainer import describe_env
+from record import recorded  # (bench/record.py: the docs' data file)
 
 
 def make_step(config: TrainConfig, generator: torch.nn.Module, optimizer: torch.optim.Optimizer,
@@ -143,6 +145,7 @@ def stage(problem: str, k: int, updates: int) -> None:
           f"compile {compile_s:5.1f} s  pays after {pays:6.1f} updates")
 
 
+@recorded
 def main() -> None:
     """Run both stages of one problem."""
     parser = argparse.ArgumentParser(description=__doc__,

@@ -1,59 +1,116 @@
 """
-Raw single-env stepping rate of each problem, against gymnasium's own env of the same robot.
+Raw stepping rate of each problem: robot files against the hand-written problems they replaced.
 
-    python bench/env_throughput.py [--steps 20000] [--env MO-Hopper-v2 ...]
+    python bench/env_throughput.py [--steps 20000] [--blocks 4] [--problem MO-Hopper-v2 ...]
+                                   [--baseline 08b08d9]
 
-Random actions, one env, auto-reset on episode end.  Both envs are stepped in the same run,
-interleaved in blocks, and the ratio ours / gymnasium is printed (a ratio means more than a
-rate on a noisy machine).  The gymnasium env differs in its own ways (Hopper-v5 uses frame skip
-4, Ant-v5 computes contact forces), so the ratio is a sanity check, not a race.
+The seven built-in problems were hand-written Python until commit 08b08d9; they are robot
+files now (``hypermorl_ros/robots/``).  This bench checks out that commit into a temporary git
+worktree and measures both in the same run, in interleaved blocks, each block in a fresh
+process of its own code: one gym env (``make_env``, the controller's and the demo's path) and
+the batched simulator with 8 copies on one thread (the trainer's path), random actions,
+auto-reset.  It prints the rates and the ratio robot file / hand-written (a ratio means more
+than a rate on a VM whose speed drifts); the target is 0.95 or more on all seven.
 """
 
 from __future__ import annotations
 
 import argparse
-import time
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
-import gymnasium
+from record import recorded  # (bench/record.py: the docs' data file)
 
+ROOT = Path(__file__).resolve().parents[1]
+
+# One block, run in a child process whose sys.path starts at the code under test.
+BLOCK = r"""
+import json, sys, time
+import numpy as np
+import hypermorl_ros
 from hypermorl_ros.envs import make_env
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs.batched import BatchedSimulator
+env_id, steps = sys.argv[1], int(sys.argv[2])
+env = make_env(env_id)
+env.reset(seed=0)
+env.action_space.seed(0)
+actions = [env.action_space.sample() for _ in range(1000)]
+start = time.perf_counter()
+for i in range(steps):
+    _, _, terminated, truncated, _ = env.step(actions[i % 1000])
+    if terminated or truncated:
+        env.reset()
+single = steps / (time.perf_counter() - start)
+sim = BatchedSimulator(env_id, 8, num_threads=1)
+for i in range(8):
+    sim.reset(i, seed=i)
+batch = np.stack([np.stack(actions[i:i + 8]) for i in range(0, 1000 - 8, 8)])
+start = time.perf_counter()
+for i in range(steps // 8):
+    _, _, terminated, truncated = sim.step(batch[i % len(batch)])
+    for j in np.flatnonzero(terminated | truncated):
+        sim.reset(int(j))
+batched = 8 * (steps // 8) / (time.perf_counter() - start)
+print(json.dumps({"single": single, "batched": batched, "code": hypermorl_ros.__file__}))
+"""
 
-BASELINE = {"swimmer": "Swimmer-v5", "half_cheetah": "HalfCheetah-v5", "walker2d": "Walker2d-v5",
-            "ant": "Ant-v5", "hopper": "Hopper-v5", "humanoid": "Humanoid-v5"}
+
+def block(code: Path, env_id: str, steps: int) -> dict[str, float]:
+    """
+    Measure one block with the package at ``code``, checked.
+
+    The child runs in ``code``: ``python -c`` puts its working folder first on sys.path.
+    """
+    env = {**os.environ, "PYTHONPATH": str(code)}
+    done = subprocess.run([sys.executable, "-c", BLOCK, env_id, str(steps)], env=env, cwd=code,
+                          capture_output=True, text=True, timeout=600, check=True)
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    if not Path(result["code"]).is_relative_to(code):
+        raise RuntimeError(f"the block ran {result['code']}, not the code at {code}")
+    return result
 
 
-def steps_per_second(env: gymnasium.Env, steps: int, seed: int = 0) -> float:
-    env.reset(seed=seed)
-    env.action_space.seed(seed)
-    start = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-    return steps / (time.perf_counter() - start)
+def median(values: list[float]) -> float:
+    return sorted(values)[len(values) // 2]
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--blocks", type=int, default=4, help="interleaved measurement blocks")
-    parser.add_argument("--env", action="append")
+    parser.add_argument("--problem", dest="env", action="append")
+    parser.add_argument("--baseline", default="08b08d9",
+                        help="the commit with the hand-written problems")
     args = parser.parse_args()
-    print(f"{'problem':<20} {'ours steps/s':>13} {'baseline':<16} {'steps/s':>9} {'ratio':>6}")
-    for env_id in args.env or list(PROBLEMS):
-        ours = make_env(env_id)
-        baseline_id = BASELINE[PROBLEMS[env_id].robot]
-        theirs = gymnasium.make(baseline_id)
-        block = args.steps // args.blocks
-        ours_rates, their_rates = [], []
-        for _ in range(args.blocks):
-            ours_rates.append(steps_per_second(ours, block))
-            their_rates.append(steps_per_second(theirs, block))
-        a = sorted(ours_rates)[len(ours_rates) // 2]
-        b = sorted(their_rates)[len(their_rates) // 2]
-        print(f"{env_id:<20} {a:>13.0f} {baseline_id:<16} {b:>9.0f} {a / b:>6.2f}")
+    sys.path.insert(0, str(ROOT))
+    from hypermorl_ros.envs import BUILTIN_PROBLEMS
+
+    with tempfile.TemporaryDirectory() as folder:
+        baseline = Path(folder) / "baseline"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(baseline),
+                        args.baseline], check=True, capture_output=True)
+        try:
+            print(f"{'problem':<20} {'robot file/s':>13} {'hand-written/s':>15} {'ratio':>6}"
+                  f"   batched: {'robot file/s':>13} {'hand-written/s':>15} {'ratio':>6}")
+            for env_id in args.env or list(BUILTIN_PROBLEMS):
+                ours, theirs = [], []
+                for _ in range(args.blocks):
+                    ours.append(block(ROOT, env_id, args.steps // args.blocks))
+                    theirs.append(block(baseline, env_id, args.steps // args.blocks))
+                row = []
+                for key in ("single", "batched"):
+                    a, b = median([r[key] for r in ours]), median([r[key] for r in theirs])
+                    row.append(f"{a:>13.0f} {b:>15.0f} {a / b:>6.3f}")
+                print(f"{env_id:<20} {row[0]}   batched: {row[1]}", flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                            str(baseline)], capture_output=True)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """
 Evaluation time of a shipped model's 200 preferences, on the batched simulator and on gym envs.
 
-    python bench/evaluation_time.py [--problem MO-Hopper-v2] [--num-prefs 200]
+    python bench/evaluation_time.py [--problem MO-Hopper-v2] [--prefs 200]
 
 One process each, so the simulators compare alone:
 (a) the baseline: the evaluator's lockstep rollout over gym envs stepped one after the other
@@ -24,13 +24,15 @@ from hypermorl_ros.core.preferences import evaluation_preferences
 from hypermorl_ros.envs.batched import SequentialEnvs
 from hypermorl_ros.evaluation.evaluate import evaluate_model, rollout_deterministic
 from hypermorl_ros.shipped import shipped_model_path
+from record import recorded  # (bench/record.py: the docs' data file)
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--problem", default="MO-Hopper-v2")
-    parser.add_argument("--num-prefs", type=int, default=200)
+    parser.add_argument("--prefs", type=int, default=200, dest="num_prefs")
     args = parser.parse_args()
     path = shipped_model_path(args.problem)
     if path is None:
@@ -55,7 +57,8 @@ def main() -> None:
     print(f"(a) gym envs, one process           {gym_s:7.1f} s  {steps / gym_s:8.0f} steps/s")
     print(f"(b) batched simulator, one process  {batched_s:7.1f} s  {steps / batched_s:8.0f} "
           f"steps/s  x{gym_s / batched_s:.2f}  (same objective vectors, bit for bit)")
-    print(f"(c) hypermorl-evaluate, worker pool {pool_s:7.1f} s")
+    print(f"(c) hypermorl-evaluate, worker pool {pool_s:7.1f} s  {steps / pool_s:8.0f} "
+          f"steps/s  x{gym_s / pool_s:.2f}")
 
 
 if __name__ == "__main__":

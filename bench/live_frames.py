@@ -1,7 +1,7 @@
 """
 The explorer's live robot view: what one frame costs, against the same frame with shadows.
 
-    python bench/live_frames.py [--env MO-Hopper-v2] [--frames 60]
+    python bench/live_frames.py [--problem MO-Hopper-v2] [--frames 60]
 
 Times :class:`LiveRenderer` (the explorer's path: qpos over a pipe to a child process, MuJoCo's
 offscreen renderer without shadows and reflections, JPEG encoding, the frame back over the
@@ -17,8 +17,9 @@ import time
 
 import numpy as np
 
-from hypermorl_ros.analysis.rendering import LiveRenderer
+from hypermorl_ros.envs.rendering import LiveRenderer
 from hypermorl_ros.envs import make_env
+from record import recorded  # (bench/record.py: the docs' data file)
 
 
 def episode_qpos(env_id: str, frames: int) -> np.ndarray:
@@ -42,10 +43,11 @@ def ms_per_frame(renderer: LiveRenderer, qpos: np.ndarray) -> float:
     return (time.perf_counter() - start) / len(qpos) * 1e3
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", default="MO-Hopper-v2")
+    parser.add_argument("--problem", dest="env", default="MO-Hopper-v2")
     parser.add_argument("--frames", type=int, default=60)
     args = parser.parse_args()
     qpos = episode_qpos(args.env, args.frames)

@@ -1,15 +1,15 @@
 """
 One run's simulation on Ray actors (``hypermorl-train --ray``) against the local simulator.
 
-    python bench/ray_simulation.py [--env MO-Swimmer-v2] [--envs 24] [--steps 2000]
-                                   [--address HOST:PORT]
+    python bench/ray_simulation.py [--problem MO-Swimmer-v2] [--envs 24] [--steps 2000]
+                                   [--ray HOST:PORT]
 
 Steps the envs of one PSL iteration (K x E copies, random actions) with the in-process
 :class:`BatchedSimulator` (the baseline, all cores) and with :class:`ShardedSimulator` on 1
 and 2 shards of one core each, in the same run, and prints steps per second and the ratio to
 the baseline.  The time split: an empty step (no env active, so no physics) measures what
 Ray adds per step (serializing the actions and results, one task per shard, gathering), and
-the rest is physics and the problem's own code.  Without ``--address`` it uses a local Ray on
+the rest is physics and the problem's own code.  Without ``--ray`` it uses a local Ray on
 this machine, where shards share its cores: the figure then says what Ray costs, and what
 more nodes could give is bounded by that overhead per step.
 """
@@ -23,6 +23,7 @@ import numpy as np
 
 from hypermorl_ros.envs.batched import BatchedSimulator
 from hypermorl_ros.training.cluster import ShardedSimulator, connect
+from record import recorded  # (bench/record.py: the docs' data file)
 
 
 def step_rate(sim, steps: int, seed: int = 0) -> tuple[float, float]:
@@ -44,13 +45,15 @@ def step_rate(sim, steps: int, seed: int = 0) -> tuple[float, float]:
     return rate, (time.perf_counter() - start) / 200 * 1e3
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", default="MO-Swimmer-v2")
+    parser.add_argument("--problem", dest="env", default="MO-Swimmer-v2")
     parser.add_argument("--envs", type=int, default=24, help="K x E (PSL: 6 x 4)")
     parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--address", default=None, help="a Ray cluster (default: local)")
+    parser.add_argument("--ray", dest="address", default=None,
+                        help="a Ray cluster (default: local)")
     args = parser.parse_args()
     ray = connect(args.address)
     arms = [("local BatchedSimulator (baseline)",

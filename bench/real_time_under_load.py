@@ -25,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from load import start_load, stop  # bench/ is on sys.path when run as a script
+from hypermorl_ros.core.model_file import load_model
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
-from hypermorl_ros.evaluation.importer import load_model
 from hypermorl_ros.shipped import shipped_model_path
+from record import recorded  # (bench/record.py: the docs' data file)
 
 BIN = Path(sys.executable).parent
 PREFERENCE = (0.5, 0.5)
@@ -80,6 +81,7 @@ def run_pair(problem: str, answer_wait: float | None, seconds: float) -> dict:
     return {"status": status, "returns": returns}
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -2,6 +2,7 @@
 Lossless recording at 1 kHz with every core saturated, and control latency under that load.
 
     python bench/recording_under_load.py [--seconds 60] [--rate 1000] [--load N]
+                                         [--round-trips 2000]
 
 A recording ``hypermorl-controller`` (a Swimmer-sized untrained model) receives
 ``/joint_states`` and ``/objectives`` at ``--rate`` Hz for ``--seconds`` from this process, as
@@ -31,6 +32,7 @@ from load import start_load, stop  # noqa: E402
 from serving import ECHO, measure_process  # noqa: E402
 
 from hypermorl_ros.training.untrained import untrained_model  # noqa: E402
+from record import recorded  # noqa: E402  (bench/record.py: the docs' data file)
 
 
 def record_under_load(model: Path, bag: Path, seconds: float, rate: float) -> dict:
@@ -95,6 +97,7 @@ def record_under_load(model: Path, bag: Path, seconds: float, rate: float) -> di
     return {"sent": sent, "elapsed": elapsed, "counts": counts, "status": status}
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -107,7 +110,7 @@ def main() -> None:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     with tempfile.TemporaryDirectory() as folder:
-        model = untrained_model("MO-Swimmer-v2").save(Path(folder) / "model.pt")
+        model = untrained_model("MO-Swimmer-v2").save(Path(folder) / "model.safetensors")
         load = start_load(args.load)
         try:
             result = record_under_load(model, Path(folder) / "run.mcap", args.seconds,

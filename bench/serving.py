@@ -1,7 +1,7 @@
 """
 Serving speed: θ generation, cross-process control latency, and MCAP recorder throughput.
 
-    python bench/serving.py [--problem MO-Hopper-v2] [--messages 2000]
+    python bench/serving.py [--problem MO-Hopper-v2] [--messages 2000] [--starts 5]
 
 Each figure comes with a baseline measured in the same run:
 (a) preference change -> new θ ready, against one control step of the generated policy; and
@@ -9,7 +9,12 @@ Each figure comes with a baseline measured in the same run:
     torch's fast kernels (what serving used before evaluation was made CPU-independent);
 (b) /joint_states published -> command received, across processes over loopback DDS at the
     problem's control rate (p50 / p99), against an echo node that answers with no work;
-(c) recorder throughput of serialized JointState messages, against mcap's bare Writer.
+(c) recorder throughput of serialized JointState messages, against mcap's bare Writer;
+(d) the controller's start: launch to its first command beside a running bridge, and its
+    resident memory then, for the controller as it is (no torch in the process), the same
+    controller with torch imported first (the serving path before the model file went
+    torch-free), and a bare rclpy node that publishes one message (the floor), each started
+    ``--starts`` times in turn; the figure is the median, and the ratio to the bare node.
 The model is an untrained hypernet of the problem's real size (speed does not depend on it).
 """
 
@@ -28,10 +33,31 @@ import numpy as np
 import torch
 
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.core.policy import action_mean
+from hypermorl_ros.training.policy_net import action_mean
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.serving.policy_server import PolicyServer
 from hypermorl_ros.training.untrained import untrained_model
+from record import recorded  # (bench/record.py: the docs' data file)
+
+# A bare rclpy node: publishes a command every millisecond until it is stopped (the first
+# one the bench's subscriber gets marks its start, as the controller's first answer does).
+BARE = """
+import rclpy
+from rclpy.qos import QoSProfile
+from std_msgs.msg import Float64MultiArray
+rclpy.init()
+node = rclpy.create_node("bare")
+pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", QoSProfile(depth=10))
+node.create_timer(0.001, lambda: pub.publish(Float64MultiArray(data=[0.0])))
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+rclpy.try_shutdown()
+"""
+
+# The controller with torch loaded first, as the serving path loaded it before.
+WITH_TORCH = "import sys, torch; from hypermorl_ros.ros.controller import main; sys.exit(main())"
 
 ECHO = """
 import rclpy
@@ -141,6 +167,78 @@ def measure_process(command: list[str], problem_id: str, count: int) -> np.ndarr
         process.wait(timeout=20)
 
 
+def first_command_s(command: list[str], node) -> tuple[float, float, bool, float]:
+    """
+    Return (launch -> first command in s, resident MiB, libtorch mapped, CPU seconds then).
+
+    The CPU seconds (user + system) the process spent until then count its own work only:
+    a figure that the VM's load moves less than the wall time.
+    """
+    from std_msgs.msg import Float64MultiArray
+    from rclpy.qos import QoSProfile
+
+    seen: list[float] = []
+    subscription = node.node.create_subscription(
+        Float64MultiArray, "/effort_controller/commands",
+        lambda _: seen.append(time.perf_counter()), QoSProfile(depth=10))
+    start = time.perf_counter()
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               start_new_session=True)
+    try:
+        while not seen and time.perf_counter() - start < 120:
+            node.executor.spin_once(timeout_sec=0.05)  # (returns on a message: no busy wait)
+        if not seen:
+            raise RuntimeError(f"no command from {command[:3]}")
+        with open(f"/proc/{process.pid}/status") as handle:
+            rss = next(int(line.split()[1]) for line in handle if line.startswith("VmRSS"))
+        with open(f"/proc/{process.pid}/maps") as handle:
+            torch_mapped = "libtorch" in handle.read()
+        with open(f"/proc/{process.pid}/stat") as handle:  # utime + stime, in clock ticks
+            fields = handle.read().rsplit(")", 1)[1].split()
+        cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return seen[0] - start, rss / 1024, torch_mapped, cpu
+    finally:
+        os.killpg(process.pid, signal.SIGINT)
+        process.wait(timeout=20)
+        node.node.destroy_subscription(subscription)
+
+
+def bench_start(model: Path, problem_id: str, starts: int) -> dict[str, list]:
+    """Start each of (d)'s three processes ``starts`` times in turn beside one bridge."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from types import SimpleNamespace
+
+    bin_dir = Path(sys.executable).parent
+    controller = [str(bin_dir / "hypermorl-controller"), "--ros-args", "-p", f"model:={model}"]
+    commands = {"controller": controller,
+                "controller + torch": [sys.executable, "-c", WITH_TORCH, *controller[1:]],
+                "bare rclpy node": [sys.executable, "-c", BARE]}
+    bridge = subprocess.Popen([str(bin_dir / "hypermorl-sim-bridge"), "--ros-args", "-p",
+                               f"problem:={problem_id}", "-p", "republish_period:=0.02"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    context = Context()
+    rclpy.init(context=context)
+    node = SimpleNamespace(node=rclpy.create_node("bench_start", context=context),
+                           executor=SingleThreadedExecutor(context=context))
+    node.executor.add_node(node.node)
+    results: dict[str, list] = {name: [] for name in commands}
+    try:
+        time.sleep(3.0)  # the bridge up and discovered
+        for _ in range(starts):
+            for name, command in commands.items():
+                results[name].append(first_command_s(command, node))
+    finally:
+        node.executor.shutdown()
+        node.node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        os.killpg(bridge.pid, signal.SIGINT)
+        bridge.wait(timeout=20)
+    return results
+
+
 def bench_recorder(messages: int = 50000) -> tuple[float, float]:
     from mcap.writer import CompressionType, Writer
     from rclpy.qos import QoSProfile
@@ -173,16 +271,18 @@ def bench_recorder(messages: int = 50000) -> tuple[float, float]:
     return ours, bare
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", "--problem", dest="env", default="MO-Hopper-v2")
+    parser.add_argument("--problem", dest="env", default="MO-Hopper-v2")
     parser.add_argument("--messages", type=int, default=2000)
+    parser.add_argument("--starts", type=int, default=5, help="(d): starts of each process")
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     with tempfile.TemporaryDirectory() as folder:
-        model = untrained_model(args.env, w_scale=0.01).save(Path(folder) / "model.pt")
+        model = untrained_model(args.env, w_scale=0.01).save(Path(folder) / "model.safetensors")
         theta, step, torch_step = bench_theta(model)
         print(f"(a) preference -> θ ready: {theta * 1e3:.3f} ms   one control step: "
               f"{step * 1e3:.3f} ms   ratio {theta / step:.2f}   (the step with torch's "
@@ -193,6 +293,7 @@ def main() -> None:
              "-p", "use_sim_time:=false", "-p", "state_timeout:=5.0"], args.env,
             args.messages)
         echo = measure_process([sys.executable, "-c", ECHO], args.env, args.messages)
+        starts = bench_start(model, args.env, args.starts)
     rate = 1.0 / make_env(args.env).unwrapped.dt
     c50, c99 = np.percentile(controller, [50, 99]) * 1e3
     e50, e99 = np.percentile(echo, [50, 99]) * 1e3
@@ -202,6 +303,15 @@ def main() -> None:
     ours, bare = bench_recorder()
     print(f"(c) recorder: {ours:.0f} msg/s   bare mcap Writer: {bare:.0f} msg/s   "
           f"ratio {ours / bare:.2f}")
+    floor = float(np.median([run[0] for run in starts["bare rclpy node"]]))
+    cpu_floor = float(np.median([run[3] for run in starts["bare rclpy node"]]))
+    print(f"(d) launch -> first command, median of {args.starts} starts beside a running "
+          f"bridge (wall, and the process's CPU time), and resident memory then:")
+    for name, runs in starts.items():
+        seconds, rss, cpu = (float(np.median([run[i] for run in runs])) for i in (0, 1, 3))
+        print(f"    {name:<20} {seconds:6.3f} s ({seconds / floor:4.2f} x the bare node)  "
+              f"CPU {cpu:5.2f} s ({cpu / cpu_floor:4.2f} x)  {rss:6.1f} MiB  "
+              f"libtorch mapped: {any(run[2] for run in runs)}")
 
 
 if __name__ == "__main__":

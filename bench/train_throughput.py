@@ -1,7 +1,8 @@
 """
 Trainer throughput against raw env stepping, measured in the same run, with its time split.
 
-    python bench/train_throughput.py [--env MO-Hopper-v2 ...] [--iterations 2]
+    python bench/train_throughput.py [--problem MO-Hopper-v2 ...] [--iterations 2]
+                                     [--raw-steps 20000]
                                      [--update-dtype float64 --update-dtype float32]
 
 (a) raw single-env stepping of the problem with random actions (no policy, no learning);
@@ -24,14 +25,26 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+import time
 import warnings
 
-from env_throughput import steps_per_second  # bench/ is on sys.path when run as a script
 from hypermorl_ros.core.training_log import read_training_log
-from hypermorl_ros.envs import make_env
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs import BUILTIN_PROBLEMS, make_env, problem_for
 from hypermorl_ros.training.config import default_config_path, load_config
 from hypermorl_ros.training.trainer import Trainer
+from record import recorded  # (bench/record.py: the docs' data file; bench/ is on sys.path)
+
+
+def steps_per_second(env, steps: int, seed: int = 0) -> float:
+    """Return one env's raw stepping rate with random actions (the baseline)."""
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
 
 
 # The authors' median wall time per run, hours (their released runs' objs.txt).
@@ -49,7 +62,7 @@ def trainer_stages(env_id: str, iterations: int,
     1 / (1 + K), so that both stages get the same count.
     """
     config = load_config(default_config_path(env_id))
-    k = config.num_preferences(PROBLEMS[env_id].obj_dim)
+    k = config.num_preferences(problem_for(env_id).obj_dim)
     spi = config.steps_per_iteration
     config = config.replace(update_dtype=update_dtype, warmup_fraction=1.0 / (1 + k),
                             total_steps=(iterations + 1) * spi * (1 + k) + 1 + k,
@@ -73,17 +86,18 @@ def trainer_stages(env_id: str, iterations: int,
 def full_budget_hours(env_id: str, stages: dict[str, dict[str, float]]) -> float:
     """Return the paper budget's training hours at the measured per-stage rates."""
     config = load_config(default_config_path(env_id))
-    warmup, psl = config.iterations(PROBLEMS[env_id].obj_dim)
-    spi, k = config.steps_per_iteration, config.num_preferences(PROBLEMS[env_id].obj_dim)
+    warmup, psl = config.iterations(problem_for(env_id).obj_dim)
+    spi, k = config.steps_per_iteration, config.num_preferences(problem_for(env_id).obj_dim)
     seconds = (warmup * spi / stages["warmup"]["steps_per_s"]
                + psl * k * spi / stages["psl"]["steps_per_s"])
     return seconds / 3600.0
 
 
+@recorded
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", "--problem", dest="env", action="append")
+    parser.add_argument("--problem", dest="env", action="append")
     parser.add_argument("--iterations", type=int, default=2)
     parser.add_argument("--raw-steps", type=int, default=20000)
     parser.add_argument("--update-dtype", action="append", choices=("float64", "float32"))
@@ -94,7 +108,7 @@ def main() -> None:
     print(f"{'problem':<20} {'update':<8}{'stage':<7} {'(a) raw/s':>10} {'(b) trainer/s':>14} "
           f"{'b/a':>5}   seconds per iteration: stepping / policy / update / other"
           f"   full budget h (authors')")
-    for env_id in args.env or list(PROBLEMS):
+    for env_id in args.env or list(BUILTIN_PROBLEMS):
         for dtype in args.update_dtype or ["float64", "float32"]:
             # The baseline right before and right after the trainer: this VM's speed drifts
             # by up to 1.7x within an hour, so a baseline taken once per problem misleads.

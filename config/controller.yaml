@@ -1,8 +1,7 @@
 # controller parameters:  ros2 run hypermorl_ros controller --ros-args --params-file config/controller.yaml
 /**/controller:
   ros__parameters:
-    model: ""                      # model file / run folder / reference checkpoint; "" = shipped model of `problem`
-    problem: ""                    # with model "": this problem's shipped model ("" = MO-Hopper-v2)
+    model: ""                      # model file, run folder (it carries its robot) or a shipped model's name ("" = MO-Hopper-v2)
     # preference: [0.8, 0.2]       # initial preference ω (normalized; default: equal weights)
     preference_ramp_time: 0.0      # s (of joint-state stamps) over which ω moves linearly to a newly published one (hoppers: 2.0 falls less, see hypermorl-steering)
     state_timeout: 0.5             # joint states stamped further than this (s) from the clock, behind or ahead, give zero efforts

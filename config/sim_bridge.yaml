@@ -1,7 +1,8 @@
 # sim_bridge parameters:  ros2 run hypermorl_ros sim_bridge --ros-args --params-file config/sim_bridge.yaml
 /**/sim_bridge:
   ros__parameters:
-    problem: MO-Hopper-v2          # any of the seven benchmark problems
+    robot: ""                      # a robot file to simulate ("" = the built-in `problem`)
+    problem: MO-Hopper-v2          # with robot "": any of the seven built-in problems
     lockstep: false                # true: one control step per received command
     real_time_factor: 1.0          # real-time mode: simulate at this multiple of real time
     command_timeout: 0.5           # s without a command before efforts drop to zero

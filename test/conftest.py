@@ -5,6 +5,7 @@ These must be set before anything initialises rclpy, and are inherited by the su
 (nodes, CLIs) that tests start.
 """
 
+import atexit
 import contextlib
 import dataclasses
 import itertools
@@ -12,6 +13,7 @@ import os
 import shutil
 import signal
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +23,10 @@ from domain_coordinator import domain_id
 sys.path.insert(0, os.path.dirname(__file__))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# Caches the tools write outside a model's folder (dense fronts of other grid sizes) go into the
+# run's own temporary folder, not the user's ~/.cache.
+os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="hypermorl-test-cache-")
+atexit.register(shutil.rmtree, os.environ["XDG_CACHE_HOME"], True)
 os.environ.pop("RMW_IMPLEMENTATION", None)
 
 # A script starts a background job (`./quickstart.sh test &`) with SIGINT ignored, and an
@@ -44,6 +50,13 @@ os.environ["ROS_DOMAIN_ID"] = str(_DOMAIN.enter_context(
     domain_id(_domains_but(os.environ.get("ROS_DOMAIN_ID")))))
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark the tests that drive the browser (ros, ray and slow are marked beside the tests)."""
+    for item in items:
+        if "browser" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.browser)
+
+
 @pytest.fixture(autouse=True)
 def _no_node_outlives_its_test():
     """No node of a test runs on into the next, whichever assertion failed."""
@@ -58,13 +71,14 @@ def untrained_model_file(tmp_path: Path):
     """
     Return a factory of untrained model files.
 
-    ``untrained_model_file(problem_id)`` writes an untrained model of that problem (real size,
-    θ depending on ω) and returns the file.
+    ``untrained_model_file(problem)`` writes an untrained model of that problem (an id or a
+    robot file; real size, θ depending on ω) into the test's folder and returns the file.
     """
     from hypermorl_ros.training.untrained import untrained_model
 
-    def make(problem_id: str = "MO-Swimmer-v2") -> Path:
-        return untrained_model(problem_id).save(tmp_path / f"{problem_id}-untrained.pt")
+    def make(problem: str = "MO-Swimmer-v2") -> Path:
+        name = Path(problem).stem  # (a robot file's path: never beside the robot file)
+        return untrained_model(problem).save(tmp_path / f"{name}-untrained.safetensors")
 
     return make
 
@@ -96,7 +110,7 @@ def three_objective_model(tmp_path: Path) -> Path:
     from reference_data import reference_path
 
     checkpoint = reference_path("upstream-checkpoints", "MO-Hopper-v3")
-    return import_reference(checkpoint).save(tmp_path / "model.pt")
+    return import_reference(checkpoint).save(tmp_path / "model.safetensors")
 
 
 @pytest.fixture(scope="module")

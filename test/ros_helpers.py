@@ -16,17 +16,22 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from hypermorl_ros.ros.node_main import PARENT_PID_VARIABLE
+
 BIN = Path(sys.executable).parent
 SWIMMER_JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints
 _STARTED: list[subprocess.Popen] = []  # every node started, for reap_nodes
 
 
 def start_node(executable: str, *parameters: str, log: Path | None = None,
-               namespace: str | None = None, name: str | None = None) -> subprocess.Popen:
+               namespace: str | None = None, name: str | None = None,
+               env: dict[str, str] | None = None) -> subprocess.Popen:
     """
     Start ``hypermorl-<executable> --ros-args [-r __ns:=NS] [-r __node:=NAME] -p a:=b ...``.
 
-    The node runs in its own process group.
+    The node runs in its own process group (``env``: its environment, default this one's),
+    and ends itself once this test run has ended, however it ended (a timeout's SIGTERM,
+    SIGKILL): :func:`~hypermorl_ros.ros.node_main.exit_with_parent` watches this process.
     """
     args = [str(BIN / f"hypermorl-{executable}"), "--ros-args"]
     if namespace:
@@ -36,8 +41,9 @@ def start_node(executable: str, *parameters: str, log: Path | None = None,
     for parameter in parameters:
         args += ["-p", parameter]
     output = open(log, "w") if log else subprocess.DEVNULL
+    env = {**(os.environ if env is None else env), PARENT_PID_VARIABLE: str(os.getpid())}
     process = subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT,
-                               start_new_session=True)
+                               start_new_session=True, env=env)
     _STARTED.append(process)
     return process
 

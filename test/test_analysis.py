@@ -171,6 +171,15 @@ def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) ->
         assert message in result.stderr
 
 
+def test_results_table_orders_the_paper_problems_then_others_by_name() -> None:
+    """The docs' table is regenerated and compared: its row order may not vary between runs."""
+    names = ["quadruped", "MO-Hopper-v2", "arm", "MO-Swimmer-v2", "biped"]
+    for order in (names, names[::-1]):
+        table = results_table([fake_results(name, 1.0) for name in order], paper_rows=False)
+        assert [line.split(" | ")[0].lstrip("| ") for line in table.splitlines()[2:]] == [
+            "MO-Swimmer-v2", "MO-Hopper-v2", "arm", "biped", "quadruped"]
+
+
 def test_results_table_never_pools_a_model_twice_or_two_grids(tmp_path: Path) -> None:
     """
     Count one run per model, and keep grid sizes apart.
@@ -197,9 +206,10 @@ def test_results_table_never_pools_a_model_twice_or_two_grids(tmp_path: Path) ->
 
 
 @pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
+@pytest.mark.slow
 def test_evaluate_plots_and_tsne_of_a_shipped_model(tmp_path: Path) -> None:
     result = run("hypermorl-evaluate", "--model", str(shipped_model_path("MO-Swimmer-v2")),
-                 "--out", str(tmp_path / "r.json"), "--num-prefs", "30", "--quiet",
+                 "--out", str(tmp_path / "r.json"), "--prefs", "30", "--quiet",
                  "--plots", str(tmp_path))
     assert result.returncode == 0, result.stderr
     for name in ("front.png", "front.svg", "tsne.png"):
@@ -210,11 +220,12 @@ def test_evaluate_plots_and_tsne_of_a_shipped_model(tmp_path: Path) -> None:
 
 def test_evaluate_rejects_a_model_for_another_env(tmp_path: Path, hopper_model) -> None:
     path = hopper_model.save(tmp_path / "m.pt")
-    result = run("hypermorl-evaluate", "--model", str(path), "--env", "MO-Swimmer-v2",
+    result = run("hypermorl-evaluate", "--model", str(path), "--problem", "MO-Swimmer-v2",
                  "--out", str(tmp_path / "r.json"))
     assert result.returncode == 2 and "MO-Hopper-v2" in result.stderr
 
 
+@pytest.mark.slow
 def test_ablation_driver_trains_resumes_and_tabulates(tmp_path: Path) -> None:
     """
     Two tiny d-ablation runs, the first stopped by a killed evaluation worker.
@@ -222,8 +233,8 @@ def test_ablation_driver_trains_resumes_and_tabulates(tmp_path: Path) -> None:
     The second call continues and finishes both; the third finds them finished and only
     tabulates.
     """
-    args = ["--study", "d", "--env", "MO-Swimmer-v2", "--total-steps", "60000",
-            "--values", "1", "10", "--eval-num-prefs", "8", "--out", str(tmp_path), "--quiet"]
+    args = ["--study", "d", "--problem", "MO-Swimmer-v2", "--total-steps", "60000",
+            "--values", "1", "10", "--prefs", "8", "--out", str(tmp_path), "--quiet"]
     killed = subprocess.Popen([str(BIN / "hypermorl-ablation"), *args], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
     try:
@@ -244,11 +255,11 @@ def test_ablation_driver_trains_resumes_and_tabulates(tmp_path: Path) -> None:
     table = first.stdout[first.stdout.index("| d |"):].strip().splitlines()
     assert len(table) == 4 and table[3].startswith("| 10 | 1 |") and "+0.0 %" in table[3]
     for value in ("1", "10"):
-        assert (tmp_path / f"d={value}" / "seed=470241" / "model.pt").is_file()
+        assert (tmp_path / f"d={value}" / "seed=470241" / "model.safetensors").is_file()
     again = run("hypermorl-ablation", *args)
     assert again.returncode == 0 and "psl" not in again.stdout  # nothing retrained
     assert again.stdout[again.stdout.index("| d |"):].strip().splitlines() == table
     assert (tmp_path / "ablation.png").is_file() and (tmp_path / "ablation.md").is_file()
-    bad = run("hypermorl-ablation", "--study", "d", "--env", "MO-Swimmer-v2",
+    bad = run("hypermorl-ablation", "--study", "d", "--problem", "MO-Swimmer-v2",
               "--total-steps", "60000", "--values", "1.5", "--out", str(tmp_path / "b"))
     assert bad.returncode == 2 and "positive integer" in bad.stderr

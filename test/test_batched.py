@@ -7,12 +7,12 @@ import pytest
 
 from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.batched import BatchedSimulator, make_simulator
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs import BUILTIN_PROBLEMS
 
 SEEDS = [0, 1, 2]
 
 
-@pytest.mark.parametrize("problem_id", sorted(PROBLEMS))
+@pytest.mark.parametrize("problem_id", sorted(BUILTIN_PROBLEMS))
 @pytest.mark.parametrize("threads", [1, 2])
 def test_trajectories_terminations_and_resets_equal_the_env(problem_id: str,
                                                             threads: int) -> None:

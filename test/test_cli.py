@@ -24,10 +24,10 @@ def run(tool: str, *args: str, timeout: float = 300) -> subprocess.CompletedProc
 
 
 def test_evaluate_writes_results(tmp_path: Path, hopper_model) -> None:
-    model_path = hopper_model.save(tmp_path / "model.pt")
+    model_path = hopper_model.save(tmp_path / "model.safetensors")
     out = tmp_path / "results.json"
     result = run("hypermorl-evaluate", "--model", str(model_path), "--out", str(out),
-                 "--num-prefs", "10", "--workers", "2", "--quiet")
+                 "--prefs", "10", "--workers", "2", "--quiet")
     assert result.returncode == 0, result.stderr
     assert "HV" in result.stdout
     report = json.loads(out.read_text())
@@ -50,6 +50,7 @@ def _kill_a_worker(process: subprocess.Popen, workers: list[int]) -> None:
     (0.0, _kill_a_worker, 2, "error: a worker process died (out of memory or killed) before "
                              "the tool finished: run the command again"),
 ], ids=["ctrl-c, workers importing", "ctrl-c, workers running", "a worker killed"])
+@pytest.mark.slow
 def test_a_stopped_evaluation_ends_in_one_line(tmp_path: Path, untrained_model_file,
                                                after_s: float, stop, status: int,
                                                line: str) -> None:
@@ -64,7 +65,7 @@ def test_a_stopped_evaluation_ends_in_one_line(tmp_path: Path, untrained_model_f
     out = tmp_path / "results.json"
     process = subprocess.Popen(
         [str(BIN / "hypermorl-evaluate"), "--model", str(untrained_model_file()),
-         "--out", str(out), "--num-prefs", "6000", "--workers", "2", "--quiet"],
+         "--out", str(out), "--prefs", "6000", "--workers", "2", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     workers = []
     try:
@@ -86,8 +87,8 @@ def test_a_stopped_evaluation_ends_in_one_line(tmp_path: Path, untrained_model_f
 def test_evaluate_bad_input_is_one_line(tmp_path: Path, hopper_model) -> None:
     cases = [
         ["--model", str(tmp_path / "missing.pt")],
-        ["--model", str(hopper_model.save(tmp_path / "m.pt")), "--env", "MO-Ant-v2"],
-        ["--model", str(tmp_path / "m.pt"), "--num-prefs", "1"],
+        ["--model", str(hopper_model.save(tmp_path / "m.pt")), "--problem", "MO-Ant-v2"],
+        ["--model", str(tmp_path / "m.pt"), "--prefs", "1"],
     ]
     for args in cases:
         result = run("hypermorl-evaluate", *args, "--out", str(tmp_path / "r.json"))
@@ -96,6 +97,7 @@ def test_evaluate_bad_input_is_one_line(tmp_path: Path, hopper_model) -> None:
         assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
 
 
+@pytest.mark.slow
 def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path: Path) -> None:
     """Every tool that writes checks its output first: none trains or evaluates in vain."""
     blocked = tmp_path / "a-file"
@@ -103,19 +105,20 @@ def test_an_output_that_cannot_be_written_is_refused_before_any_work(tmp_path: P
     model = str(Path(__file__).parents[1] / "hypermorl_ros" / "shipped" / "MO-Swimmer-v2")
     # (command, the folder it cannot create)
     cases = [
-        (["hypermorl-train", "--env", "MO-Swimmer-v2", "--out", f"{blocked}/run"],
+        (["hypermorl-train", "--problem", "MO-Swimmer-v2", "--out", f"{blocked}/run"],
          f"{blocked}/run"),
         (["hypermorl-evaluate", "--model", model, "--out", f"{blocked}/results.json"],
          str(blocked)),
         (["hypermorl-evaluate", "--model", model, "--out", str(tmp_path / "results.json"),
           "--plots", f"{blocked}/plots"], f"{blocked}/plots"),
-        (["hypermorl-sweep", "--env", "MO-Swimmer-v2", "--seeds", "1", "--out", f"{blocked}/s"],
-         f"{blocked}/s"),
-        (["hypermorl-ablation", "--study", "d", "--env", "MO-Swimmer-v2", "--total-steps",
+        (["hypermorl-sweep", "--problem", "MO-Swimmer-v2", "--seeds", "1", "--out",
+          f"{blocked}/s"], f"{blocked}/s"),
+        (["hypermorl-ablation", "--study", "d", "--problem", "MO-Swimmer-v2", "--total-steps",
           "100000", "--out", f"{blocked}/ablation"], f"{blocked}/ablation"),
         (["hypermorl-report", "front", model, "--out", f"{blocked}/front.png"], str(blocked)),
-        (["hypermorl-import", str(tmp_path), "--out", f"{blocked}/model.pt"], str(blocked)),
-        (["hypermorl-demo", "--problem", "MO-Swimmer-v2", "--out", f"{blocked}/demo"],
+        (["hypermorl-import", str(tmp_path), "--out", f"{blocked}/model.safetensors"],
+         str(blocked)),
+        (["hypermorl-demo", "--model", "MO-Swimmer-v2", "--out", f"{blocked}/demo"],
          f"{blocked}/demo"),
     ]
     # All at once: each spends its seconds importing.
@@ -138,7 +141,7 @@ def test_numbers_out_of_range_are_refused_by_the_parsers(capsys) -> None:
     from hypermorl_ros.ros import preference, replay
 
     evaluation = ["--model", "m", "--out", "o"]
-    sweeping = ["--env", "MO-Swimmer-v2", "--out", "o"]
+    sweeping = ["--problem", "MO-Swimmer-v2", "--out", "o"]
     for tool, args, said in [
             (evaluate, [*evaluation, "--seed", "-1"], "--seed: must be in [0, inf), not -1"),
             (evaluate, [*evaluation, "--workers", "0"], "--workers: must be in [1, inf), not 0"),
@@ -158,11 +161,11 @@ def test_numbers_out_of_range_are_refused_by_the_parsers(capsys) -> None:
 
 
 def test_rollout_prints_every_problem() -> None:
-    result = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Hopper-v3")
+    result = run("hypermorl-rollout", "--problem", "MO-Swimmer-v2", "--problem", "MO-Hopper-v3")
     assert result.returncode == 0, result.stderr
     assert "MO-Swimmer-v2" in result.stdout and "MO-Hopper-v3" in result.stdout
-    bad = run("hypermorl-rollout", "--env", "MO-Swimmer-v2", "--env", "MO-Nope-v1")
-    assert bad.returncode == 2 and "unknown env id" in bad.stderr
+    bad = run("hypermorl-rollout", "--problem", "MO-Swimmer-v2", "--problem", "MO-Nope-v1")
+    assert bad.returncode == 2 and "unknown problem" in bad.stderr
     assert bad.stdout == ""  # no table header before the error
 
 
@@ -172,8 +175,8 @@ def test_ros_arguments_are_stripped_as_rclpy_strips_them() -> None:
 
     from hypermorl_ros.core.command_line import strip_ros_args
 
-    for argv in (["--num-prefs", "3"], ["--ros-args", "-r", "__ns:=/r1"],
-                 ["--ros-args", "-p", "a:=1", "--", "--num-prefs", "3"],
+    for argv in (["--prefs", "3"], ["--ros-args", "-r", "__ns:=/r1"],
+                 ["--ros-args", "-p", "a:=1", "--", "--prefs", "3"],
                  ["-x", "--ros-args", "--", "--ros-args", "-p", "q:=1", "--", "y"]):
         assert strip_ros_args(argv) == remove_ros_args(["tool", *argv])[1:], argv
 
@@ -191,3 +194,29 @@ def test_help_answers_without_loading_torch(tool: str) -> None:
                             timeout=60)
     assert result.returncode == 0, result.stderr
     assert "usage:" in result.stdout and result.stdout.strip().endswith("exit 0 False")
+
+
+ENTRY_POINTS = [line.split("=", 1)[1].strip().split(":")[0].removeprefix("hypermorl_ros.")
+                for line in subprocess.run(
+                    [sys.executable, "-c", "import importlib.metadata as m\n"
+                     "for e in m.entry_points(group='console_scripts'):\n"
+                     "    print(e.name, '=', e.value) if e.value.startswith('hypermorl_ros.')"
+                     " else None"], capture_output=True, text=True).stdout.splitlines()]
+
+
+@pytest.mark.parametrize("tool", sorted(set(ENTRY_POINTS)))
+def test_entry_points_import_mujoco_without_a_gl_child(tool: str) -> None:
+    """
+    No tool sets up OpenGL in its own process, so MuJoCo's import starts no child.
+
+    With GLFW installed, MuJoCo's import asks GLFW's version in a Python child; Ctrl-C in a
+    tool's first second caught that child mid-answer, and its ``BrokenPipeError`` traceback
+    broke the tool's one-line exit (a CI run of ``test_a_stopped_evaluation_ends_in_one_line``).
+    """
+    code = (f"import sys\nimport hypermorl_ros.{tool}\nimport mujoco\n"
+            "print('glfw' in sys.modules)\n")
+    env = {key: value for key, value in os.environ.items() if key != "MUJOCO_GL"}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=60, env=env)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "False"

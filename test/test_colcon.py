@@ -43,6 +43,8 @@ def colcon_install(tmp_path_factory) -> Path:
     return workspace / "install"
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_ros2_run_resolves_and_starts_every_executable(colcon_install: Path,
                                                        monkeypatch) -> None:
     package_prefix = colcon_install / "hypermorl_ros"

@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-import hypermorl_ros  # noqa: F401  (registers the ids)
+import hypermorl_ros.envs  # noqa: F401  (registers the ids)
 from hypermorl_ros.envs import make_env
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs import BUILTIN_PROBLEMS
 
 # Spec §1.3: S, A, m, frame_skip, dt, T_max
 DIMENSIONS = {
@@ -153,7 +153,7 @@ def test_hopper_terminates_on_fall_and_ant_never() -> None:
 
 
 def test_unknown_and_mo_gymnasium_ids() -> None:
-    with pytest.raises(ValueError, match="unknown env id 'MO-Nope-v0'"):
+    with pytest.raises(ValueError, match="unknown problem 'MO-Nope-v0'"):
         make_env("MO-Nope-v0")
     try:
         import mo_gymnasium  # noqa: F401
@@ -167,4 +167,4 @@ def test_unknown_and_mo_gymnasium_ids() -> None:
 
 
 def test_all_problems_listed() -> None:
-    assert set(PROBLEMS) == set(DIMENSIONS)
+    assert set(BUILTIN_PROBLEMS) == set(DIMENSIONS)

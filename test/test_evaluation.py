@@ -15,7 +15,8 @@ from hypermorl_ros.evaluation.evaluate import (evaluate_model, evaluate_thetas, 
                                                rollout_deterministic)
 from hypermorl_ros.evaluation.protocols import PROTOCOLS
 from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
-from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout, initial_theta
+from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout
+from hypermorl_ros.training.policy_net import initial_theta
 
 
 def test_grids() -> None:
@@ -162,7 +163,7 @@ def test_evaluate_model_reports_protocol_and_sizes(hopper_model) -> None:
     assert report["protocol"] == "morl-baselines" and report["gamma"] == 0.99
     sizes = report["num_parameters"]
     assert sizes["policy"] == model.layout.n
-    assert sizes["hypernet"] == sum(p.numel() for p in model.hypernet.parameters())
+    assert sizes["hypernet"] == model.hypernet.num_parameters
     assert sizes["separate_policies_for_the_front"] == (model.layout.n
                                                         * report["num_nondominated"])
     assert {"hv", "sparsity", "eu", "seed", "preferences", "objectives"} <= set(report)

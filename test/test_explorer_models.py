@@ -21,10 +21,11 @@ from explorer_helpers import (FRONT_POINTS, drag, element, http, running_explore
 from ros_helpers import start_node, stop_node
 
 
+@pytest.mark.ros
 def test_three_objectives_on_the_triangle(browser, tmp_path: Path,
                                           three_objective_model: Path) -> None:
     model_file = three_objective_model
-    with running_explorer("--model", str(model_file), "--real-time", "--num-prefs", "6",
+    with running_explorer("--model", str(model_file), "--real-time", "--prefs", "6",
                           "--ns", "/three", log=tmp_path / "explorer.log") as url:
         wait_running(url)
         wait_for(lambda: http(f"{url}/api/front")[1].get("grid") == "dense", 120,
@@ -49,6 +50,8 @@ def test_three_objectives_on_the_triangle(browser, tmp_path: Path,
         assert status == 200 and len(answer["preference"]) == 3
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_an_uncached_grid_is_evaluated_in_the_background(untrained_model_file,
                                                          tmp_path: Path) -> None:
     model_file = untrained_model_file("MO-Swimmer-v2")
@@ -67,6 +70,7 @@ def test_an_uncached_grid_is_evaluated_in_the_background(untrained_model_file,
     assert leftover == ""
 
 
+@pytest.mark.ros
 def test_falls_are_marked_with_their_length(browser, untrained_model_file,
                                             tmp_path: Path) -> None:
     """An untrained hopper falls in every episode; the explorer says after how many steps."""
@@ -135,8 +139,8 @@ def test_episode_lengths_survive_late_messages_and_a_mid_episode_join() -> None:
 @pytest.mark.parametrize("args, message", [
     (["--port", "99999"], "not a port number"),
     (["--port", "{busy}"], "cannot listen on 127.0.0.1:{busy}"),
-    (["--model", "{empty}"], "holds no model.pt"),
-    (["--problem", "MO-Nothing-v0"], "unknown problem 'MO-Nothing-v0'"),
+    (["--model", "{empty}"], "model file not found: {empty}/model.safetensors"),
+    (["--model", "MO-Nothing-v0"], "no model file MO-Nothing-v0 and no shipped model"),
     (["--attach", "--ramp-time", "1"], "with --attach set the running controller's"),
 ])
 def test_bad_command_lines_fail_in_one_line(args: list[str], message: str,
@@ -156,7 +160,7 @@ def test_live_frames_follow_the_pose_and_a_missing_gl_is_named() -> None:
 
     from PIL import Image
 
-    from hypermorl_ros.analysis.rendering import INSTALL_HINT, LiveRenderer
+    from hypermorl_ros.envs.rendering import INSTALL_HINT, LiveRenderer
 
     renderer = LiveRenderer("MO-Hopper-v2")
     try:
@@ -179,6 +183,8 @@ def test_live_frames_follow_the_pose_and_a_missing_gl_is_named() -> None:
     assert INSTALL_HINT in nothing.note
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_attach_joins_a_running_pair_in_its_namespace(tmp_path: Path) -> None:
     """The pair runs under node names of its own (``-r __node:=``): the explorer is told them."""
     from hypermorl_ros.shipped import shipped_model_path

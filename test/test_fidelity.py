@@ -28,6 +28,7 @@ def _stored(folder) -> tuple[float, np.ndarray]:
 
 
 @pytest.mark.parametrize("env_id", ["MO-Swimmer-v2", "MO-Walker2d-v2"])
+@pytest.mark.slow
 def test_reference_checkpoint_fidelity(env_id: str) -> None:
     folder = reference_path("upstream-checkpoints", env_id)
     stored_hv, stored = _stored(folder)

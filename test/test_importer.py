@@ -57,7 +57,7 @@ def test_import_reference_checkpoint(tmp_path: Path, env_id: str, n: int,
                                rtol=1e-12, atol=1e-12)
     # The whole file count is what the reference recorded (its env-step budget).
     assert model.obj_count == pytest.approx(env_steps + 1e-4, rel=1e-12)
-    saved = HyperMORLModel.load(model.save(tmp_path / "model.pt"), env_id=env_id)
+    saved = HyperMORLModel.load(model.save(tmp_path / "model.safetensors"), env_id=env_id)
     np.testing.assert_array_equal(saved.obs_var, model.obs_var)
     # Without args.txt the env must be named.
     bare = tmp_path / "bare"
@@ -66,7 +66,7 @@ def test_import_reference_checkpoint(tmp_path: Path, env_id: str, n: int,
         shutil.copy(folder / name, bare / name)
     with pytest.raises(ModelFileError, match="no args.txt"):
         import_reference(bare)
-    with pytest.raises(ModelFileError, match="not one of the seven"):
+    with pytest.raises(ModelFileError, match="not one of the built-in problems"):
         import_reference(bare, "mo-hopper-v5")
     other = "MO-Hopper-v3" if env_id == "MO-Swimmer-v2" else "MO-Swimmer-v2"
     with pytest.raises(ModelFileError):

@@ -1,5 +1,5 @@
 """
-The project's MuJoCo models compile to the same physics as the PGMORL benchmark's own XMLs.
+The built-in robot files compile to the same physics as the PGMORL benchmark's own XMLs.
 
 The reference files are PGMORL's (``hopper``, ``walker2d`` and ``swimmer`` in their
 local-coordinate conversions, which load in current MuJoCo).  Tolerances: relative 1e-5, because
@@ -13,18 +13,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from hypermorl_ros.envs import make_env
-from hypermorl_ros.envs.robots import build_model
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs import make_env, problem_for
 from reference_data import reference_path
 
+# The reference file of each built-in problem (Hopper-v3 shares Hopper-v2's robot).
 REFERENCE_XML = {
-    "swimmer": "swimmer_local.xml",
-    "half_cheetah": "half_cheetah.xml",
-    "walker2d": "walker2d_local.xml",
-    "ant": "ant.xml",
-    "hopper": "hopper_local.xml",
-    "humanoid": "humanoid.xml",
+    "MO-Swimmer-v2": "swimmer_local.xml",
+    "MO-HalfCheetah-v2": "half_cheetah.xml",
+    "MO-Walker2d-v2": "walker2d_local.xml",
+    "MO-Ant-v2": "ant.xml",
+    "MO-Hopper-v2": "hopper_local.xml",
+    "MO-Hopper-v3": "hopper_local.xml",
+    "MO-Humanoid-v2": "humanoid.xml",
 }
 
 # Compiled-model fields that define the dynamics.  Geom sizes are compared for the robot's own
@@ -53,14 +53,14 @@ def _field(model: mujoco.MjModel, name: str) -> np.ndarray:
     return np.atleast_1d(np.asarray(value, dtype=float))
 
 
-def _reference_model(robot: str) -> mujoco.MjModel:
-    path = reference_path("pgmorl-assets", REFERENCE_XML[robot])
+def _reference_model(problem_id: str) -> mujoco.MjModel:
+    path = reference_path("pgmorl-assets", REFERENCE_XML[problem_id])
     return mujoco.MjModel.from_xml_path(str(path))
 
 
 @pytest.mark.parametrize("robot", sorted(REFERENCE_XML))
 def test_same_physics_as_reference(robot: str) -> None:
-    ours, ref = build_model(robot), _reference_model(robot)
+    ours, ref = problem_for(robot).build_model(), _reference_model(robot)
     for name in FIELDS:
         a, b = _field(ours, name), _field(ref, name)
         assert a.shape == b.shape, f"{robot}: {name} shape {a.shape} != {b.shape}"
@@ -76,8 +76,8 @@ def test_same_physics_as_reference(robot: str) -> None:
 def _rollout_reference(problem_id: str, qpos: np.ndarray, qvel: np.ndarray,
                        actions: np.ndarray) -> np.ndarray:
     """Return qpos after each control step, simulated on the reference XML with raw mujoco."""
-    problem = PROBLEMS[problem_id]
-    model = _reference_model(problem.robot)
+    problem = problem_for(problem_id)
+    model = _reference_model(problem_id)
     data = mujoco.MjData(model)
     data.qpos[:], data.qvel[:] = qpos, qvel
     mujoco.mj_forward(model, data)

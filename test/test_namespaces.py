@@ -18,9 +18,12 @@ from hypermorl_ros.ros.interfaces import LATCHED_QOS, STATE_QOS
 from hypermorl_ros.shipped import shipped_model_path
 from ros_helpers import probe_node, start_node, stop_node
 
+pytestmark = pytest.mark.ros
+
 ROBOTS = {"/r1": ("MO-Swimmer-v2", [1.0, 0.0]), "/r2": ("MO-Hopper-v2", [0.2, 0.8])}
 
 
+@pytest.mark.slow
 def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Path) -> None:
     nodes = []
     for ns, (problem, _) in ROBOTS.items():

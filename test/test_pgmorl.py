@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from hypermorl_ros.analysis.pgmorl import archive_thetas, schedule
-from hypermorl_ros.core.policy import PolicyLayout, action_mean, values
+from hypermorl_ros.core.policy import PolicyLayout
+from hypermorl_ros.training.policy_net import action_mean, values
 
 
 def test_schedule_keeps_the_paper_proportions() -> None:

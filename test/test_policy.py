@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from hypermorl_ros.core import reproducible
-from hypermorl_ros.core.hypernet import Hypernet
-from hypermorl_ros.core.policy import (DeterministicActor, PolicyLayout, action_mean,
-                                       initial_theta, values)
+from hypermorl_ros.training.hypernet import Hypernet
+from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout
+from hypermorl_ros.training.policy_net import action_mean, initial_theta, values
 
 # Spec §2.2: n per problem, and the hypernet's trainable parameters for d = 10.
 N = {(8, 2, 2): 9734, (17, 6, 2): 11150, (27, 8, 2): 12562, (11, 3, 2): 10184,

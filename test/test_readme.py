@@ -17,14 +17,15 @@ from pathlib import Path
 import pytest
 
 from hypermorl_ros.shipped import shipped_model_path
+from platform_bits import EXACT_BITS, HV_TOLERANCE, REASON
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 BIN = Path(sys.executable).parent
 
 
-def readme_block(section: str) -> str:
-    """Return the first ```bash block under the README heading ``section``."""
-    text = README.read_text()
+def readme_block(section: str, page: Path = README) -> str:
+    """Return the first ```bash block under the heading ``section`` of ``page``."""
+    text = page.read_text()
     start = text.index(f"\n## {section}\n")
     match = re.search(r"```bash\n(.*?)```", text[start:], re.S)
     assert match, f"no bash block under {section}"
@@ -46,6 +47,8 @@ def segment_rows(info: str) -> dict[str, tuple[list[float], int, list[float]]]:
 
 
 @pytest.mark.skipif(shipped_model_path("MO-Swimmer-v2") is None, reason="no shipped model")
+@pytest.mark.slow
+@pytest.mark.ros
 def test_the_serving_example_moves_the_robot_and_follows_the_preference(tmp_path: Path) -> None:
     block = readme_block("ROS 2 serving")
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
@@ -83,5 +86,9 @@ def test_the_python_example_reproduces_a_point_of_the_evaluated_front() -> None:
     results = json.loads((shipped_model_path("MO-Hopper-v2").parent
                           / "results.json").read_text())
     index = results["preferences"].index([1.0, 0.0])
-    assert list(printed.values()) == results["objectives"][index], (printed, index)
+    if EXACT_BITS:
+        assert list(printed.values()) == results["objectives"][index], (printed, index)
+    else:  # (another CPU's last bits, another episode: the point within the HV tolerance)
+        assert list(printed.values()) == pytest.approx(results["objectives"][index],
+                                                       rel=HV_TOLERANCE), REASON
     assert list(printed) == results["objective_names"]

@@ -22,6 +22,8 @@ from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.recording.message_definitions import message_definition
 from ros_helpers import BIN, SWIMMER_JOINTS, probe_node, start_node, stop_node
 
+pytestmark = pytest.mark.ros
+
 RATE_HZ = 1000
 CONTROLLER = "recording_controller"  # the node name it runs under
 
@@ -71,6 +73,7 @@ def _record(tmp_path: Path, model: Path, count: int, stop_signal: int) -> tuple[
     return bag, code
 
 
+@pytest.mark.slow
 def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
         tmp_path, untrained_model_file) -> None:
     count = 3000
@@ -149,6 +152,7 @@ def test_sigint_finalizes_a_lossless_1khz_recording_readable_by_two_readers(
     assert received == {t: c for t, c in counts.items() if c and t in listened}, (out, err)
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_a_readable_recording(tmp_path, untrained_model_file) -> None:
     count = 2000
     bag, _ = _record(tmp_path, untrained_model_file(), count, signal.SIGKILL)

@@ -19,6 +19,7 @@ import sys
 import pytest
 
 from hypermorl_ros.shipped import shipped_model_path
+from platform_bits import EXACT_BITS, REASON
 
 PROBE = r"""
 import hashlib, json
@@ -66,6 +67,8 @@ def _probe(path, extra: dict[str, str]) -> dict[str, str]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.skipif(not EXACT_BITS, reason=REASON)
+@pytest.mark.slow
 def test_evaluation_bits_do_not_depend_on_the_instruction_set() -> None:
     path = shipped_model_path("MO-HalfCheetah-v2")
     if path is None:

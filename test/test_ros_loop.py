@@ -17,14 +17,17 @@ from hypermorl_ros.ros.interfaces import STATE_QOS, command_message, ns_from_tim
 from reference_data import reference_path
 from ros_helpers import probe_node, start_node, stop_node
 
+pytestmark = pytest.mark.ros
+
 
 @pytest.fixture(scope="module")
 def swimmer_model(tmp_path_factory) -> Path:
     """Return the authors' pretrained MO-Swimmer-v2 hypernet, imported (it really trades)."""
     model = import_reference(reference_path("upstream-checkpoints", "MO-Swimmer-v2"))
-    return model.save(tmp_path_factory.mktemp("model") / "model.pt")
+    return model.save(tmp_path_factory.mktemp("model") / "model.safetensors")
 
 
+@pytest.mark.slow
 def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path) -> None:
     bridge = start_node("sim-bridge", "problem:=MO-Swimmer-v2", "lockstep:=true",
                         log=tmp_path / "bridge.log")

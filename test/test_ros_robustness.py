@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import array
 import math
+import os
 import re
+import shutil
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -20,7 +25,12 @@ from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.core.preferences import ramp_preference
 from hypermorl_ros.envs import make_env
+from process_helpers import still_running
 from ros_helpers import SWIMMER_JOINTS, probe_node, start_node, stop_node
+
+pytestmark = pytest.mark.ros
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def valid_state(rng: np.random.Generator) -> JointState:
@@ -76,6 +86,7 @@ def malformed_preferences(rng: np.random.Generator, count: int):
         yield Float64MultiArray(data=data)
 
 
+@pytest.mark.slow
 def test_fuzzed_input_never_breaks_the_controller(tmp_path: Path, untrained_model_file) -> None:
     model = untrained_model_file("MO-Swimmer-v2")
     controller = start_node("controller", f"model:={model}", "use_sim_time:=false",
@@ -237,7 +248,7 @@ def test_a_mismatched_pair_is_named_by_both_nodes(tmp_path: Path) -> None:
     "dropped a command: 3 values, expected 2", while both reported OK.
     """
     bridge = start_node("sim-bridge", "problem:=MO-Swimmer-v2", log=tmp_path / "bridge.log")
-    controller = start_node("controller", "problem:=MO-Hopper-v2", "use_sim_time:=true",
+    controller = start_node("controller", "model:=MO-Hopper-v2", "use_sim_time:=true",
                             log=tmp_path / "controller.log")
     try:
         with probe_node() as probe:
@@ -249,10 +260,45 @@ def test_a_mismatched_pair_is_named_by_both_nodes(tmp_path: Path) -> None:
             assert probe.spin_until(lambda: errors(bridge_status) and errors(controller_status),
                                     timeout=90), (bridge_status[-1:], controller_status[-1:])
             said = errors(controller_status)[-1].message
-            assert "the model is for MO-Hopper-v2" in said and "come from MO-Swimmer-v2" in said
+            assert "the model is for robot MO-Hopper-v2" in said, said
+            assert "the bridge simulates MO-Swimmer-v2" in said, said
             said = errors(bridge_status)[-1].message
             assert "commands have 3 values, MO-Swimmer-v2 takes 2" in said
             assert "MO-Hopper-v2" in said
+    finally:
+        assert stop_node(controller) == 0 and stop_node(bridge) == 0
+
+
+def test_a_robot_file_edited_after_training_is_refused_by_the_controller(
+        tmp_path: Path, untrained_model_file) -> None:
+    """
+    The arm's model against a bridge on a copy of its robot file with one gear changed.
+
+    Same robot name, same joints: only the model digests tell them apart, and the controller
+    names both and commands zero efforts instead of driving a robot it was not trained on.
+    """
+    model = untrained_model_file(str(EXAMPLES / "arm" / "arm.yaml"))
+    edited = tmp_path / "arm"
+    shutil.copytree(EXAMPLES / "arm", edited)
+    text = (edited / "arm.yaml").read_text()
+    assert "gear: 25" in text
+    (edited / "arm.yaml").write_text(text.replace("gear: 25", "gear: 30"))
+    bridge = start_node("sim-bridge", f"robot:={edited / 'arm.yaml'}",
+                        log=tmp_path / "bridge.log")
+    controller = start_node("controller", f"model:={model}", "use_sim_time:=true",
+                            log=tmp_path / "controller.log")
+    try:
+        with probe_node() as probe:
+            status = _statuses(probe, "/controller/status")
+            commands = probe.collect(Float64MultiArray, "/effort_controller/commands")
+
+            def error() -> str:
+                return next((s.status[0].message for s in reversed(status)
+                             if s.status[0].level == b"\x02"), "")
+            assert probe.spin_until(lambda: error() and commands, timeout=90), status[-1:]
+            assert "its robot file was edited since training" in error(), error()
+            assert "model digest" in error()
+            assert all(not any(c.data) for c in commands)  # zero efforts only
     finally:
         assert stop_node(controller) == 0 and stop_node(bridge) == 0
 
@@ -417,7 +463,7 @@ def test_parameters_are_normalized_validated_then_applied(tmp_path: Path,
         result = node.set_parameters_atomically([Parameter("preference_ramp_time", value=2.0),
                                                  Parameter("preference", value=[1.0, 0.0])])
         assert result.successful
-        assert node.ramp is not None and node.ramp[3] == 2.0
+        assert node.ramp is not None and node.ramp.duration == 2.0
         assert node.active_target.tolist() == [1.0, 0.0]
 
         result = node.set_parameters_atomically([Parameter("state_timeout", value=9.0),
@@ -635,3 +681,28 @@ def test_a_free_root_state_is_paired_with_the_odometry_of_its_stamp(untrained_mo
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["timeout", "kill -9"])
+@pytest.mark.slow
+def test_nodes_end_with_the_test_run_however_it_ends(tmp_path: Path, sig: int) -> None:
+    """A test run ended by a timeout's SIGTERM or by SIGKILL leaves none of its nodes running."""
+    inner = tmp_path / "test_inner.py"
+    inner.write_text(
+        "import sys, time\n"
+        f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "from ros_helpers import start_node\n\n"
+        "def test_runs_a_node():\n"
+        "    node = start_node('sim-bridge', 'problem:=MO-Swimmer-v2', 'lockstep:=true')\n"
+        "    print('NODE', node.pid, flush=True)\n"
+        "    time.sleep(600)\n")
+    run = subprocess.Popen([sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+                            str(inner)], cwd=tmp_path, stdout=subprocess.PIPE, text=True)
+    try:
+        line = next(line for line in run.stdout if line.startswith("NODE"))
+        node = os.pidfd_open(int(line.split()[1]))
+        time.sleep(2.0)  # (the node starting up, or spinning: both must end)
+    finally:
+        run.send_signal(sig)
+        run.wait()
+    assert not still_running([node], timeout=20), "the node outlived its test run"

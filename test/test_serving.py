@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.envs import BUILTIN_PROBLEMS
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.core.policy import DeterministicActor
 from hypermorl_ros.serving.policy_server import PolicyServer
@@ -24,7 +24,7 @@ from hypermorl_ros.serving.policy_server import PolicyServer
 ROUND_TRIP = {"MO-Ant-v2": 1e-12, "MO-Humanoid-v2": 1e-12}
 
 
-@pytest.mark.parametrize("problem_id", sorted(PROBLEMS))
+@pytest.mark.parametrize("problem_id", sorted(BUILTIN_PROBLEMS))
 def test_rebuilt_observation_and_command_are_the_envs(problem_id: str,
                                                       untrained_model_file) -> None:
     model = HyperMORLModel.load(untrained_model_file(problem_id))

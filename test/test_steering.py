@@ -115,7 +115,7 @@ def test_pairs_and_summary() -> None:
 
 def test_the_tool_writes_its_study_and_refuses_bad_input(tmp_path: Path) -> None:
     out = tmp_path / "steering.json"
-    result = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), "--points", "3",
+    result = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), "--prefs", "3",
                              "--change-steps", "0", "125", "--workers", "2", "--quiet"],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
@@ -126,9 +126,9 @@ def test_the_tool_writes_its_study_and_refuses_bad_input(tmp_path: Path) -> None
     assert report["summary"]["changed"]["episodes"] == 12
     corrupt = tmp_path / "corrupt.pt"
     corrupt.write_bytes(b"not a model")
-    for args in (["--change-steps", "500"], ["--points", "1"], ["--ramp-time", "-1"],
+    for args in (["--change-steps", "500"], ["--prefs", "1"], ["--ramp-time", "-1"],
                  ["--model", str(tmp_path / "missing.pt")], ["--model", str(corrupt)],
-                 ["--problem", "MO-Nope-v0"]):
+                 ["--model", "MO-Nope-v0"]):
         bad = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), *args],
                              capture_output=True, text=True, timeout=120)
         assert bad.returncode == 2, (args, bad.stderr)

@@ -22,6 +22,8 @@ from ray_cluster import two_node_cluster
 
 from hypermorl_ros.core.training_log import read_training_log
 
+pytestmark = pytest.mark.ray
+
 pytest.importorskip("ray")
 SWEEP = str(Path(sys.executable).parent / "hypermorl-sweep")
 # 32,768 steps: 9 warm-up iterations of 4 envs x 128 steps, then PSL iterations of 6
@@ -56,12 +58,13 @@ def cluster():
         yield running
 
 
+@pytest.mark.slow
 def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
                                                                      tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     trials = [out / "MO-Swimmer-v2" / f"seed={seed}" for seed in (0, 1)]
-    command = [SWEEP, "--env", "MO-Swimmer-v2", "--seeds", "2", "--out", str(out),
-               "--address", cluster.address, "--progress-every", "1", *TINY]
+    command = [SWEEP, "--problem", "MO-Swimmer-v2", "--seeds", "2", "--out", str(out),
+               "--ray", cluster.address, "--progress-every", "1", *TINY]
     first = tmp_path / "first.log"
     sweep = cluster.start(*command, log=first)
     _wait(lambda: all(len(_rows(t)) >= 3 for t in trials) and len(_nodes(first)) == 2, 180,
@@ -114,20 +117,20 @@ def test_a_sweep_across_two_nodes_survives_a_killed_trial_and_ctrl_c(cluster,
     # A trial is an ordinary run: the killed-and-resumed trial's model is the one a plain,
     # uninterrupted ``hypermorl-train`` of the same problem, seed and options writes.
     plain = tmp_path / "plain"
-    train = [str(Path(SWEEP).with_name("hypermorl-train")), "--env", "MO-Swimmer-v2",
-             "--seed", failed[0], "--out", str(plain), "--quiet", "--set", "num_workers=1", *TINY]
+    train = [str(Path(SWEEP).with_name("hypermorl-train")), "--problem", "MO-Swimmer-v2",
+             "--seed", failed[0], "--out", str(plain), "--quiet", "--set", "sim_threads=1", *TINY]
     done = subprocess.run(train, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert (plain / "model.pt").read_bytes() == (
-        trials[int(failed[0])] / "model.pt").read_bytes()
+    assert (plain / "model.safetensors").read_bytes() == (
+        trials[int(failed[0])] / "model.safetensors").read_bytes()
 
 
 def test_an_unreachable_cluster_is_a_one_line_error_within_seconds(tmp_path: Path) -> None:
     for address, words in (("127.0.0.1:1", "cannot reach the Ray cluster at 127.0.0.1:1"),
                            ("6379", "is not HOST:PORT or auto")):
         started = time.monotonic()
-        done = subprocess.run([SWEEP, "--env", "MO-Swimmer-v2", "--seeds", "1", "--out",
-                               str(tmp_path / "s"), "--address", address, *TINY],
+        done = subprocess.run([SWEEP, "--problem", "MO-Swimmer-v2", "--seeds", "1", "--out",
+                               str(tmp_path / "s"), "--ray", address, *TINY],
                               capture_output=True, text=True, timeout=60)
         assert time.monotonic() - started < 20
         assert done.returncode == 2 and words in done.stderr.strip().splitlines()[-1], (
@@ -154,7 +157,7 @@ def test_bad_sweep_options_are_one_line_errors(tmp_path: Path) -> None:
     folder = tmp_path / "s" / "MO-Swimmer-v2" / "seed=3"
     folder.mkdir(parents=True)
     (folder / "config.yaml").write_text("env_id: MO-Swimmer-v2\ntotal_steps: 5\nseed: 3\n")
-    done = subprocess.run([SWEEP, "--env", "MO-Swimmer-v2", "--seed", "3", "--out",
+    done = subprocess.run([SWEEP, "--problem", "MO-Swimmer-v2", "--seed", "3", "--out",
                            str(tmp_path / "s"), *TINY], capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 2 and "was started with another config" in done.stderr
@@ -172,6 +175,7 @@ seed: 3
 """
 
 
+@pytest.mark.slow
 def test_one_run_simulated_across_two_nodes_learns_the_same_model(cluster,
                                                                   tmp_path: Path) -> None:
     config = tmp_path / "small.yaml"
@@ -188,5 +192,5 @@ def test_one_run_simulated_across_two_nodes_learns_the_same_model(cluster,
                             r"(\w+), (\w+)", spread.stderr)
     assert [count for count, *_ in placements] == ["4", "24"], spread.stderr
     assert all(a != b for _, a, b in placements)
-    assert (tmp_path / "local" / "model.pt").read_bytes() == (
-        tmp_path / "ray" / "model.pt").read_bytes()
+    assert (tmp_path / "local" / "model.safetensors").read_bytes() == (
+        tmp_path / "ray" / "model.safetensors").read_bytes()

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from hypermorl_ros.analysis.targets import (Constraint, best_preference, dense_front,
-                                            parse_bound)
+from hypermorl_ros.evaluation.targets import (Constraint, best_preference, dense_front,
+                                              parse_bound)
 from ros_helpers import BIN, start_node, stop_node
 
 FRONT = {"objective_names": ["speed", "jump height"],
@@ -52,7 +52,7 @@ def test_dense_front_is_evaluated_once_and_cached(untrained_model_file, tmp_path
     """
     A grid of another size than the default is cached in the user cache, never beside the model.
 
-    Before, the explorer's ``--num-prefs 6`` replaced a shipped model's 2,016-point grid.
+    Before, the explorer's ``--prefs 6`` replaced a shipped model's 2,016-point grid.
     """
     from hypermorl_ros.core.model_file import file_sha256
 
@@ -72,16 +72,16 @@ def _query(*args: str) -> subprocess.CompletedProcess:
 
 def test_query_cli(untrained_model_file) -> None:
     model = str(untrained_model_file("MO-Swimmer-v2"))
-    result = _query("--model", model, "--num-prefs", "9", "--workers", "1", "--min",
+    result = _query("--model", model, "--prefs", "9", "--workers", "1", "--min",
                     "speed=-1000", "--maximize", "energy efficiency", "--json")
     assert result.returncode == 0, result.stderr
     answer = json.loads(result.stdout)
     assert answer["feasible"] and len(answer["preference"]) == 2
-    text = _query("--model", model, "--num-prefs", "9", "--min", "speed=1e9")
+    text = _query("--model", model, "--prefs", "9", "--min", "speed=1e9")
     assert text.returncode == 0 and text.stdout.startswith("infeasible; the closest point")
     for bad, message in ((["--min", "sped=3"], "unknown objective 'sped'"),
                          (["--min", "speed"], "is not NAME=NUMBER")):
-        failed = _query("--model", model, "--num-prefs", "9", *bad)
+        failed = _query("--model", model, "--prefs", "9", *bad)
         lines = failed.stderr.strip().splitlines()
         assert failed.returncode == 2 and len(lines) == 1 and message in lines[0], failed.stderr
 
@@ -91,6 +91,8 @@ def _preference(*args: str, timeout: float = 120) -> subprocess.CompletedProcess
                           text=True, timeout=timeout)
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_preference_cli_waits_for_the_controller(untrained_model_file, tmp_path: Path) -> None:
     controller = start_node("controller", f"model:={untrained_model_file('MO-Swimmer-v2')}",
                             namespace="/r9", log=tmp_path / "controller.log")
@@ -116,6 +118,8 @@ def test_preference_cli_waits_for_the_controller(untrained_model_file, tmp_path:
         assert stop_node(renamed) == 0
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_preference_cli_without_a_controller_or_with_bad_weights() -> None:
     started = time.monotonic()
     none = _preference("0.5", "0.5", "--ns", "/nobody_here", "--timeout", "3")

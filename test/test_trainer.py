@@ -36,6 +36,7 @@ def _rows(run: Path) -> list[dict]:
     return read_training_log(run)
 
 
+@pytest.mark.slow
 def test_warmup_improves_and_psl_learns_the_trade_off(tmp_path: Path) -> None:
     warmup, psl, K = 20 * 1024, 20 * 6 * 1024, 6
     total = warmup + psl + 50
@@ -69,7 +70,7 @@ def test_warmup_improves_and_psl_learns_the_trade_off(tmp_path: Path) -> None:
     assert [int(r["iteration"]) for r in hv_rows] == [0, 10, 20]
     assert len(list((tmp_path / "evaluations").glob("psl_*.json"))) == 3
     assert (tmp_path / "tensorboard").is_dir()
-    saved = HyperMORLModel.load(tmp_path / "model.pt", env_id="MO-Swimmer-v2")
+    saved = HyperMORLModel.load(tmp_path / "model.safetensors", env_id="MO-Swimmer-v2")
     np.testing.assert_allclose(saved.generate(prefs), thetas)
 
 
@@ -102,7 +103,7 @@ def _check_completed(run: Path) -> None:
     keys = [(r["stage"], int(r["iteration"])) for r in rows]
     assert keys == ([("warmup", i) for i in range(1, warmup + 1)]
                     + [("psl", i) for i in range(1, psl + 1)])
-    model = HyperMORLModel.load(run / "model.pt", env_id="MO-Swimmer-v2")
+    model = HyperMORLModel.load(run / "model.safetensors", env_id="MO-Swimmer-v2")
     assert model.training_config["total_steps"] == SMALL["total_steps"]
 
 
@@ -116,6 +117,7 @@ def _start_small_run(tmp_path: Path, rows: int) -> tuple[subprocess.Popen, Path]
     return process, run
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
     """
     Kill a run in Pareto-set learning, resume it: the model is the uninterrupted run's.
@@ -125,7 +127,7 @@ def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
     process, run = _start_small_run(tmp_path, rows=6)  # 3 warm-up rows, 2 evaluations, PSL 1
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
-    assert not (run / "model.pt").exists()
+    assert not (run / "model.safetensors").exists()
     assert any(row["stage"] == "psl" and row["rollout_s"] for row in _rows(run))
     with open(run / "log.csv", "a") as handle:
         handle.write("ps")  # a kill while the log's row is written leaves it cut short
@@ -138,12 +140,13 @@ def test_sigkill_then_resume_completes(tmp_path: Path) -> None:
     whole = _start(["--config", str(tmp_path / "small.yaml"), "--out", str(tmp_path / "whole")])
     _, err = whole.communicate(timeout=300)
     assert whole.returncode == 0, err
-    assert (run / "model.pt").read_bytes() == (tmp_path / "whole" / "model.pt").read_bytes()
+    whole = tmp_path / "whole" / "model.safetensors"
+    assert (run / "model.safetensors").read_bytes() == whole.read_bytes()
 
     # The model it wrote evaluates with hypermorl-evaluate.
     results = tmp_path / "results.json"
     evaluate = subprocess.run([str(BIN / "hypermorl-evaluate"), "--model", str(run), "--out",
-                               str(results), "--num-prefs", "5", "--quiet"],
+                               str(results), "--prefs", "5", "--quiet"],
                               capture_output=True, text=True, timeout=300)
     assert evaluate.returncode == 0, evaluate.stderr
     assert len(json.loads(results.read_text())["objectives"]) == 5
@@ -165,7 +168,7 @@ def test_option_runs_resume_exactly_and_save_float64(tmp_path: Path, name: str) 
     config = TrainConfig(**{**SMALL, **OPTION_RUNS[name]})
     whole = Trainer(config, tmp_path / "whole").run()
     assert whole.training_config["update_dtype"] == "float32"
-    assert all(v.dtype == torch.float64 for v in whole.hypernet.state_dict().values())
+    assert all(v.dtype == np.float64 for v in whole.hypernet.state_dict().values())
 
     psl_rows = []
     stopped = Trainer(config, tmp_path / "run",
@@ -175,8 +178,8 @@ def test_option_runs_resume_exactly_and_save_float64(tmp_path: Path, name: str) 
     Trainer(config, tmp_path / "run", resume=True,
             on_iteration=lambda row: psl_rows.append(row["stage"])).run()
     assert psl_rows and set(psl_rows) == {"psl"}
-    assert ((tmp_path / "run" / "model.pt").read_bytes()
-            == (tmp_path / "whole" / "model.pt").read_bytes())
+    assert ((tmp_path / "run" / "model.safetensors").read_bytes()
+            == (tmp_path / "whole" / "model.safetensors").read_bytes())
 
 
 def test_how_often_a_run_is_scored_does_not_change_what_it_trains(tmp_path: Path) -> None:
@@ -189,7 +192,7 @@ def test_how_often_a_run_is_scored_does_not_change_what_it_trains(tmp_path: Path
         stopped.run()
     resumed = Trainer(config.replace(eval_interval=1), tmp_path / "run", resume=True).run()
     for name, tensor in whole.hypernet.state_dict().items():
-        assert torch.equal(resumed.hypernet.state_dict()[name], tensor), name
+        assert np.array_equal(resumed.hypernet.state_dict()[name], tensor), name
 
     def scored(run: Path) -> list[int]:
         return [int(r["iteration"]) for r in _rows(run) if r["stage"] == "psl" and r["hv"]]
@@ -198,6 +201,57 @@ def test_how_often_a_run_is_scored_does_not_change_what_it_trains(tmp_path: Path
     assert yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["eval_interval"] == 1
 
 
+@pytest.mark.slow
+def test_arms_forked_from_one_warm_up_train_what_whole_runs_train(tmp_path: Path) -> None:
+    """
+    ``--from-warmup`` skips the warm-up and changes nothing else, bit for bit.
+
+    A fork with no change ends with the source run's model; a fork with a Pareto-set-learning
+    option ends with the model of a whole run of that option; ``--stop-after`` stops a fork
+    where a study compares its arms, and ``--resume`` finishes it; a warm-up option is refused.
+    """
+    config = tmp_path / "small.yaml"
+    config.write_text(yaml.safe_dump(SMALL))
+
+    def train(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([str(BIN / "hypermorl-train"), *args, "--quiet"],
+                              capture_output=True, text=True, timeout=300)
+
+    source = tmp_path / "default"
+    assert train("--config", str(config), "--out", str(source)).returncode == 0
+    assert (source / "warmup.pt").is_file()
+
+    same = train("--from-warmup", str(source), "--out", str(tmp_path / "same"))
+    assert same.returncode == 0, same.stderr
+    assert ((tmp_path / "same" / "model.safetensors").read_bytes()
+            == (source / "model.safetensors").read_bytes())
+    # The fork's log is the source's warm-up followed by its own PSL.
+    rows = _rows(tmp_path / "same")
+    assert [r for r in rows if r["stage"] == "warmup"] == \
+        [r for r in _rows(source) if r["stage"] == "warmup"]
+
+    keep = ["--set", "reset_logstd=false", "--set", "psl_statistics=per-slot-normalized"]
+    stopped = train("--from-warmup", str(source), "--out", str(tmp_path / "arm"), *keep,
+                    "--stop-after", "2")
+    assert stopped.returncode == 0, stopped.stderr
+    assert "stopped after PSL iteration 2" in stopped.stderr
+    assert not (tmp_path / "arm" / "model.safetensors").exists()
+    assert max(int(r["iteration"]) for r in _rows(tmp_path / "arm") if r["stage"] == "psl") == 2
+    assert train("--out", str(tmp_path / "arm"), "--resume").returncode == 0
+    whole = train("--config", str(config), *keep, "--out", str(tmp_path / "whole"))
+    assert whole.returncode == 0, whole.stderr
+    arm = (tmp_path / "arm" / "model.safetensors").read_bytes()
+    assert arm == (tmp_path / "whole" / "model.safetensors").read_bytes()
+    assert arm != (source / "model.safetensors").read_bytes()
+
+    refused = train("--from-warmup", str(source), "--out", str(tmp_path / "no"),
+                    "--set", "warmup_lr=1e-3")
+    assert refused.returncode == 2 and "warmup_lr" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "no").exists()
+
+
+@pytest.mark.slow
 def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
     process, run = _start_small_run(tmp_path, rows=2)
     os.killpg(process.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
@@ -223,6 +277,7 @@ def test_ctrl_c_saves_and_exits_zero(tmp_path: Path) -> None:
     _check_completed(run)
 
 
+@pytest.mark.slow
 def test_kill_stops_a_run_as_ctrl_c_does(tmp_path: Path) -> None:
     process, run = _start_small_run(tmp_path, rows=2)  # (a row is logged, then checkpointed)
     process.terminate()  # SIGTERM
@@ -247,7 +302,7 @@ def test_ctrl_c_between_evaluations_is_one_line(tmp_path: Path) -> None:
     config = tmp_path / "small.yaml"  # (8+ preferences: evaluated by the pool of 2 workers)
     config.write_text(yaml.safe_dump({**SMALL, "total_steps": 40 * 6 * 512,
                                       "warmup_fraction": 0.02, "eval_num_prefs": 16,
-                                      "eval_interval": 50, "num_workers": 2}))
+                                      "eval_interval": 50, "sim_threads": 2}))
     run = tmp_path / "run"
     process = _start(["--config", str(config), "--out", str(run)])
     _wait_for_first_evaluation(run, process)  # (at PSL iteration 0; 39 are left)
@@ -264,6 +319,7 @@ def test_ctrl_c_between_evaluations_is_one_line(tmp_path: Path) -> None:
             os.close(pidfd)
 
 
+@pytest.mark.slow
 def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Path) -> None:
     """
     A worker killed between evaluations (the OOM killer, a stray kill) breaks the next one.
@@ -272,7 +328,7 @@ def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Pa
     the evaluation is checkpointed, so the resume evaluates it and goes on.
     """
     config = tmp_path / "small.yaml"
-    config.write_text(yaml.safe_dump({**SMALL, "eval_num_prefs": 16, "num_workers": 2}))
+    config.write_text(yaml.safe_dump({**SMALL, "eval_num_prefs": 16, "sim_threads": 2}))
     run = tmp_path / "run"
     process = _start(["--config", str(config), "--out", str(run)])
     _wait_for_first_evaluation(run, process)  # (at PSL iteration 0; the next at 2)
@@ -291,15 +347,15 @@ def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Pa
 
 
 @pytest.mark.parametrize("args,message", [
-    (["--env", "MO-Nope-v1", "--total-steps", "100000"], "unknown env id"),
-    (["--env", "MO-Nope-v1"], "unknown env id 'MO-Nope-v1'"),  # not "no budget"
-    (["--env", "MO-Swimmer-v2", "--set", "ppo_epochs=-1"],
+    (["--problem", "MO-Nope-v1", "--total-steps", "100000"], "unknown problem"),
+    (["--problem", "MO-Nope-v1"], "unknown problem 'MO-Nope-v1'"),  # not "no budget"
+    (["--problem", "MO-Swimmer-v2", "--set", "ppo_epochs=-1"],
      "ppo_epochs must be in [1, inf), not -1"),  # it would train without updates
-    (["--env", "MO-Swimmer-v2", "--set", "clip=.nan"], "clip must be in (0, inf), not nan"),
-    (["--env", "MO-Swimmer-v2", "--total-steps", "1000"],
+    (["--problem", "MO-Swimmer-v2", "--set", "clip=.nan"], "clip must be in (0, inf), not nan"),
+    (["--problem", "MO-Swimmer-v2", "--total-steps", "1000"],
      "set at least 57,826 (runs train whole iterations, 8,192 steps per warm-up iteration "
      "and 6 x 8,192 = 49,152 per PSL iteration, so fewer steps than the budget)"),
-    (["--env", "MO-Swimmer-v2", "--resume"], "nothing to resume"),
+    (["--problem", "MO-Swimmer-v2", "--resume"], "nothing to resume"),
 ])
 def test_bad_input_is_one_line_before_any_work(tmp_path: Path, args, message) -> None:
     result = subprocess.run([str(BIN / "hypermorl-train"), *args, "--out", str(tmp_path / "r")],
@@ -319,7 +375,7 @@ def test_bad_config_and_occupied_out_dir(tmp_path: Path) -> None:
     occupied = tmp_path / "occupied"
     occupied.mkdir()
     (occupied / "notes.txt").write_text("keep me")
-    result = subprocess.run([str(BIN / "hypermorl-train"), "--env", "MO-Swimmer-v2", "--out",
+    result = subprocess.run([str(BIN / "hypermorl-train"), "--problem", "MO-Swimmer-v2", "--out",
                              str(occupied)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "not empty" in result.stderr
     assert (occupied / "notes.txt").read_text() == "keep me"
@@ -330,7 +386,7 @@ def test_set_changes_single_keys_of_the_problems_config(tmp_path: Path) -> None:
     from hypermorl_ros.training.config import ConfigError, default_config_path, load_config
 
     paper = load_config(default_config_path("MO-Swimmer-v2"))
-    args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out", str(tmp_path / "r"),
+    args = build_parser().parse_args(["--problem", "MO-Swimmer-v2", "--out", str(tmp_path / "r"),
                                       "--set", "ppo_epochs=5",
                                       "--set", "scalarization=tchebycheff"])
     config = resolve_config(args)
@@ -339,7 +395,7 @@ def test_set_changes_single_keys_of_the_problems_config(tmp_path: Path) -> None:
                           scalarization=paper.scalarization) == paper.replace(
                               env_id=config.env_id)
     # A flag wins over a --set of the same key.
-    args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out", str(tmp_path / "r"),
+    args = build_parser().parse_args(["--problem", "MO-Swimmer-v2", "--out", str(tmp_path / "r"),
                                       "--set", "seed=1", "--seed", "2"])
     assert resolve_config(args).seed == 2
     # --resume may change only what does not change the training.
@@ -348,13 +404,13 @@ def test_set_changes_single_keys_of_the_problems_config(tmp_path: Path) -> None:
     (run / "config.yaml").write_text(yaml.safe_dump(paper.to_dict()))
     resume = ["--out", str(run), "--resume", "--set", "eval_interval=50"]
     assert resolve_config(build_parser().parse_args(resume)) == paper.replace(eval_interval=50)
-    with pytest.raises(ConfigError, match="may change only eval_interval, num_workers, not "
+    with pytest.raises(ConfigError, match="may change only eval_interval, sim_threads, not "
                                           "clip, ppo_epochs"):
         resolve_config(build_parser().parse_args(resume + ["--set", "ppo_epochs=5",
                                                            "--set", "clip=0.1"]))
     for item, said in (("ppo_epoch=5", "unknown option(s) ppo_epoch"),
                        ("ppo_epochs", "--set 'ppo_epochs' is not KEY=VALUE")):
-        args = build_parser().parse_args(["--env", "MO-Swimmer-v2", "--out",
+        args = build_parser().parse_args(["--problem", "MO-Swimmer-v2", "--out",
                                           str(tmp_path / "r"), "--set", item])
         with pytest.raises(ConfigError, match=re.escape(said)):
             resolve_config(args)

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from hypermorl_ros.core.hypernet import Hypernet
-from hypermorl_ros.core.policy import PolicyLayout, initial_theta
+from hypermorl_ros.training.hypernet import Hypernet
+from hypermorl_ros.core.policy import PolicyLayout
+from hypermorl_ros.training.policy_net import initial_theta
 from hypermorl_ros.training.config import (ConfigError, TrainConfig, from_dict,
                                            training_differences)
 from hypermorl_ros.training.ppo import (Batch, ClippedAdamStep, SinglePolicy, minibatches,

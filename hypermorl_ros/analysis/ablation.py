@@ -1,8 +1,8 @@
 """
 The paper's two ablations (§5.4): the hypernet's reduced dimension d, and the warm-up α.
 
-    hypermorl-ablation --study d --env MO-Swimmer-v2 --total-steps 2000000 --out runs/abl-d
-                       [--values 1 2 3 5 10 20] [--seeds 470241 ...] [--eval-num-prefs N]
+    hypermorl-ablation --study d --problem MO-Swimmer-v2 --total-steps 2000000 --out runs/abl-d
+                       [--values 1 2 3 5 10 20] [--seed 470241 ...] [--prefs N]
 
 Each (value, seed) is an ordinary training run with the problem's paper config, the budget
 given and one setting changed, in ``OUT/<study>=<value>/seed=<seed>``.  Finished runs are kept
@@ -34,11 +34,11 @@ def run_folder(out: Path, study: str, value: float, seed: int) -> Path:
 def train_one(config, folder: Path, quiet: bool) -> float:
     """Train (or resume, or just read) one run; returns its final HV."""
     from hypermorl_ros.analysis.plots import read_hv_curve
-    from hypermorl_ros.core.model_file import MODEL_FILENAME
+    from hypermorl_ros.core.model_file import model_file_path
     from hypermorl_ros.training.progress import ProgressReporter
     from hypermorl_ros.training.trainer import Trainer
 
-    if not (folder / MODEL_FILENAME).is_file():
+    if not model_file_path(folder).is_file():
         resume = (folder / "checkpoint.pt").is_file()
         if not resume:  # killed before its first checkpoint: start that run over
             (folder / "log.csv").unlink(missing_ok=True)

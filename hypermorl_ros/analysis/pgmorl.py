@@ -3,7 +3,7 @@ PG-MORL (Xu et al., ICML 2020) from MORL-Baselines, on this project's problems.
 
 It is judged by this project's evaluator, so that it shares one table with Hyper-MORL.
 
-    hypermorl-pgmorl --env MO-Swimmer-v2 --total-steps N --out DIR [--seed S]
+    hypermorl-pgmorl --problem MO-Swimmer-v2 --total-steps N --out DIR [--seed S]
 
 Needs the optional extra: ``pip install 'hypermorl_ros[pgmorl]'`` (morl-baselines).
 

@@ -139,8 +139,9 @@ def results_table(results: list[dict], paper_rows: bool = True) -> str:
     header = ("| problem | method | protocol | HV mean ± std | runs | env steps | wall time |\n"
               "|---|---|---|---|---|---|---|")
     lines = [header]
-    problems = sorted({key[0] for key in groups}, key=lambda p: list(PAPER_HV).index(p)
-                      if p in PAPER_HV else len(PAPER_HV))
+    # The paper's problems in its order, then any other (a robot file's) by name.
+    problems = sorted({key[0] for key in groups}, key=lambda p: (
+        list(PAPER_HV).index(p) if p in PAPER_HV else len(PAPER_HV), p))
     for problem in problems:
         for (env_id, method, protocol), entries in sorted(groups.items()):
             if env_id != problem:

@@ -8,24 +8,32 @@ from concurrent.futures.process import BrokenProcessPool
 
 from hypermorl_ros.analysis import ablation
 from hypermorl_ros.analysis.ablation import STUDIES, run_folder, summarize, train_one
-from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import (deprecated_option, fail, number, output_folder,
+                                             strip_ros_args)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hypermorl-ablation", description=ablation.__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--study", choices=sorted(STUDIES), required=True)
-    parser.add_argument("--env", "--problem", dest="env",
-                        required=True, help="problem, e.g. MO-Swimmer-v2")
+    parser.add_argument("--problem", dest="env", help="problem, e.g. MO-Swimmer-v2 (required)")
+    deprecated_option(parser, "--env", "--problem", dest="env")
     parser.add_argument("--total-steps", type=number("[1, inf)", int), required=True,
                         help="budget of every run")
     parser.add_argument("--out", required=True)
     parser.add_argument("--values", type=number(), nargs="+", help="default: the paper's")
-    parser.add_argument("--seeds", type=number("[0, inf)", int), nargs="+", default=[470241])
-    parser.add_argument("--eval-num-prefs", type=int, default=None,
+    parser.add_argument("--seeds", type=number("[1, inf)", int), nargs="+",
+                        help="seeds 0 .. N-1 (default: the reference's first seed, 470241)")
+    parser.add_argument("--seed", type=number("[0, inf)", int), action="append",
+                        help="one seed (repeatable)")
+    parser.add_argument("--prefs", type=int, default=None, dest="eval_num_prefs",
                         help="preferences of the trainer's evaluations (default 200 / 406)")
+    deprecated_option(parser, "--eval-num-prefs", "--prefs", dest="eval_num_prefs", type=int)
     parser.add_argument("--quiet", action="store_true", help="log lines instead of bars")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    if not args.env:
+        fail("give the problem: --problem ID")
+    args.seeds = _seeds(args.seeds, args.seed)
 
     from hypermorl_ros.training.config import ConfigError, default_config_path, load_config
 
@@ -64,6 +72,21 @@ def main(argv: list[str] | None = None) -> int:
 
     save(ablation_figure(args.study, xs, means, stds, args.env), out / "ablation.png")
     return 0
+
+
+def _seeds(count: list[int] | None, listed: list[int] | None) -> list[int]:
+    """Return the seeds: ``--seed S`` as given, ``--seeds N`` as 0..N-1 (the sweep's meaning)."""
+    if count and listed:
+        fail("give --seeds N or --seed S ..., not both")
+    if listed:
+        return listed
+    if not count:
+        return [470241]
+    if len(count) > 1 or count[0] >= 100:  # the list --seeds took before it meant a count
+        print(f"warning: --seeds {' '.join(map(str, count))} lists seeds, as it did before; "
+              "--seeds now takes a count: use --seed S for each", file=sys.stderr)
+        return count
+    return list(range(count[0]))
 
 
 if __name__ == "__main__":

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hypermorl_ros.core.command_line import (ends_in_one_line, fail, module_docstring, number,
-                                             output_folder, strip_ros_args)
+from hypermorl_ros.core.command_line import (deprecated_option, ends_in_one_line, fail,
+                                             module_docstring, number, output_folder,
+                                             strip_ros_args)
 
 
 @ends_in_one_line
@@ -14,8 +15,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="hypermorl-pgmorl", description=module_docstring("hypermorl_ros.analysis.pgmorl"),
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", "--problem", dest="env",
-                        required=True, help="problem, e.g. MO-Swimmer-v2")
+    parser.add_argument("--problem", dest="env", help="problem, e.g. MO-Swimmer-v2 (required)")
+    deprecated_option(parser, "--env", "--problem", dest="env")
     parser.add_argument("--total-steps", type=number("[1, inf)", int), required=True,
                         help="env-step budget")
     parser.add_argument("--out", required=True, help="folder for results.json, archive.npz")
@@ -23,6 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
                         help="evaluation processes")
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    if not args.env:
+        fail("give the problem: --problem ID")
 
     from hypermorl_ros.analysis.pgmorl import run_pgmorl
 

@@ -2,7 +2,7 @@
 ``hypermorl-query``: the preference that gives the behaviour you ask for.
 
     hypermorl-query --model M --min speed=3000 --maximize "jump height"
-    hypermorl-query --problem MO-Hopper-v2 --max "jump height"=4000 --maximize speed --json
+    hypermorl-query --model MO-Hopper-v2 --max "jump height"=4000 --maximize speed --json
 
 Constraints (``--min NAME=V``, ``--max NAME=V``, repeatable) and one objective to maximise
 select a point of the model's front evaluated on a dense preference grid (2,000 preferences
@@ -17,7 +17,8 @@ import argparse
 import json
 import sys
 
-from hypermorl_ros.core.command_line import ends_in_one_line, fail, number, strip_ros_args
+from hypermorl_ros.core.command_line import (deprecated_option, ends_in_one_line, fail, number,
+                                             strip_ros_args)
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
 
@@ -31,8 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="objective NAME at most V (repeatable)")
     parser.add_argument("--maximize", metavar="NAME", help="the objective to make largest")
     parser.add_argument("--json", action="store_true", help="print the answer as JSON")
-    parser.add_argument("--num-prefs", type=int, default=None,
+    parser.add_argument("--prefs", type=int, default=None, dest="num_prefs",
                         help="grid size (default 2,000 / 2,016); each size is cached apart")
+    deprecated_option(parser, "--num-prefs", "--prefs", dest="num_prefs", type=int)
     parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
                         help="evaluation processes for the first query (default: cores)")
     return parser
@@ -41,10 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
 @ends_in_one_line
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
-    # Imported once the arguments are good: they load torch, which --help and a bad argument
-    # do without (test/test_cli.py).
-    from hypermorl_ros.analysis.targets import (Constraint, best_preference, dense_front,
-                                                parse_bound)
+    # Imported once the arguments are good: the evaluator and the plots, which --help and a
+    # bad argument do without.
+    from hypermorl_ros.evaluation.targets import (Constraint, best_preference, dense_front,
+                                                  parse_bound)
     from hypermorl_ros.core.model_file import ModelFileError
 
     model, _ = resolve_model(args.env, args.model)

@@ -5,7 +5,7 @@
     hypermorl-report gaps RESULTS...
     hypermorl-report summary RUN
     hypermorl-report front RESULTS --out front.png [--svg]
-    hypermorl-report tsne --model PATH --out tsne.png [--num-prefs 2000] [--runs 10]
+    hypermorl-report tsne --model PATH --out tsne.png [--prefs 2000] [--runs 10]
     hypermorl-report curves [LABEL=]RUN... --out curves.png
 
 RESULTS are ``hypermorl-evaluate`` (or ``bench/compare_pgmorl.py``) JSON files, or run folders
@@ -25,7 +25,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import (deprecated_option, fail, number, output_folder,
+                                             strip_ros_args)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,10 +46,12 @@ def build_parser() -> argparse.ArgumentParser:
     front.add_argument("--out", required=True)
     front.add_argument("--svg", action="store_true", help="an SVG beside the PNG")
     tsne = commands.add_parser("tsne", help="t-SNE of θ(ω) over the preference grid")
-    tsne.add_argument("--model", required=True)
+    tsne.add_argument("--model", required=True, help="a model file, a run folder, or a shipped "
+                      "model by its problem or robot name")
     tsne.add_argument("--out", required=True)
-    tsne.add_argument("--num-prefs", type=int, default=None,
+    tsne.add_argument("--prefs", type=int, default=None, dest="num_prefs",
                       help="grid size (default 200 / 406; the paper draws 2000 / 20100)")
+    deprecated_option(tsne, "--num-prefs", "--prefs", dest="num_prefs", type=int)
     tsne.add_argument("--runs", type=number("[1, inf)", int), default=10,
                       help="t-SNE runs; the lowest KL is kept")
     tsne.add_argument("--seed", type=number("[0, inf)", int), default=0)
@@ -95,8 +98,9 @@ def _picture(args: argparse.Namespace) -> None:
     elif args.command == "tsne":
         from hypermorl_ros.core.preferences import evaluation_preferences
         from hypermorl_ros.evaluation.importer import load_model_or_fail
+        from hypermorl_ros.shipped import resolve_model
 
-        model = load_model_or_fail(args.model)
+        model = load_model_or_fail(resolve_model(None, args.model)[0])
         prefs = evaluation_preferences(model.obj_dim, args.num_prefs)
         written = plots.save(plots.tsne_figure(model.generate(prefs), prefs, model.env_id,
                                                seed=args.seed, runs=args.runs), args.out)

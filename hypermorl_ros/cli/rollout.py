@@ -1,8 +1,9 @@
 """
-``hypermorl-rollout``: roll out each benchmark problem and print its objective vectors.
+``hypermorl-rollout``: roll out problems with random actions and print their objective vectors.
 
 One seeded episode of uniformly random actions per problem: a quick check that the seven
-problems build, step and score on this machine, with their raw single-env stepping rate.
+built-in problems, or a robot file of your own (``--robot FILE``), build, step and score on
+this machine, with their raw single-env stepping rate.
 """
 
 from __future__ import annotations
@@ -13,9 +14,8 @@ import time
 
 import numpy as np
 
-from hypermorl_ros.core.command_line import fail, number, strip_ros_args
-from hypermorl_ros.envs import make_env
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.core.command_line import deprecated_option, fail, number, strip_ros_args
+from hypermorl_ros.envs import BUILTIN_PROBLEMS, load_problem, make_env
 
 
 def rollout_random(env_id: str, seed: int) -> tuple[np.ndarray, int, float]:
@@ -36,12 +36,19 @@ def rollout_random(env_id: str, seed: int) -> tuple[np.ndarray, int, float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hypermorl-rollout", description=__doc__)
-    parser.add_argument("--env", "--problem", dest="env",
-                        action="append", help="env id (repeatable; default: all seven)")
+    parser.add_argument("--problem", dest="env", action="append",
+                        help="a built-in problem or env id (repeatable; default: all seven)")
+    deprecated_option(parser, "--env", "--problem", dest="env", append=True)
+    parser.add_argument("--robot", metavar="FILE", action="append", default=[],
+                        help="a robot file (repeatable)")
     parser.add_argument("--seed", type=number("[0, inf)", int), default=0)
     args = parser.parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
     dims = {}
-    for env_id in args.env or list(PROBLEMS):  # every id is checked before the table starts
+    try:
+        robots = [load_problem(path).env_id for path in args.robot]
+    except ValueError as exc:
+        fail(str(exc))
+    for env_id in (args.env or []) + robots or list(BUILTIN_PROBLEMS):  # all checked first
         try:
             env = make_env(env_id)
         except ValueError as exc:

@@ -1,14 +1,14 @@
 """
 ``hypermorl-sweep``: train problems x seeds on Ray, each trial an ordinary run folder.
 
-    hypermorl-sweep --env MO-Swimmer-v2 [--env ID ...] (--seeds N | --seed S [--seed S ...])
+    hypermorl-sweep --problem MO-Swimmer-v2 [--problem ID ...] (--seeds N | --seed S ...)
                     --out DIR [--total-steps N] [--set K=V ...]
-                    [--address auto|HOST:PORT] [--cpus-per-trial C]
+                    [--ray auto|HOST:PORT] [--cpus-per-trial C]
 
 Trial (problem, seed) trains into ``DIR/<problem>/seed=<seed>/`` with the problem's paper
 config and the overrides, then evaluates itself into ``results.json`` there: the files of
 ``hypermorl-train`` plus ``hypermorl-evaluate``'s, so every other tool reads a trial.  Without
-``--address`` a local Ray instance on this machine runs the trials (bound to loopback); with
+``--ray`` a local Ray instance on this machine runs the trials (bound to loopback); with
 one, the sweep joins that cluster.  The same command again resumes unfinished trials and skips
 finished ones.  A failing trial is reported and the others go on (exit status 1 at the end);
 Ctrl-C stops every trial after its next checkpoint.  At the end it prints the
@@ -23,14 +23,16 @@ import sys
 import threading
 import time
 
-from hypermorl_ros.core.command_line import fail, number, output_folder, strip_ros_args
+from hypermorl_ros.core.command_line import (deprecated_option, fail, number, output_folder,
+                                             strip_ros_args)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-sweep", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", "--problem", dest="envs", action="append", required=True,
-                        help="a problem to train (repeatable)")
+    parser.add_argument("--problem", dest="envs", action="append",
+                        help="a problem to train (repeatable; required)")
+    deprecated_option(parser, "--env", "--problem", dest="envs", append=True)
     seeds = parser.add_mutually_exclusive_group(required=True)
     seeds.add_argument("--seeds", type=number("[1, inf)", int), help="seeds 0 .. N-1")
     seeds.add_argument("--seed", type=number("[0, inf)", int), action="append",
@@ -41,7 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--set", action="append", default=[], metavar="K=V", dest="overrides",
                         help="change one config key of every trial, as hypermorl-train's "
                         "--set (V is YAML); repeatable")
-    parser.add_argument("--address", help="join this Ray cluster (auto or HOST:PORT)")
+    parser.add_argument("--ray", dest="address", metavar="ADDRESS",
+                        help="join this Ray cluster (auto or HOST:PORT)")
+    deprecated_option(parser, "--address", "--ray", dest="address")
     parser.add_argument("--cpus-per-trial", type=number("[1, inf)", int), default=1,
                         help="cores each trial holds (and its simulation threads)")
     parser.add_argument("--progress-every", type=number("(0, inf)"), default=30.0, metavar="S",
@@ -59,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def sweep(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(strip_ros_args(sys.argv[1:] if argv is None else argv))
+    if not args.envs:
+        fail("give the problems to train: --problem ID (repeatable)")
     from hypermorl_ros.training.cluster import ClusterError, connect, run_trials
     from hypermorl_ros.training.config import ConfigError, parse_overrides
     from hypermorl_ros.training.sweep import plan_trials, trial_state

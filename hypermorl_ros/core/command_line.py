@@ -13,7 +13,6 @@ import importlib.util
 import math
 import os
 import sys
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable, NoReturn
 
@@ -40,7 +39,10 @@ def ends_in_one_line(main: Callable[..., int]) -> Callable[..., int]:
         except KeyboardInterrupt:
             print(f"{Path(sys.argv[0]).name}: interrupted", file=sys.stderr)
             return 130
-        except BrokenProcessPool:
+        except Exception as exc:  # (the pool's module only where a tool pools: 11 ms)
+            pool = sys.modules.get("concurrent.futures.process")
+            if pool is None or not isinstance(exc, pool.BrokenProcessPool):
+                raise
             fail("a worker process died (out of memory or killed) before the tool finished: "
                  "run the command again")
     return one_line
@@ -51,7 +53,7 @@ def module_docstring(name: str) -> str | None:
     Return the docstring of module ``name`` without importing it.
 
     A tool's ``--help`` shows the docstring of the module it drives; importing that module
-    would load torch (2 s) before any argument is read.
+    would load what it drives (torch for the trainer: 2 s) before any argument is read.
     """
     spec = importlib.util.find_spec(name)
     return ast.get_docstring(ast.parse(Path(spec.origin).read_text(encoding="utf-8")),
@@ -133,3 +135,29 @@ def strip_ros_args(argv: list[str]) -> list[str]:
     importing rclpy.
     """
     return split_ros_args(argv)[0]
+
+
+class _DeprecatedOption(argparse.Action):
+    """An old spelling of an option: it works, with a one-line warning naming the new one."""
+
+    def __init__(self, option_strings, dest, new: str, append: bool = False, **kwargs):
+        self.new, self.append = new, append
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"warning: {option_string} is deprecated; use {self.new}", file=sys.stderr)
+        if self.append:  # (the new option is repeatable: action="append")
+            values = [*(getattr(namespace, self.dest, None) or []), values]
+        setattr(namespace, self.dest, values)
+
+
+def deprecated_option(parser: argparse.ArgumentParser, old: str, new: str,
+                      dest: str, append: bool = False, **kwargs) -> None:
+    """
+    Keep ``old`` working as a hidden spelling of ``new`` (the vocabulary of docs/reference).
+
+    Every tool names one concept with one option (``--problem``, ``--model``, ``--prefs``, ...);
+    the spellings they used before still parse, with a warning, until they are removed.
+    """
+    parser.add_argument(old, dest=dest, action=_DeprecatedOption, new=new, append=append,
+                        help=argparse.SUPPRESS, **kwargs)

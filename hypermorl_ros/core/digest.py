@@ -1,11 +1,13 @@
 """
 A SHA-256 of a payload's content, stored in model files and checkpoints and checked on load.
 
-``torch.save`` writes a zip archive whose members carry no checksum that ``torch.load``
-verifies: a flipped byte in a tensor's data loads silently as another number (measured: 11 of
-12 copies of a model with 20 random byte flips loaded and evaluated to other fronts).  So the
-writer stores a digest of what it saved, computed over a canonical form of the content (not the
-archive's bytes, which depend on the torch version), and every reader recomputes it.
+Neither a safetensors file nor ``torch.save``'s zip archive carries a checksum its reader
+verifies: a flipped byte in a tensor's data loads silently as another number (measured on
+``torch.save`` files: 11 of 12 copies of a model with 20 random byte flips loaded and evaluated
+to other fronts).  So the writer stores a digest of what it saved, computed over a canonical
+form of the content (not the file's bytes, which depend on the library version), and every
+reader recomputes it.  Torch tensors (checkpoints, version 2 model files) and numpy arrays of
+the same values give the same digest, and this module imports no torch.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import json
 from typing import Any
 
 import numpy as np
-import torch
 
 DIGEST_KEY = "content_sha256"
 
@@ -44,10 +45,10 @@ def _feed(sha, value: Any) -> None:
         for item in value:
             _feed(sha, item)
         sha.update(b"]")
-    elif isinstance(value, torch.Tensor):
+    elif _is_torch_tensor(value):  # (checkpoints, version 2 model files; torch not imported)
         _feed_array(sha, value.detach().cpu().contiguous().numpy())
-    elif isinstance(value, np.ndarray):
-        _feed_array(sha, np.ascontiguousarray(value))
+    elif isinstance(value, np.ndarray):  # (not ascontiguousarray: it makes 0-d arrays 1-d)
+        _feed_array(sha, value if value.flags.c_contiguous else value.copy(order="C"))
     else:
         text = json.dumps(value.item() if isinstance(value, np.generic) else value)
         sha.update(f"{type(value).__name__}:{text};".encode())
@@ -56,3 +57,7 @@ def _feed(sha, value: Any) -> None:
 def _feed_array(sha, array: np.ndarray) -> None:
     sha.update(f"array:{array.dtype.str}:{array.shape};".encode())
     sha.update(array.tobytes())
+
+
+def _is_torch_tensor(value: Any) -> bool:
+    return type(value).__module__.startswith("torch") and hasattr(value, "detach")

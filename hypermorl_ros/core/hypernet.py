@@ -1,22 +1,25 @@
 """
-The Hyper-MORL hypernet: θ(ω) = f_μ(ω)·W + b (paper §3.2).
+The Hyper-MORL hypernet's weights and the one θ(ω) generation: θ(ω) = f_μ(ω)·W + b (paper §3.2).
 
 f_μ is a small MLP from the preference simplex to a d-dimensional code (d = 10); the linear map
 W (d x n) with bias b then produces every parameter of the policy, critic and log-std included.
 With W = 0 and b = a trained policy (Bias-HyperInit, paper §3.3) every preference starts from
 that policy.
 
-Two ways through it: ``forward`` (torch, differentiable) for training, and :meth:`generate`,
-the one θ(ω) generation everything that scores or serves a policy uses (evaluation, the ROS
-controller, the demo, the pictures): CPU-independent arithmetic (:mod:`reproducible`), so the
-same preference gives the same θ bit for bit on any machine, alone or in a batch.
+:class:`HypernetWeights` holds them as numpy arrays and :meth:`HypernetWeights.generate` is the
+θ(ω) everything that scores or serves a policy uses (evaluation, the ROS controller, the demo,
+the pictures, the ONNX export's check): CPU-independent arithmetic (:mod:`reproducible`), so
+the same preference gives the same θ bit for bit on any x86-64 machine, alone or in a batch.
+Training differentiates through the torch module of the same layout
+(:class:`hypermorl_ros.training.hypernet.Hypernet`), which converts to and from these weights;
+serving needs no torch.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-import torch
-from torch import nn
 
 from hypermorl_ros.core import reproducible
 
@@ -24,41 +27,71 @@ from hypermorl_ros.core import reproducible
 _GENERATE_ELEMENTS = 8_000_000
 
 
-class Hypernet(nn.Module):
-    """Maps preferences ``(..., m)`` to policy parameter vectors ``(..., n)``."""
+@dataclass(frozen=True, eq=False)  # (arrays: identity, not ==)
+class HypernetWeights:
+    """
+    f_μ's linear layers (weight ``(out, in)``, bias) with ReLU between them, then W and b.
 
-    def __init__(self, obj_dim: int, n: int, d: int = 10, hidden: tuple[int, ...] = (128, 128),
-                 dtype: torch.dtype = torch.float64):
-        super().__init__()
-        layers: list[nn.Module] = []
-        fan_in = obj_dim
-        for width in hidden:
-            layers += [nn.Linear(fan_in, width, dtype=dtype), nn.ReLU()]
+    ``state_dict`` names them as the torch module does (``pref_mlp.0.weight``, ..., ``W``,
+    ``b``): the model file's tensor names.
+    """
+
+    layers: tuple[tuple[np.ndarray, np.ndarray], ...]
+    W: np.ndarray
+    b: np.ndarray
+
+    @property
+    def obj_dim(self) -> int:
+        return int(self.layers[0][0].shape[1])
+
+    @property
+    def d(self) -> int:
+        return int(self.W.shape[0])
+
+    @property
+    def n(self) -> int:
+        return int(self.W.shape[1])
+
+    @property
+    def hidden(self) -> tuple[int, ...]:
+        return tuple(int(weight.shape[0]) for weight, _ in self.layers[:-1])
+
+    @property
+    def num_parameters(self) -> int:
+        return int(sum(w.size + b.size for w, b in self.layers) + self.W.size + self.b.size)
+
+    @staticmethod
+    def shapes(obj_dim: int, n: int, d: int, hidden: tuple[int, ...]) -> dict[str, tuple]:
+        """Return the ``state_dict`` names and shapes of a hypernet of this size."""
+        shapes, fan_in = {}, obj_dim
+        for i, width in enumerate((*hidden, d)):
+            shapes[f"pref_mlp.{2 * i}.weight"] = (width, fan_in)
+            shapes[f"pref_mlp.{2 * i}.bias"] = (width,)
             fan_in = width
-        layers.append(nn.Linear(fan_in, d, dtype=dtype))
-        self.pref_mlp = nn.Sequential(*layers)
-        self.W = nn.Parameter(torch.zeros(d, n, dtype=dtype))
-        self.b = nn.Parameter(torch.zeros(n, dtype=dtype))
-        self.obj_dim, self.n, self.d, self.hidden = obj_dim, n, d, tuple(hidden)
+        return {**shapes, "W": (d, n), "b": (n,)}
 
-    def forward(self, preferences: torch.Tensor) -> torch.Tensor:
-        # The layers are applied functionally: a preference change in the ROS controller must
-        # be cheap, and nn.Module call overhead is most of the cost at this size.
-        x = preferences
-        for layer in self.pref_mlp:
-            x = (torch.nn.functional.linear(x, layer.weight, layer.bias)
-                 if isinstance(layer, nn.Linear) else torch.relu(x))
-        return torch.addmm(self.b, x, self.W) if x.dim() == 2 else x @ self.W + self.b
+    @classmethod
+    def from_state_dict(cls, state: dict[str, np.ndarray]) -> "HypernetWeights":
+        """Build from ``state_dict``-named float64 arrays (checked by the model file's reader)."""
+        count = len([k for k in state if k.startswith("pref_mlp.") and k.endswith(".weight")])
+        layers = tuple((np.asarray(state[f"pref_mlp.{2 * i}.weight"], dtype=np.float64),
+                        np.asarray(state[f"pref_mlp.{2 * i}.bias"], dtype=np.float64))
+                       for i in range(count))
+        return cls(layers, np.asarray(state["W"], dtype=np.float64),
+                   np.asarray(state["b"], dtype=np.float64))
 
-    @torch.no_grad()
+    def state_dict(self) -> dict[str, np.ndarray]:
+        state = {}
+        for i, (weight, bias) in enumerate(self.layers):
+            state[f"pref_mlp.{2 * i}.weight"], state[f"pref_mlp.{2 * i}.bias"] = weight, bias
+        return {**state, "W": self.W, "b": self.b}
+
     def generate(self, preferences: np.ndarray) -> np.ndarray:
         """θ(ω) for each preference, reproducibly: ``(P, m) -> (P, n)`` (or ``(m,) -> (n,)``)."""
         prefs = np.asarray(preferences, dtype=np.float64)
         if prefs.ndim == 1:
             return self.generate(prefs[None])[0]
-        layers = [(layer.weight.detach().numpy().T, layer.bias.detach().numpy())
-                  for layer in self.pref_mlp if isinstance(layer, nn.Linear)]
-        W, b = self.W.detach().numpy(), self.b.detach().numpy()
+        layers = [(weight.T, bias) for weight, bias in self.layers]
         chunk = max(1, _GENERATE_ELEMENTS // (self.d * self.n))
         thetas = np.empty((len(prefs), self.n))
         for start in range(0, len(prefs), chunk):
@@ -67,5 +100,5 @@ class Hypernet(nn.Module):
                 x = reproducible.linear(x, weight_t, bias)
                 if i < len(layers) - 1:
                     x = reproducible.relu(x)
-            thetas[start:start + chunk] = reproducible.linear(x, W, b)
+            thetas[start:start + chunk] = reproducible.linear(x, self.W, self.b)
         return thetas

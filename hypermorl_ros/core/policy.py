@@ -2,14 +2,12 @@
 The policy network of Hyper-MORL as a function of a flat parameter vector θ.
 
 The hypernet generates θ, so the policy is not an ``nn.Module`` with its own parameters: it is
-a set of functions of ``(θ, obs)``.  Every function broadcasts over leading batch dimensions, so
-the θ of K preferences run against their own observations in one call::
-
-    theta: (K, n)   obs: (K, E, S)   ->   action_mean: (K, E, A)
-
-Those torch functions serve training.  Wherever a policy is scored or served (evaluation, the
-ROS controller, the demo) :class:`DeterministicActor` computes the same action with
-:mod:`hypermorl_ros.core.reproducible`'s arithmetic, whose bits do not depend on the CPU.
+a layout of θ (:class:`PolicyLayout`) and functions of ``(θ, obs)``.  The torch functions of
+training (:mod:`hypermorl_ros.training.policy_net`) run the θ of K preferences against their
+own observations in one call (``theta: (K, n)``, ``obs: (K, E, S)``).  Wherever a policy is
+scored or served (evaluation, the ROS controller, the demo) :class:`DeterministicActor`
+computes its action with :mod:`hypermorl_ros.core.reproducible`'s arithmetic, whose bits do
+not depend on the CPU; this module needs numpy only.
 
 Architecture (the reference implementation's MOMLPBase): a 2x64 tanh actor with a linear mean
 head, a separate 2x64 tanh critic with one value per objective, and a state-independent log-
@@ -22,13 +20,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
-import torch
 
 from hypermorl_ros.core import reproducible
-
-Params = dict[str, torch.Tensor]
 
 
 @dataclass(frozen=True)
@@ -68,7 +64,7 @@ class PolicyLayout:
     def sizes(self) -> tuple[int, ...]:
         return tuple(math.prod(shape) for _, shape in self.entries)
 
-    def split(self, theta: torch.Tensor | np.ndarray) -> Params:
+    def split(self, theta: Any) -> dict[str, Any]:
         """Split θ ``(..., n)`` (torch or numpy) into named views ``(..., *entry_shape)``."""
         if theta.shape[-1] != self.n:
             raise ValueError(f"theta has {theta.shape[-1]} entries, the layout needs {self.n}")
@@ -82,50 +78,6 @@ class PolicyLayout:
     def to_dict(self) -> dict:
         return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "obj_dim": self.obj_dim,
                 "hidden": list(self.hidden)}
-
-
-Layers = list[tuple[torch.Tensor, torch.Tensor]]
-
-
-def layer_names(layout: PolicyLayout, trunk: str) -> list[str]:
-    """Return the names of the ``"actor"``'s or the ``"critic"``'s layers, input to head."""
-    head = "actor.mean" if trunk == "actor" else "critic.head"
-    return [f"{trunk}.{i}" for i in range(len(layout.hidden))] + [head]
-
-
-def mlp_layers(layout: PolicyLayout, params: Params, trunk: str) -> Layers:
-    """
-    Return the ``(bias, weightᵀ)`` of each layer of the ``"actor"`` or the ``"critic"``.
-
-    Laid out once per θ, they serve every step of a rollout; the products are unchanged.
-    """
-    return [(params[f"{name}.bias"].unsqueeze(-2), params[f"{name}.weight"].transpose(-1, -2))
-            for name in layer_names(layout, trunk)]
-
-
-def mlp_forward(layers: Layers, x: torch.Tensor,
-                inputs: list[torch.Tensor] | None = None) -> torch.Tensor:
-    """Run tanh layers and a linear head; ``inputs`` (if given) collects each layer's input."""
-    for i, (bias, weight_t) in enumerate(layers):
-        if inputs is not None:
-            inputs.append(x)
-        if x.dim() == 3 and weight_t.dim() == 3:  # the training case (K, E, S): one kernel
-            x = torch.baddbmm(bias, x, weight_t)
-        else:
-            x = x @ weight_t + bias
-        if i < len(layers) - 1:
-            x = torch.tanh(x)
-    return x
-
-
-def action_mean(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
-    """Return the Gaussian mean, i.e. the deterministic action: ``(..., E, S) -> (..., E, A)``."""
-    return mlp_forward(mlp_layers(layout, params, "actor"), obs)
-
-
-def values(layout: PolicyLayout, params: Params, obs: torch.Tensor) -> torch.Tensor:
-    """Return the vector critic, one value per objective: ``(..., E, S) -> (..., E, m)``."""
-    return mlp_forward(mlp_layers(layout, params, "critic"), obs)
 
 
 class DeterministicActor:
@@ -153,22 +105,3 @@ class DeterministicActor:
             x = reproducible.tanh(reproducible.linear(x, weight_t, bias))
         weight_t, bias = self.layers[-1]
         return reproducible.linear(x, weight_t, bias)
-
-
-def initial_theta(layout: PolicyLayout, generator: torch.Generator | None = None,
-                  dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """
-    Return a fresh policy: orthogonal weights, zero biases, log-std 0 (as the reference).
-
-    Gains: √2 for hidden layers and the critic head (the reference's MOMLPBase), 1 for the mean.
-    """
-    theta = torch.zeros(layout.n, dtype=dtype)
-    params = layout.split(theta)
-    gains = {"critic.head.weight": math.sqrt(2.0), "actor.mean.weight": 1.0}
-    for name, tensor in params.items():
-        if name.endswith("weight"):
-            weight = torch.empty(tensor.shape, dtype=dtype)
-            torch.nn.init.orthogonal_(weight, gain=gains.get(name, math.sqrt(2.0)),
-                                      generator=generator)
-            tensor.copy_(weight)
-    return theta

@@ -103,7 +103,7 @@ def evaluation_preferences(obj_dim: int, num_prefs: int | None = None) -> np.nda
 def covering_grid(obj_dim: int, count: int) -> np.ndarray:
     """Return the coarsest grid with at least ``count`` points, corners included."""
     if count < 2:
-        raise ValueError("--num-prefs must be at least 2")
+        raise ValueError("--prefs must be at least 2")
     k = 1
     while grid_size(obj_dim, k) < count:
         k += 1

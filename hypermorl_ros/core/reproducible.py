@@ -62,21 +62,25 @@ def platform_record() -> dict[str, str]:
     Return what a result's bits could depend on: the CPU, the instruction set in use, the versions.
 
     Recorded in every evaluation report, so a result can be traced to the machine behind it.
+    torch's kernels are recorded where the process has torch loaded (training); scoring and
+    serving do not use it.
     """
-    import mujoco
-    import torch
+    import sys
+    from importlib.metadata import version
 
-    return {
+    record = {
         "cpu": _cpu_model(),
         "machine": platform.machine(),
         "numpy_simd": _numpy_simd(),
-        "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
-        "mkl": _mkl_version(torch),
         "python": platform.python_version(),
         "numpy": np.__version__,
-        "torch": str(torch.__version__),
-        "mujoco": mujoco.__version__,
+        "mujoco": version("mujoco"),  # (the package's metadata: core imports no MuJoCo)
     }
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        record.update({"torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+                       "mkl": _mkl_version(torch), "torch": str(torch.__version__)})
+    return record
 
 
 def _cpu_model() -> str:

@@ -9,9 +9,10 @@ on a pool of C threads (no GIL, no worker process, no pipe; bit-identical at any
 and the problem's observation, objective and termination functions then run once for the whole
 batch on its ``(copies, ...)`` fields.  Those are the functions the gym env runs on its one
 ``MjData``, so a copy's trajectory is the env's bit for bit: observations, objectives,
-terminations, the time limit and resets included (``test/test_batched.py``, all seven
-problems).  Any other env id (MO-Gymnasium's, say) gets :class:`SequentialEnvs`, the same
-interface over gym envs stepped one after the other; :func:`make_simulator` picks.
+terminations, the time limit and resets included (``test/test_batched.py``, every built-in
+problem and the example robots).  Any other env id (MO-Gymnasium's, say) gets
+:class:`SequentialEnvs`, the same interface over gym envs stepped one after the other;
+:func:`make_simulator` picks.
 """
 
 from __future__ import annotations
@@ -24,9 +25,8 @@ import mujoco.batch
 import numpy as np
 from gymnasium.utils import seeding
 
-from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.envs.problems import DERIVED_FIELDS, add_reset_noise, end_step, limit_action
-from hypermorl_ros.envs.robots import build_model
+from hypermorl_ros.envs import ProblemRef, make_env, name_of, problem_for
+from hypermorl_ros.envs.problems import add_reset_noise, end_step, limit_action
 
 # What a copy's state row holds: all mj_step needs to continue exactly, the constraint solver's
 # warm start included (mjSTATE_FULLPHYSICS leaves it out, and a copy in contact then steps
@@ -35,31 +35,31 @@ _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 class BatchedSimulator:
-    """``num_envs`` copies of one benchmark problem behind one ``step`` (see the module)."""
+    """``num_envs`` copies of one problem (a robot file) behind one ``step`` (see the module)."""
 
-    def __init__(self, env_id: str, num_envs: int, num_threads: int | None = None):
-        problem = problem_for(env_id)
+    def __init__(self, ref: ProblemRef, num_envs: int, num_threads: int | None = None):
+        problem = problem_for(ref)
         if problem is None:
-            raise ValueError(f"{env_id} is not one of the benchmark problems")
+            raise ValueError(f"{name_of(ref)} is not a robot file's problem")
         self.problem, self.num_envs = problem, num_envs
-        self.model = build_model(problem.robot)
+        self.model = problem.build_model()
         threads = min(num_threads or len(os.sched_getaffinity(0)), num_envs)
         self.batch = mujoco.batch.Batch(self.model, num_envs, nthread=threads)
         # The fields the problems read, bound once (derived ones are copied out from the first
         # call on): making a state field's view costs ~3 µs, and a control step reads a dozen.
-        self.fields = SimpleNamespace(**{name: self.batch.bind(name)
-                                         for name in ("qpos", "qvel", "ctrl", *DERIVED_FIELDS)})
+        self.fields = SimpleNamespace(**{name: self.batch.bind(name) for name in
+                                         ("qpos", "qvel", "ctrl", *problem.derived_fields)})
         self.dt = float(self.model.opt.timestep * problem.frame_skip)
         self.low, self.high = self.model.actuator_ctrlrange.T.copy()
         self.obs_dim = problem.observe(self.model, mujoco.MjData(self.model)).shape[0]
         self.rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self.episode_steps = np.zeros(num_envs, dtype=np.int64)
-        # Each copy's `progress` (the position its speed is the difference of), as the last
-        # call left it.  Ant's and Humanoid's are derived fields from before the last substep,
-        # which no state row holds, so the simulator keeps them to save them with the state.
+        # Each copy's `progress` (the positions its velocities are differences of), as the last
+        # call left it.  Where they are derived fields (Ant's torso, Humanoid's centre of mass)
+        # no state row holds them, so the simulator keeps them to save them with the state.
         self.progress = np.zeros((num_envs, len(problem.progress(self.model, self.fields)[0])))
-        # Humanoid observes derived quantities of the new state: one mj_forward after each step.
-        self._stage = (mujoco.mjtStage.mjSTAGE_ACC if problem.observe_needs_forward
+        # Derived quantities of the new state (Humanoid's): one mj_forward after each step.
+        self._stage = (mujoco.mjtStage.mjSTAGE_ACC if problem.forward_after_step
                        else mujoco.mjtStage.mjSTAGE_NONE)
 
     def reset(self, index: int, seed: int | None = None) -> np.ndarray:
@@ -152,7 +152,7 @@ class BatchedSimulator:
 
 
 class SequentialEnvs:
-    """The :class:`BatchedSimulator` interface over gym envs, for ids outside the benchmark."""
+    """The :class:`BatchedSimulator` interface over gym envs, for ids without a robot file."""
 
     def __init__(self, env_id: str, num_envs: int):
         self.envs = [make_env(env_id) for _ in range(num_envs)]
@@ -186,9 +186,9 @@ class SequentialEnvs:
             env.close()
 
 
-def make_simulator(env_id: str, num_envs: int,
+def make_simulator(ref: ProblemRef, num_envs: int,
                    num_threads: int | None = None) -> BatchedSimulator | SequentialEnvs:
-    """Return a :class:`BatchedSimulator` for a benchmark problem, else :class:`SequentialEnvs`."""
-    if problem_for(env_id) is not None:
-        return BatchedSimulator(env_id, num_envs, num_threads)
-    return SequentialEnvs(env_id, num_envs)
+    """Return a :class:`BatchedSimulator` for a robot file's problem, else SequentialEnvs."""
+    if problem_for(ref) is not None:
+        return BatchedSimulator(ref, num_envs, num_threads)
+    return SequentialEnvs(name_of(ref), num_envs)

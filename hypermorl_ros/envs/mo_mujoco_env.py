@@ -1,12 +1,12 @@
 """
-A gymnasium env for one PGMORL problem, following the MO-Gymnasium convention.
+A gymnasium env for one problem (a robot file), following the MO-Gymnasium convention.
 
 ``step()`` returns the reward *vector* (one entry per objective) and the env has a
 ``reward_space``.  The env is written on the ``mujoco`` bindings directly rather than on
 gymnasium's ``MujocoEnv`` because the benchmark's semantics differ from it in ways that matter:
 gymnasium calls ``mj_rnePostConstraint`` after every step (filling Humanoid's ``cfrc_ext``) and
 adds reset noise, the original never did.  The time limit is gymnasium's ``TimeLimit`` wrapper,
-added at registration (500 steps; Humanoid 1000).
+added at registration (the robot file's ``episode.max_steps``).
 """
 
 from __future__ import annotations
@@ -17,20 +17,23 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from hypermorl_ros.envs.robots import build_model
-from hypermorl_ros.envs.problems import (PROBLEMS, Problem, begin_step, derive_observed, end_step,
+from hypermorl_ros.envs.problems import (Problem, begin_step, derive_observed, end_step,
                                          reset_state)
 
 
 class MOMujocoEnv(gymnasium.Env):
-    """One of the seven problems; ``problem`` is its PGMORL id, e.g. ``"MO-Hopper-v2"``."""
+    """One problem; ``problem`` is its name, e.g. ``"MO-Hopper-v2"`` (registered by ``envs``)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(self, problem: str, render_mode: str | None = None,
                  width: int = 480, height: int = 480, shadows: bool = True):
-        self.problem: Problem = PROBLEMS[problem]
-        self.model = build_model(self.problem.robot)
+        from hypermorl_ros.envs import problem_for  # (the package imports this module)
+        found = problem_for(problem)
+        if found is None:
+            raise ValueError(f"unknown problem {problem!r}")
+        self.problem: Problem = found
+        self.model = found.build_model()
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep * self.problem.frame_skip)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
@@ -62,7 +65,7 @@ class MOMujocoEnv(gymnasium.Env):
         action, before = begin_step(self.problem, self.model, self.data, action,
                                     self._ctrl_low, self._ctrl_high)
         mujoco.mj_step(self.model, self.data, nstep=self.problem.frame_skip)
-        if self.problem.observe_needs_forward:  # derived quantities of this state, not the last
+        if self.problem.forward_after_step:  # derived quantities of this state, not the last
             derive_observed(self.model, self.data)
         obs, objectives, terminated = end_step(self.problem, self.model, self.data, before,
                                                action, self.dt)

@@ -6,7 +6,7 @@ There is no screen on a server, so rendering needs a headless OpenGL context: EG
 ``MUJOCO_GL`` when it is first imported and a failing backend can abort the process, so each one
 is tried in a fresh child process:
 
-* GIFs of recorded episodes: ``python -m hypermorl_ros.analysis.rendering EPISODES.npz OUT_DIR``;
+* GIFs of recorded episodes: ``python -m hypermorl_ros.envs.rendering EPISODES.npz OUT_DIR``;
 * live JPEG frames (:class:`LiveRenderer`, the explorer's robot view): a child that reads joint
   positions on stdin and answers each with a frame on stdout, so the drawing also runs beside,
   not inside, the process that serves them.
@@ -77,7 +77,7 @@ def _render_with_a_backend(env_id: str, episodes: dict[str, np.ndarray], out: Pa
     try:
         for backend in BACKENDS:
             try:
-                done = subprocess.run([sys.executable, "-m", "hypermorl_ros.analysis.rendering",
+                done = subprocess.run([sys.executable, "-m", "hypermorl_ros.envs.rendering",
                                        str(spec), str(out)], env=_backend_env(backend),
                                       capture_output=True,
                                       text=True, timeout=timeout)
@@ -126,7 +126,7 @@ class LiveRenderer:
         failures = []
         for backend in self.backends:
             child = subprocess.Popen(
-                [sys.executable, "-m", "hypermorl_ros.analysis.rendering", "--live", self.env_id,
+                [sys.executable, "-m", "hypermorl_ros.envs.rendering", "--live", self.env_id,
                  str(self.size[0]), str(self.size[1]), str(int(self.shadows))],
                 env=_backend_env(backend),
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
+from hypermorl_ros.envs import ProblemRef, name_of, problem_ref
 from hypermorl_ros.envs.batched import make_simulator
 from hypermorl_ros.evaluation.metrics import expected_utility, hypervolume, pareto_front, sparsity
 from hypermorl_ros.evaluation.protocols import PROTOCOLS, Protocol
@@ -46,7 +47,7 @@ class RolloutResult:
     lengths: np.ndarray      # (P,) episode lengths
 
 
-def rollout_deterministic(env_id: str, layout: PolicyLayout, thetas: np.ndarray,
+def rollout_deterministic(env_id: ProblemRef, layout: PolicyLayout, thetas: np.ndarray,
                           obs_mean: np.ndarray, obs_var: np.ndarray, seed: int = 0,
                           gamma: float = 1.0, simulator: Callable | None = None
                           ) -> RolloutResult:
@@ -128,9 +129,10 @@ def evaluation_pool(workers: int | None = None) -> EvaluationPool:
     return EvaluationPool(workers)
 
 
-def evaluate_thetas(env_id: str, layout: PolicyLayout, thetas: np.ndarray, obs_mean: np.ndarray,
-                    obs_var: np.ndarray, seed: int = 0, workers: int | None = None,
-                    progress: bool = False, pool: ProcessPoolExecutor | None = None,
+def evaluate_thetas(env_id: ProblemRef, layout: PolicyLayout, thetas: np.ndarray,
+                    obs_mean: np.ndarray, obs_var: np.ndarray, seed: int = 0,
+                    workers: int | None = None, progress: bool = False,
+                    pool: ProcessPoolExecutor | None = None,
                     gamma: float = 1.0) -> RolloutResult:
     """
     Roll out every θ, split over ``workers`` processes (default: one per core).
@@ -192,7 +194,7 @@ def front_report(objectives: np.ndarray, preferences: np.ndarray | None,
     }
 
 
-def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
+def evaluate_model(model: "HyperMORLModel", env_id: ProblemRef | None = None,
                    num_prefs: int | None = None, seed: int = 0, workers: int | None = None,
                    progress: bool = False, pool: ProcessPoolExecutor | None = None,
                    protocol: str = "pgmorl", ref_point: Iterable[float] | None = None,
@@ -202,7 +204,7 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
 
     ``gamma`` overrides the protocol's discount (morl-baselines protocol only).
     """
-    env_id = env_id or model.env_id
+    env_id = env_id or problem_ref(model)
     chosen = PROTOCOLS[protocol]
     if chosen.gamma is not None and gamma is not None:
         chosen = Protocol(chosen.name, gamma, chosen.ref_value, chosen.description)
@@ -211,10 +213,10 @@ def evaluate_model(model: "HyperMORLModel", env_id: str | None = None,
     result = evaluate_thetas(env_id, model.layout, model.generate(prefs),
                              model.obs_mean, model.obs_var, seed=seed, workers=workers,
                              progress=progress, pool=pool, gamma=chosen.gamma or 1.0)
-    hypernet_size = sum(p.numel() for p in model.hypernet.parameters())
+    hypernet_size = model.hypernet.num_parameters
     report = front_report(result.objectives, prefs, chosen, ref_point)
     return {
-        "env_id": env_id,
+        "env_id": name_of(env_id),
         **report,
         "num_prefs": len(prefs),
         "seed": seed,

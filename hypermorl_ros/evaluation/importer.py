@@ -19,12 +19,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.core.command_line import fail
-from hypermorl_ros.core.hypernet import Hypernet
-from hypermorl_ros.core.model_file import HyperMORLModel, ModelFileError
+from hypermorl_ros.core.hypernet import HypernetWeights
+from hypermorl_ros.core.model_file import (HyperMORLModel, ModelFileError,
+                                           is_reference_checkpoint, load_model)
 from hypermorl_ros.core.policy import PolicyLayout
 
 # The reference policy's parameter names, in θ order, next to the project's layout names.
@@ -96,14 +96,13 @@ def read_env_name(folder: Path) -> str | None:
         return None
 
 
-def is_reference_checkpoint(path: str | Path) -> bool:
-    path = Path(path)
-    return (path.is_dir() and (path / "policy.pt").is_file()
-            and (path / "normalization.pkl").is_file())
-
-
 def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORLModel:
-    """Build a :class:`HyperMORLModel` from a reference checkpoint folder."""
+    """Build a :class:`HyperMORLModel` from a reference checkpoint folder (needs torch)."""
+    try:
+        import torch
+    except ImportError:
+        raise ModelFileError(f"{folder}: reading the authors' checkpoints needs torch; convert "
+                             "it where torch is installed (hypermorl-import)") from None
     folder = Path(folder)
     if not is_reference_checkpoint(folder):
         raise ModelFileError(f"{folder}: not a reference checkpoint (needs policy.pt and "
@@ -114,7 +113,7 @@ def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORL
         raise ModelFileError(f"{folder}: no args.txt naming the env; pass the env id")
     problem = problem_for(env_id)
     if problem is None:
-        raise ModelFileError(f"{folder}: {env_id!r} is not one of the seven benchmark problems")
+        raise ModelFileError(f"{folder}: {env_id!r} is not one of the built-in problems")
     if recorded is not None and problem_for(recorded) is not problem:
         raise ModelFileError(f"{folder}: the checkpoint is for {recorded}, not {env_id}")
     try:
@@ -145,15 +144,16 @@ def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORL
             raise ModelFileError(f"{folder}: reference parameter {_REFERENCE_NAMES[name]} does "
                                  f"not fit the layout ({shape})")
 
-    W = state["hypernet.W"]
-    mlp_keys = sorted(k for k in state if k.startswith("hypernet.pref_mlp."))
-    hidden = tuple(state[k].shape[0] for k in mlp_keys if k.endswith("weight"))[:-1]
-    hypernet = Hypernet(layout.obj_dim, layout.n, d=W.shape[0], hidden=hidden)
-    try:
-        hypernet.load_state_dict({k.removeprefix("hypernet."): v.to(torch.float64)
-                                  for k, v in state.items() if k.startswith("hypernet.")})
-    except RuntimeError as exc:
-        raise ModelFileError(f"{folder}: hypernet does not fit ({str(exc)[:160]})") from None
+    weights = {k.removeprefix("hypernet."): v.to(torch.float64).numpy()
+               for k, v in state.items() if k.startswith("hypernet.")}
+    hidden = tuple(weights[k].shape[0] for k in sorted(weights)
+                   if k.startswith("pref_mlp.") and k.endswith("weight"))[:-1]
+    expected = HypernetWeights.shapes(layout.obj_dim, layout.n, int(weights["W"].shape[0])
+                                      if "W" in weights else 0, hidden)
+    if {k: tuple(v.shape) for k, v in weights.items()} != expected:
+        raise ModelFileError(f"{folder}: the hypernet does not fit the layout (needs "
+                             f"{expected})")
+    hypernet = HypernetWeights.from_state_dict(weights)
 
     stats = read_normalization(folder / "normalization.pkl")
     ob, obj = stats["ob_rms"], stats["obj_rms"]
@@ -162,24 +162,26 @@ def import_reference(folder: str | Path, env_id: str | None = None) -> HyperMORL
                              f"the policy takes {layout.obs_dim}")
     return HyperMORLModel(
         env_id=problem.env_id, objective_names=list(problem.objective_names), layout=layout,
-        hypernet=hypernet, obs_mean=ob["mean"], obs_var=ob["var"], obs_count=ob["count"],
+        hypernet=hypernet, obs_mean=ob["mean"], obs_var=ob["var"],
+        obs_count=ob["count"],
         obj_var=np.broadcast_to(obj["var"], (layout.obj_dim,)).copy(), obj_count=obj["count"],
         source=f"imported from reference checkpoint {folder.name}",
         training_config={"reference_args": (folder / "args.txt").read_text().strip()
                          if (folder / "args.txt").is_file() else ""},
+        robot=problem.robot.record(),
     )
 
 
-def load_model(path: str | Path, env_id: str | None = None) -> HyperMORLModel:
-    """Return a model file, or a reference checkpoint folder imported on the fly."""
+def load_model_or_checkpoint(path: str | Path, env_id: str | None = None) -> HyperMORLModel:
+    """Return a model file or run folder, or a reference checkpoint folder imported on the fly."""
     if is_reference_checkpoint(path):
         return import_reference(path, env_id)
-    return HyperMORLModel.load(path, env_id)
+    return load_model(path, env_id)
 
 
 def load_model_or_fail(path, env_id: str | None = None):
     """Return a model file, run folder or reference checkpoint, or a one-line error and exit 2."""
     try:
-        return load_model(path, env_id)
+        return load_model_or_checkpoint(path, env_id)
     except ModelFileError as exc:
         fail(str(exc))

@@ -1,8 +1,8 @@
 """
 The evaluation protocols: how returns become points and points become a hypervolume.
 
-Kept apart from the rollouts (``evaluate.py``, which loads torch through the policy module) so
-that ``hypermorl-evaluate --help`` can list them without it.
+Kept apart from the rollouts (``evaluate.py``, which loads the simulator) so that
+``hypermorl-evaluate --help`` can list them without it.
 """
 
 from __future__ import annotations

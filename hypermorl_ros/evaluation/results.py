@@ -13,9 +13,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, file_sha256
+from hypermorl_ros.core.model_file import (HyperMORLModel, file_sha256, is_reference_checkpoint,
+                                           model_file_path)
 from hypermorl_ros.core.training_log import read_training_log
-from hypermorl_ros.evaluation.importer import is_reference_checkpoint
 
 
 def results_of_run(model_path: str | os.PathLike, model: HyperMORLModel,
@@ -23,7 +23,7 @@ def results_of_run(model_path: str | os.PathLike, model: HyperMORLModel,
     """Return ``report`` (an evaluation of ``model``) with the model's identity and training."""
     path = Path(model_path)
     identity = ("reference checkpoint" if is_reference_checkpoint(path)
-                else file_sha256(path if path.is_file() else path / MODEL_FILENAME))
+                else file_sha256(model_file_path(path)))
     return {"method": "Hyper-MORL", "model": str(path), "model_sha256": identity,
             "model_source": model.source, "training": training_summary(path), **report}
 

@@ -35,7 +35,7 @@ from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.core.policy import DeterministicActor
 from hypermorl_ros.core.preferences import preference_grid, ramp_preference
 from hypermorl_ros.core.reproducible import platform_record
-from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs import model_problem, problem_ref
 from hypermorl_ros.envs.batched import make_simulator
 from hypermorl_ros.envs.problems import control_period_ns
 from hypermorl_ros.evaluation.evaluate import evaluation_pool, progress_bar, work_chunks
@@ -66,7 +66,7 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
     ``targets[i]`` from there (the preference came just before state ``change_steps[i]``); θ is
     generated again only for rows whose preference moved.
     """
-    env_id = env_id or model.env_id
+    env_id = env_id or problem_ref(model)
     starts = np.asarray(starts, dtype=np.float64)
     targets = np.asarray(targets, dtype=np.float64)
     change_steps = np.asarray(change_steps, dtype=np.int64)
@@ -136,9 +136,9 @@ def steering_study(model: "HyperMORLModel", points: int, change_steps: Iterable[
                    ramp_time: float, workers: int | None = None, progress: bool = False,
                    seed: int = 0) -> SteeringEpisodes:
     """Every pair of :func:`steering_pairs`, split over ``workers`` processes (default: cores)."""
-    problem = problem_for(model.env_id)
+    problem = model_problem(model)
     if problem is None:
-        raise ValueError(f"{model.env_id} is not one of the benchmark problems")
+        raise ValueError(f"{model.env_id} has no robot file")
     change_steps = sorted({int(step) for step in change_steps})
     bad = [step for step in change_steps if not 0 <= step < problem.max_episode_steps]
     if bad:

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hypermorl_ros.core.model_file import MODEL_FILENAME, atomic_write_bytes, file_sha256
+from hypermorl_ros.core.model_file import (atomic_write_bytes, file_sha256, load_model,
+                                           model_file_path)
 from hypermorl_ros.core.preferences import grid_size
 from hypermorl_ros.evaluation.evaluate import evaluate_model
-from hypermorl_ros.evaluation.importer import load_model
 
 # Two objectives: 2,000 points (k = 1999); three: the first grid with at least 2,000 (k = 62).
 DENSE_SIZE = {2: 2000, 3: grid_size(3, 62)}
@@ -58,11 +58,12 @@ def dense_front(model_path: str | os.PathLike, num_prefs: int | None = None,
     Return the model's evaluation on the dense grid, from the cache when it is there.
 
     The cache is ``dense_front.json`` beside the model file, or in ``cache_dir`` (default
-    ``~/.cache/hypermorl_ros``) when that folder cannot be written (a shipped model inside a
-    read-only install).  It is keyed by the model file's SHA-256, so a retrained model is
-    evaluated afresh.  ``num_prefs`` overrides the grid size (default :data:`DENSE_SIZE`); a
-    grid of another size is cached in ``cache_dir`` only, under a name with its size, so it
-    never replaces the default grid beside the model (a shipped model's).
+    ``$XDG_CACHE_HOME/hypermorl_ros``, ``~/.cache/hypermorl_ros`` without it) when that folder
+    cannot be written (a shipped model inside a read-only install).  It is keyed by the model
+    file's SHA-256, so a retrained model is evaluated afresh.  ``num_prefs`` overrides the grid
+    size (default :data:`DENSE_SIZE`); a grid of another size is cached in ``cache_dir`` only,
+    under a name with its size, so it never replaces the default grid beside the model (a
+    shipped model's).
     """
     model_file, identity, candidates = _cache_places(model_path, cache_dir, num_prefs)
     cached = _first_cached(candidates, identity, num_prefs)
@@ -108,10 +109,12 @@ def _cache_places(model_path, cache_dir, num_prefs: int | None
     only, named with the size.
     """
     path = Path(model_path)
-    model_file = path / MODEL_FILENAME if path.is_dir() else path
+    obj_dim = load_model(path).obj_dim  # (first: a path that holds no model says why)
+    model_file = model_file_path(path)
     identity = file_sha256(model_file)
-    fallback = Path(cache_dir or Path.home() / ".cache" / "hypermorl_ros")
-    if num_prefs is None or num_prefs == DENSE_SIZE[load_model(model_file).obj_dim]:
+    fallback = Path(cache_dir or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+                    / "hypermorl_ros")
+    if num_prefs is None or num_prefs == DENSE_SIZE[obj_dim]:
         return model_file, identity, [model_file.parent / CACHE_NAME,
                                       fallback / f"{identity}.json"]
     return model_file, identity, [fallback / f"{identity}-{num_prefs}.json"]

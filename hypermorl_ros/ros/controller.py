@@ -2,7 +2,10 @@
 ``controller``: a preference-conditioned effort controller served from a Hyper-MORL model.
 
 Subscribes to ``preference`` (std_msgs/Float64MultiArray), ``joint_states`` and, for robots
-with a free root, ``odom`` (paired with the joint state of the same stamp).  Every new joint
+with a free root, ``odom`` (paired with the joint state of the same stamp).  Where a sim bridge
+publishes the robot it simulates (``robot``, latched), a robot other than the model's (another
+model digest: another robot file, or the same one edited since training) is named in one line
+and gets zero efforts.  Every new joint
 state becomes the policy's observation (the problem's one observation function, joints matched
 by name), is normalized with the model's statistics, and the generated policy's mean action is
 published on ``effort_controller/commands`` (JointGroupEffortController convention).  Names
@@ -20,9 +23,24 @@ invalid preferences are rejected (the last valid one stays), unusable joint stat
 efforts, efforts are clamped to the actuator ranges as the training env clamps them (Humanoid:
 by the actuator) and are never non-finite.
 
+A managed (lifecycle) node: *configure* loads and validates the model, creates the interfaces
+and starts the recording; *activate* starts commanding; *deactivate* publishes zero efforts
+once and stops commanding; *cleanup* frees the model.  With ``autostart`` (the default) it
+configures and activates itself, the one-command start; with ``autostart:=false`` a lifecycle
+manager drives it (``~/change_state``).  Setting the ``model`` parameter while it runs swaps the
+model: the new one is loaded and checked first (a model of another robot is refused, and the
+old one goes on serving), then replaces the old one between two control steps; the loading
+holds the control callbacks for its tens of milliseconds, which a real-time bridge's
+``answer_wait`` covers.  Deactivation, cleanup and shutdown leave the robot on zero efforts.  With
+``blend_in_steps`` > 0, the command moves linearly from the previous one to the policy's over
+that many steps on activation, after a swap and on a preference jump; ``max_command_change``
+bounds each command entry's change per step.  Both are off by default (the policy's action as
+evaluated); ``~/policy_action`` carries the action before them.
+
 With ``record`` set, the run is recorded to MCAP (rosbag2 layout): ``preference``,
-``joint_states``, ``odom``, ``objectives`` and the commands, from a thread off the executor
-(``ros/recording/recorder.py``); messages lost all the same are counted in ``~/status``.
+``joint_states``, ``odom``, ``objectives``, the commands and the policy's actions, from a thread
+off the executor (``ros/recording/recorder.py``); messages lost all the same are counted in
+``~/status``.
 """
 
 from __future__ import annotations
@@ -31,29 +49,35 @@ import os
 import sys
 import time
 from collections import deque
+from typing import TYPE_CHECKING
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.exceptions import NameValidationException
+from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from hypermorl_ros.shipped import (DEFAULT_PROBLEM, default_model_path, shipped_model_path,
                                    shipped_problems)
 from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLLER,
                                           JOINT_STATES, LATCHED_QOS, LATEST_QOS, OBJECTIVES, ODOM,
-                                          PREFERENCE, RECORDED_QOS, STATE_QOS, Root,
+                                          PREFERENCE, RECORDED_QOS, ROBOT, STATE_QOS, Root,
                                           StatusPublisher, command_message, ns_from_time,
-                                          root_from_odometry)
+                                          robot_from_message, root_from_odometry)
+from hypermorl_ros.serving.command_shaping import CommandShaper, PreferenceRamp
 from hypermorl_ros.serving.joints import StateError, joint_source, other_problems
+from hypermorl_ros.serving.state_age import Clocks, follows_sim_clock
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
-from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
-from hypermorl_ros.core.preferences import PreferenceError, ramp_preference, validate_preference
+from hypermorl_ros.core.preferences import PreferenceError, validate_preference
+
+if TYPE_CHECKING:
+    from hypermorl_ros.ros.recording.recorder import TopicRecorder
 
 
 # Odometry messages held for the joint states of their stamps (which may come after them).
@@ -68,16 +92,22 @@ class _Window:
         self.reason = ""
 
 
-class Controller(Node):
+class Controller(LifecycleNode):
     PARAMETERS = [
-        NodeParameter("model", "", "model file, run folder or reference checkpoint folder "
-                      "(empty: the shipped model of `problem`)", read_only=True),
-        NodeParameter("problem", "", "with model empty: serve the shipped model of this "
-                      f"problem (empty: {DEFAULT_PROBLEM})", read_only=True),
+        NodeParameter("model", "", "model file, run folder or a shipped model's name (empty: "
+                      f"{DEFAULT_PROBLEM}'s); set while running to swap in a model of the same "
+                      "robot"),
+        NodeParameter("problem", "", "deprecated: the shipped model of this problem (use "
+                      "model:=NAME)", read_only=True),
         NodeParameter("preference", None, "the active preference ω (normalized to sum 1)",
                       shown_default="equal weights"),
         NodeParameter("preference_ramp_time", 0.0, "seconds (of joint-state stamps) over "
                       "which ω moves linearly to a new preference (0: jump)", minimum=0),
+        NodeParameter("blend_in_steps", 0, "control steps over which the command moves from "
+                      "the previous one to the policy's, on activation, a model swap and a "
+                      "preference jump (0: off)", minimum=0),
+        NodeParameter("max_command_change", 0.0, "the most a command entry may change in one "
+                      "control step, in control units (0: no limit)", minimum=0),
         NodeParameter("state_timeout", 0.5, "joint states stamped further than this (s) "
                       "from the node clock, behind or ahead, give zero efforts", minimum=0),
         NodeParameter("record", "", "MCAP recording: a .mcap path, a directory (time-stamped "
@@ -88,6 +118,8 @@ class Controller(Node):
                       "the start-up log lists them, for a robot whose URDF names them otherwise "
                       "(empty: the model's own names)", read_only=True,
                       shown_default="the model's names"),
+        NodeParameter("autostart", True, "configure and activate at start (false: wait for a "
+                      "lifecycle manager's transitions)", read_only=True),
     ]
 
     def __init__(self, cli_args: list[str] | None = None, **kwargs):
@@ -95,76 +127,223 @@ class Controller(Node):
         super().__init__(CONTROLLER, cli_args=CLOCK_IN_NAMESPACE if cli_args is None else cli_args,
                          **kwargs)
         declare_all(self, self.PARAMETERS, skip=("preference",))
-        self.load_model()
+        self.server = None  # the model, from configure to cleanup
+        self.active = False
+        self.interfaces: list = []  # what configure created and cleanup destroys
+        self.recorder = None
         self.rejected_preferences = 0
         self.rejected_states = 0
         self.commands_sent = 0
+        self.model_swaps = 0
         self.window = _Window()
         self.latencies: deque[float] = deque(maxlen=2000)
         # The free root's newest odometry by stamp, and the newest joint state still waiting
         # for the odometry of its own stamp.
         self.odometry: dict[int, Root] = {}
         self.pending_state: JointState | None = None
-        # (start, target, start stamp in ns or None until the first state, duration in s)
-        self.ramp: tuple[np.ndarray, np.ndarray, int | None, float] | None = None
+        self.robot_mismatch = ""  # why the simulated robot is not the model's, if it is not
+        self.ramp: PreferenceRamp | None = None
+        self.swap_candidate = None  # (path, model) validated by a set of the model parameter
+        self._configure_error: ValueError | None = None
+        self._autostarting = False
         self._setting_parameter = False
         self.state_timeout = float(self.get_parameter("state_timeout").value)
+        self.clock_topic = self.resolve_topic_name("/clock")  # what sim time follows, remapped
         self.log = RateLimitedLog(self.get_logger())
-        self.create_interfaces()
+        self.add_pre_set_parameters_callback(self.normalize_parameters)
+        self.add_on_set_parameters_callback(self.validate_parameters)
+        self.add_post_set_parameters_callback(self.apply_parameters)
+        if self.get_parameter("autostart").value:
+            # A start that cannot work says why on one line, as before lifecycles.
+            self.configure(raise_errors=True)
+            self.trigger_activate()
 
-        self.recorder = None
+    # -- the lifecycle ----------------------------------------------------------------------
+
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
         try:
-            initial = validate_preference(self.get_parameter("preference").value, self.obj_dim)
-        except PreferenceError as exc:
-            raise ValueError(f"parameter preference: {exc}") from None
-        self.apply_preference(initial, ramp=False)
-        self.recorder = self.start_recording(self.command_pub.topic_name)
+            self.configure()
+        except ValueError as exc:
+            if not self._autostarting:  # (an autostart's caller prints it, on one line)
+                self.get_logger().error(f"configure failed: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def configure(self, raise_errors: bool = False) -> None:
+        """Load the model, create the interfaces and start the recording (see the module)."""
+        if raise_errors:  # the autostart: through the state machine, errors kept for the caller
+            self._configure_error, self._autostarting = None, True
+            try:
+                self.trigger_configure()
+            finally:
+                self._autostarting = False
+            if self._configure_error is not None:
+                raise self._configure_error
+            if self.server is None:  # (a failure rclpy swallowed: say so rather than go on)
+                raise ValueError("configure failed")
+            return
+        try:
+            self.load_model(self.get_parameter("model").value or self._shipped_model())
+            self.create_interfaces()
+            try:
+                initial = validate_preference(self.get_parameter("preference").value,
+                                              self.obj_dim)
+            except PreferenceError as exc:
+                raise ValueError(f"parameter preference: {exc}") from None
+            self.apply_preference(initial, ramp=False)
+            self.recorder = self.start_recording(self.command_pub.topic_name)
+        except Exception as exc:  # rclpy would swallow it: kept, released, said on one line
+            message = str(exc) if isinstance(exc, (ValueError, NameValidationException)) \
+                else f"{type(exc).__name__}: {exc}"  # (a topic name that is none is the former)
+            self._configure_error = ValueError(message)
+            self.release()
+            raise self._configure_error from None
         self.get_logger().info(
             f"serving {self.server.model.env_id} from {self.model_path}; joints "
             f"[{', '.join(self.expected_names)}]; commands on {self.command_pub.topic_name} "
             f"for [{', '.join(self.command_names)}]"
             + (f"; recording to {self.recorder.path}" if self.recorder else ""))
 
-    def load_model(self) -> None:
-        """Load the model and its joint names; declare ``preference`` with its default."""
-        # Imported here, not at the top: they load torch, which --help does not need.
-        from hypermorl_ros.core.model_file import ModelFileError
-        from hypermorl_ros.evaluation.importer import load_model
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        self.active = True
+        self.shaper.blend_in(np.zeros(len(self.server.low)))  # (from rest: zero efforts)
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self.active = False
+        zero = self.shaper.hold_zero()
+        self.command_pub.publish(command_message(zero, self.get_clock().now().nanoseconds))
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def release(self) -> None:
+        """Stop commanding (zero efforts), close the recording, destroy the interfaces, forget."""
+        if self.active:  # (shutdown, Ctrl-C: the robot is not left on the last effort)
+            try:
+                self.command_pub.publish(command_message(
+                    self.shaper.hold_zero(), self.get_clock().now().nanoseconds))
+            except Exception:  # (Ctrl-C may have shut the context down: the bridge's
+                pass           # command_timeout then drops the efforts to zero)
+        self.active = False
+        self.robot_mismatch, self.pending_state = "", None
+        self.odometry.clear()
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
+        for entity in self.interfaces:
+            destroy = {"Publisher": self.destroy_publisher, "Subscription":
+                       self.destroy_subscription, "Timer": self.destroy_timer}
+            destroy[type(entity).__name__](entity)
+        self.interfaces = []
+        self.server = None
+
+    # -- the model --------------------------------------------------------------------------
+
+    def read_model(self, path: str):
+        """Load and check a model (a path or a shipped model's name): ValueError saying why."""
+        from hypermorl_ros.core.model_file import ModelFileError, load_model
         from hypermorl_ros.serving.policy_server import PolicyServer
 
-        path = self.get_parameter("model").value or self._shipped_model()
+        path = _model_path(path)
         try:
-            model = load_model(path)
+            return PolicyServer(load_model(path))
         except ModelFileError as exc:
             raise ValueError(str(exc)) from None
-        self.server = PolicyServer(model)
+
+    def load_model(self, path: str, server=None) -> None:
+        """Serve the model at ``path`` (``server``: it, already read); declare ``preference``."""
+        server = server or self.read_model(path)
+        model = server.model
+        self.server = server
         self.robot_names = self._robot_names()
         to_robot = {model_name: name for name, model_name in self.robot_names.items()}
         self.expected_names = tuple(to_robot.get(n, n) for n in self.server.joints.names)
         self.command_names = tuple(to_robot.get(n, n) for n in self.server.joints.command_joints)
-        self.model_path = str(path)
+        self.model_path = _model_path(str(path))
         self.obj_dim = model.obj_dim
-        parameter = next(p for p in self.PARAMETERS if p.name == "preference")
-        parameter.declare(self, default=[1.0 / model.obj_dim] * model.obj_dim)
+        self.shaper = CommandShaper(len(self.server.low),
+                                    self.get_parameter("blend_in_steps").value,
+                                    self.get_parameter("max_command_change").value)
+        equal = [1.0 / model.obj_dim] * model.obj_dim
+        self._setting_parameter = True  # (setting runs the callbacks: configure applies it)
+        try:
+            if not self.has_parameter("preference"):
+                next(p for p in self.PARAMETERS if p.name == "preference").declare(
+                    self, default=equal)
+            elif len(self.get_parameter("preference").value) != model.obj_dim:
+                # configured again with a model of another objective count (after cleanup)
+                self.set_parameters([Parameter("preference", Parameter.Type.DOUBLE_ARRAY,
+                                               equal)])
+        finally:
+            self._setting_parameter = False
+
+    def check_swap(self, path: str) -> str | None:
+        """Read the model a set of ``model`` names; return why it cannot serve (or None)."""
+        try:
+            server = self.read_model(path)
+        except ValueError as exc:
+            return str(exc)
+        if self.server is not None:
+            old, new = self.server.problem, server.problem
+            if new.robot.digest != old.robot.digest:
+                return (f"{path} is a model of robot {new.env_id} (model digest "
+                        f"{new.robot.digest[:12]}), this controller serves {old.env_id} "
+                        f"(model digest {old.robot.digest[:12]}); still serving "
+                        f"{self.model_path}")
+            if new.observation_labels != old.observation_labels or new.obj_dim != old.obj_dim:
+                return (f"{path} observes {new.env_id} otherwise or has {new.obj_dim} "
+                        f"objectives (this controller's preference has {old.obj_dim}); still "
+                        f"serving {self.model_path}")
+        self.swap_candidate = (path, server)
+        return None
+
+    def swap_model(self) -> None:
+        """Put the validated model in place, keeping the preference, blending in from here."""
+        path, server = self.swap_candidate
+        self.swap_candidate = None
+        if self.server is None:  # not configured: the next configure loads it
+            return
+        last, preference = self.shaper.last.copy(), self.server.preference.copy()
+        self.load_model(path, server)
+        server.set_preference(preference)
+        self.shaper.last = last
+        self.shaper.blend_in()
+        self.model_swaps += 1
+        if self.recorder is not None:  # (the recording's header names the first model)
+            self.recorder.file.add_metadata(
+                f"hypermorl swap {self.model_swaps}",
+                {**self.model_metadata(), "time_ns": self.get_clock().now().nanoseconds})
+        self.get_logger().info(f"swapped in {path} (preference kept)")
 
     def create_interfaces(self) -> None:
-        """Create the publishers, subscriptions, parameter callbacks and the status timer."""
+        """Create the publishers, subscriptions and the status timer (configure)."""
+        made = self.interfaces
         self.command_pub = self.create_publisher(
             Float64MultiArray, self.get_parameter("command_topic").value, RECORDED_QOS)
+        self.action_pub = self.create_publisher(Float64MultiArray, "~/policy_action",
+                                                RECORDED_QOS)
         self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
                                                 LATCHED_QOS)
         self.status = StatusPublisher(self, self.server.problem.env_id)
-        self.create_subscription(Float64MultiArray, PREFERENCE, self.on_preference,
-                                 STATE_QOS)
+        made += [self.command_pub, self.action_pub, self.active_pub, self.status.own,
+                 self.status.shared]
+        made.append(self.create_subscription(Float64MultiArray, PREFERENCE,
+                                             self.on_preference, STATE_QOS))
         self.state_sub = self.create_subscription(JointState, JOINT_STATES,
                                                   self.on_joint_state, LATEST_QOS)
+        made.append(self.state_sub)
         if self.server.joints.free_qpos_adr is not None:
-            self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS)
-        self.add_pre_set_parameters_callback(self.normalize_parameters)
-        self.add_on_set_parameters_callback(self.validate_parameters)
-        self.add_post_set_parameters_callback(self.apply_parameters)
+            made.append(self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS))
+        made.append(self.create_subscription(String, ROBOT, self.on_robot, LATCHED_QOS))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, self.publish_status, clock=steady)
+        made.append(self.create_timer(1.0, self.publish_status, clock=steady))
 
     def _robot_names(self) -> dict[str, str]:
         """Return the ``joints`` parameter as robot name -> model name (empty: no renaming)."""
@@ -180,6 +359,9 @@ class Controller(Node):
 
     def _shipped_model(self) -> str:
         problem = self.get_parameter("problem").value
+        if problem:
+            self.get_logger().warning("the parameter problem is deprecated; use "
+                                      f"model:={problem}")
         path = shipped_model_path(problem) if problem else default_model_path()
         if path is None:
             raise ValueError(f"no shipped model for {problem or 'the default problem'}: set "
@@ -194,10 +376,12 @@ class Controller(Node):
         ramp_time = float(self.get_parameter("preference_ramp_time").value)
         self.active_target = target
         if ramp and ramp_time > 0:
-            self.ramp = (self.server.preference.copy(), target, None, ramp_time)
+            self.ramp = PreferenceRamp(self.server.preference, target, ramp_time)
         else:
             self.ramp = None
             self.server.set_preference(target)
+            if ramp:  # a jump while serving: the command blends in (with blend_in_steps)
+                self.shaper.blend_in()
         self.announce(target)
         if not mirror_parameter:  # set through the parameter itself
             return
@@ -213,22 +397,12 @@ class Controller(Node):
         self.active_pub.publish(Float64MultiArray(data=[float(x) for x in target]))
 
     def advance_ramp(self, stamp_ns: int) -> None:
-        """
-        Move a ramp on to its preference at ``stamp_ns``, the state about to be acted on.
-
-        Stamps, not the node clock: under sim time the /clock and /joint_states messages
-        arrive in either order, which would make a lockstep run ramp differently each time.
-        The ramp starts at the first state after the preference came, and again from where
-        it is if time runs backwards (a restarted simulation).
-        """
+        """Move a ramp on to its preference at ``stamp_ns``, the state about to be acted on."""
         if self.ramp is None:
             return
-        start, target, t0_ns, duration = self.ramp
-        if t0_ns is None or stamp_ns < t0_ns:
-            start, t0_ns = self.server.preference.copy(), stamp_ns
-            self.ramp = (start, target, t0_ns, duration)
-        self.server.set_preference(ramp_preference(start, target, stamp_ns - t0_ns, duration))
-        if (stamp_ns - t0_ns) * 1e-9 >= duration:
+        preference, over = self.ramp.at(stamp_ns, self.server.preference)
+        self.server.set_preference(preference)
+        if over:
             self.ramp = None
 
     def on_preference(self, msg: Float64MultiArray) -> None:
@@ -252,7 +426,7 @@ class Controller(Node):
 
     def normalize_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
         """Store a requested preference normalized (integers too: ``[1, 0]``)."""
-        if self._setting_parameter:
+        if self._setting_parameter or self.server is None:  # (unconfigured: validate refuses)
             return parameters
         normalized = []
         for parameter in parameters:
@@ -270,14 +444,29 @@ class Controller(Node):
         return normalized
 
     def validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        self.swap_candidate = None  # (a model validated in a batch that failed is dropped)
+        result = self._validate(parameters)
+        if not result.successful:
+            self.swap_candidate = None
+        return result
+
+    def _validate(self, parameters: list[Parameter]) -> SetParametersResult:
         for parameter in parameters:
             if parameter.name == "preference" and not self._setting_parameter:
+                if self.server is None:
+                    return SetParametersResult(successful=False, reason="not configured")
                 try:
                     validate_preference(parameter.value, self.obj_dim)
                 except PreferenceError as exc:
                     self.rejected_preferences += 1
                     self.log.warning(f"rejected parameter preference {parameter.value}: {exc}")
                     return SetParametersResult(successful=False, reason=str(exc))
+            if parameter.name == "model" and self.server is not None:
+                # A swap: the new model is read and checked before anything changes.
+                why = self.check_swap(parameter.value or self._shipped_model())
+                if why is not None:
+                    self.log.warning(f"refused model swap: {why}")
+                    return SetParametersResult(successful=False, reason=why)
         return SetParametersResult(successful=True)
 
     def apply_parameters(self, parameters: list[Parameter]) -> None:
@@ -287,6 +476,11 @@ class Controller(Node):
             if parameter.name == "preference" and not self._setting_parameter:
                 self.apply_preference(np.array(parameter.value, dtype=np.float64),
                                       mirror_parameter=False)
+            if parameter.name == "model" and self.swap_candidate is not None:
+                self.swap_model()
+            if parameter.name in ("blend_in_steps", "max_command_change") and self.server:
+                self.shaper.blend_in_steps = int(self.get_parameter("blend_in_steps").value)
+                self.shaper.max_change = float(self.get_parameter("max_command_change").value)
 
     # -- control ----------------------------------------------------------------------------
 
@@ -301,6 +495,22 @@ class Controller(Node):
             self.pending_state = None
             self.on_joint_state(pending)
 
+    def on_robot(self, msg: String) -> None:
+        """Compare the robot a bridge simulates with the model's (name and model digest)."""
+        robot = robot_from_message(msg)
+        problem = self.server.problem
+        if robot is None or robot[1] == problem.robot.digest:
+            self.robot_mismatch = ""
+            return
+        name, digest = robot
+        self.robot_mismatch = (
+            f"the model is for robot {problem.env_id} (model digest "
+            f"{problem.robot.digest[:12]}), the bridge simulates {name} (model digest "
+            f"{digest[:12]}): " + ("its robot file was edited since training; retrain, or "
+                                   "restore the file" if name == problem.env_id else
+                                   f"serve a model of {name} or run a {problem.env_id} bridge"))
+        self.get_logger().error(self.robot_mismatch)
+
     def on_joint_state(self, msg: JointState) -> None:
         received = time.perf_counter()
         stamp_ns = ns_from_time(msg.header.stamp)
@@ -314,15 +524,21 @@ class Controller(Node):
                                  "for odometry")
             self.pending_state = msg
             return
+        if not self.active:  # configured, not activated (or deactivated): no commands
+            return
         self.advance_ramp(stamp_ns)
         self.window.states += 1
-        efforts = np.zeros(len(self.server.low))
         try:
+            if self.robot_mismatch:
+                raise StateError(self.robot_mismatch)
             self.check_age(stamp_ns)
             names = ([self.robot_names.get(name, name) for name in msg.name]
                      if self.robot_names else msg.name)
-            efforts = self.server.act(names, msg.position, msg.velocity, msg.effort, root)
+            action = self.server.act(names, msg.position, msg.velocity, msg.effort, root)
+            efforts = self.shaper(action)
+            self.action_pub.publish(command_message(action, stamp_ns))
         except (StateError, ValueError, TypeError, IndexError) as exc:
+            efforts = self.shaper.hold_zero()
             self.rejected_states += 1
             self.window.rejected += 1
             self.window.reason = self.explain(msg, exc)
@@ -335,58 +551,29 @@ class Controller(Node):
         """
         Raise :class:`StateError` for a state stamped more than ``state_timeout`` from the clock.
 
-        Too old: a state stamped far behind this node's clock is most often sim time read on
-        wall time (the bridge stamps with its sim time): when a clock is published in the
-        namespace, the controller switches to it (``use_sim_time``, unless that was set
-        false) and goes on.  Too new: a publisher whose clock runs ahead (wall-time stamps
-        read on sim time, or another machine's unsynchronized clock) would otherwise pass the
-        check with any delay.  Under sim time before the first clock message there is nothing
-        to compare with.
+        The rules are :func:`~hypermorl_ros.serving.state_age.follows_sim_clock`'s: a state
+        stamped in sim time while a clock is published switches this node to that clock, and
+        is used.
         """
-        now_ns = self.get_clock().now().nanoseconds
-        age = (now_ns - stamp_ns) * 1e-9
-        if -self.state_timeout <= age <= self.state_timeout:
-            return
-        on_sim_time = self.get_parameter("use_sim_time").value
-        clock_topic = self.resolve_topic_name("/clock")  # the clock it follows, remaps applied
-        if age < 0:
-            if on_sim_time and now_ns == 0:
-                return
-            hint = (f"wall-time stamps read on the sim time of {clock_topic}? set "
-                    "use_sim_time:=false" if on_sim_time and -age > 3600 else
-                    "the publisher's clock runs ahead of this machine's: synchronize them")
-            raise StateError(f"joint state is stamped {-age:.3f} s ahead of this node's "
-                             f"{'sim' if on_sim_time else 'wall'} clock (state_timeout "
-                             f"{self.state_timeout:g} s): {hint}")
-        clock_published = self.count_publishers(clock_topic) > 0
-        # use_sim_time false given on the command line or in a parameter file is the user's
-        # choice, which the switch respects (rclpy keeps a node's overrides in this attribute).
-        chosen = "use_sim_time" in self._parameter_overrides
-        if not on_sim_time and clock_published and not chosen:
+        clocks = Clocks(
+            now_ns=self.get_clock().now().nanoseconds,
+            on_sim_time=self.get_parameter("use_sim_time").value,
+            # use_sim_time false given on the command line or in a parameter file is the
+            # user's choice, which the switch respects (rclpy keeps a node's overrides here).
+            sim_time_chosen="use_sim_time" in self._parameter_overrides,
+            clock_published=lambda: self.count_publishers(self.clock_topic) > 0,
+            clock_topic=self.clock_topic)
+        if follows_sim_clock(stamp_ns, self.state_timeout, clocks):
+            age = (clocks.now_ns - stamp_ns) * 1e-9
             self.get_logger().info(
-                f"joint states are stamped {age:.0f} s behind wall time and {clock_topic} is "
-                "published: following that sim clock (use_sim_time true)")
+                f"joint states are stamped {age:.0f} s behind wall time and "
+                f"{self.clock_topic} is published: following that sim clock (use_sim_time true)")
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
-            return
-        if on_sim_time:
-            hint = (f"this node runs on the sim time of {clock_topic}; is that the clock of "
-                    "the bridge that publishes the joint states?")
-        elif age > 3600 and clock_published:
-            hint = (f"its stamp looks like sim time and {clock_topic} is published, but "
-                    "use_sim_time is set false: set use_sim_time:=true")
-        elif age > 3600:
-            hint = (f"its stamp looks like sim time, but nothing publishes {clock_topic}: "
-                    "publish the simulator's clock there, or set use_sim_time:=true")
-        else:
-            hint = "the publisher is late or stamps with another clock; raise state_timeout?"
-        raise StateError(f"joint state is {age:.3f} s old by this node's "
-                         f"{'sim' if on_sim_time else 'wall'} clock "
-                         f"(state_timeout {self.state_timeout:g} s): {hint}")
 
     def explain(self, msg: JointState, exc: Exception) -> str:
         """Say why a state was rejected, naming both problems when it is another robot's."""
         missing = [n for n in self.expected_names if n not in set(msg.name)]
-        if not missing:
+        if not missing or self.robot_mismatch:
             return str(exc)
         model_problem = self.server.model.env_id.removeprefix("hypermorl_ros/")
         if other_problems(msg.name, model_problem):
@@ -403,9 +590,15 @@ class Controller(Node):
     def publish_status(self) -> None:
         latency = np.array(self.latencies) * 1e3 if self.latencies else np.zeros(1)
         values = {
+            "state": "active" if self.active else "inactive",
             "model": self.model_path,
             "env_id": self.server.model.env_id,
             "preference": " ".join(f"{x:.4f}" for x in self.server.preference),
+            "blend_in_steps": str(self.shaper.blend_in_steps),
+            "blending_steps_left": str(self.shaper.remaining),
+            "max_command_change": f"{self.shaper.max_change:g}",
+            "rate_limited_commands": str(self.shaper.limited_steps),
+            "model_swaps": str(self.model_swaps),
             "latency_p50_ms": f"{np.percentile(latency, 50):.3f}",
             "latency_p99_ms": f"{np.percentile(latency, 99):.3f}",
             "states_last_s": str(self.window.states),
@@ -423,6 +616,8 @@ class Controller(Node):
     def health(self) -> tuple[bytes, str]:
         """Return (diagnostic level, message) for the second since the last status."""
         window = self.window
+        if not self.active:
+            return DiagnosticStatus.OK, "inactive: configured, not commanding"
         if window.rejected and window.rejected * 2 >= window.states:
             return DiagnosticStatus.ERROR, (f"{window.rejected} of {window.states} joint states "
                                             f"rejected (zero efforts): {window.reason}")
@@ -436,22 +631,23 @@ class Controller(Node):
                                            "the last second (the bridge paused, or none runs)")
         return DiagnosticStatus.OK, "serving"
 
-    def start_recording(self, command_topic: str) -> TopicRecorder | None:
+    def start_recording(self, command_topic: str) -> "TopicRecorder | None":
         target = self.get_parameter("record").value
         if not target:
             return None
-        from hypermorl_ros.core.model_file import file_sha256
+        # (imported only to record: MCAP and its compressors are memory a robot's controller
+        # that does not record should not hold)
+        from hypermorl_ros.ros.recording.recorder import TopicRecorder, recording_path
 
-        identity = file_sha256(self.model_path) if os.path.isfile(self.model_path) else ""
         topics = [(PREFERENCE, Float64MultiArray, STATE_QOS),
                   (self.active_pub.topic_name, Float64MultiArray, LATCHED_QOS),
                   (JOINT_STATES, JointState, RECORDED_QOS),
                   (OBJECTIVES, Float64MultiArray, RECORDED_QOS),
-                  (command_topic, Float64MultiArray, RECORDED_QOS)]
+                  (command_topic, Float64MultiArray, RECORDED_QOS),
+                  (self.action_pub.topic_name, Float64MultiArray, RECORDED_QOS)]
         if self.server.joints.free_qpos_adr is not None:
             topics.append((ODOM, Odometry, RECORDED_QOS))
-        metadata = {"model": self.model_path, "model_sha256": identity,
-                    "env_id": self.server.model.env_id, "model_source": self.server.model.source,
+        metadata = {**self.model_metadata(),
                     "objective_names": ",".join(self.server.model.objective_names)}
         try:  # the file opens first, so a failure here leaves no node or thread behind
             return TopicRecorder(self.context, self.get_namespace(),
@@ -461,9 +657,23 @@ class Controller(Node):
             raise ValueError(f"parameter record: cannot write a recording at {target} "
                              f"({exc.strerror or exc})") from None
 
+    def model_metadata(self) -> dict[str, str]:
+        """Return what a recording says of the model served: file, digest, problem, source."""
+        from hypermorl_ros.core.model_file import file_sha256
+
+        identity = file_sha256(self.model_path) if os.path.isfile(self.model_path) else ""
+        return {"model": self.model_path, "model_sha256": identity,
+                "env_id": self.server.model.env_id, "model_source": self.server.model.source}
+
     def close(self) -> None:
-        if self.recorder is not None:
-            self.recorder.close()
+        self.release()
+
+
+def _model_path(path: str) -> str:
+    """Return a model's path: a shipped model's name (model:=MO-Swimmer-v2) becomes its file."""
+    if not os.path.exists(path) and shipped_model_path(path) is not None:
+        return str(shipped_model_path(path))
+    return path
 
 
 def _as_doubles(values) -> list[float] | None:

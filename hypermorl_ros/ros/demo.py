@@ -1,17 +1,18 @@
 """
 ``demo``: preference-conditioned control end to end, in one command.
 
-    hypermorl-demo [--problem MO-Hopper-v2 | --model PATH] [--num-prefs 5] [--ramp-time 0.5]
-                   [--real-time] [--out hypermorl_demo] [--no-gif] [--seed 0]
+    hypermorl-demo [--model PATH|NAME] [--robot FILE] [--prefs 5]
+                   [--ramp-time 0.5] [--real-time] [--out hypermorl_demo] [--no-gif] [--seed 0]
 
-Starts ``sim_bridge`` and ``controller`` as two processes talking over loopback DDS, then
-drives them from a third node: for each preference of a sweep across the simplex it publishes
-``/preference`` (the controller ramps to it over ``--ramp-time`` sim seconds), lets the
-simulation run one episode (``~/pause``, with the bridge's ``pause_at_episode_end``) and
-collects the episode's objectives from ``/sim_bridge/episode_return``.  The controller records
-the run to MCAP.  At the end it prints, per preference, the objectives achieved in the loop
-next to the point the model's own evaluation predicts (one deterministic rollout of θ(ω) in
-the training env) and writes into ``--out``:
+``--robot FILE`` demonstrates a robot file of your own: its shipped model, or ``--model`` (which
+must have been trained on it).  Starts ``sim_bridge`` and ``controller`` as two processes
+talking over loopback DDS, then drives them from a third node: for each preference of a sweep
+across the simplex it publishes ``/preference`` (the controller ramps to it over ``--ramp-time``
+sim seconds), lets the simulation run one episode (``~/pause``, with the bridge's
+``pause_at_episode_end``) and collects the episode's objectives from
+``/sim_bridge/episode_return``.  The controller records the run to MCAP.  At the end it prints,
+per preference, the objectives achieved in the loop next to the point the model's own evaluation
+predicts (one deterministic rollout of θ(ω) in the training env) and writes into ``--out``:
 
 * ``demo.mcap``: the recording (replay it with ``hypermorl-replay``),
 * ``demo.png``: the achieved points over the model's evaluated front,
@@ -46,9 +47,8 @@ from std_msgs.msg import Float64MultiArray
 from diagnostic_msgs.msg import DiagnosticArray
 from std_srvs.srv import SetBool
 
-from hypermorl_ros.core.command_line import fail, number, output_folder
-from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.core.command_line import deprecated_option, fail, number, output_folder
+from hypermorl_ros.envs import make_env, model_problem, robot_argument
 from hypermorl_ros.core.preferences import covering_grid, preference_grid
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 from hypermorl_ros.ros.recording.bag import read_recording
@@ -58,7 +58,7 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOC
                                           publish_until_confirmed, root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap
 from hypermorl_ros.ros.node_main import own_arguments
-from hypermorl_ros.ros.processes import NodeProcesses
+from hypermorl_ros.ros.processes import NodeProcesses, served_model, simulated
 
 if TYPE_CHECKING:
     from hypermorl_ros.core.model_file import HyperMORLModel
@@ -187,7 +187,7 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
     many joint-state messages the recording holds.
     """
     recording = read_recording(recording_path, {f"/{JOINT_STATES}", f"/{ODOM}"})
-    env = make_env(model.env_id)
+    env = make_env(model_problem(model).robot)
     sim = env.unwrapped
     joints = JointMap.from_model(sim.model)
     odometry: dict[int, tuple] = {}
@@ -223,8 +223,10 @@ def real_time_summary(episodes: list[Episode], lengths: list[int],
             f"(x{sim_s / wall_s:.3f}, at most {bridge['max_behind_schedule_ms']} ms behind); "
             f"{bridge['waited_steps']} of {steps} steps waited over a control period for the "
             f"command that answers their state (longest {bridge['max_wait_ms']} ms), "
-            f"{bridge['late_commands']} applied a late one")
+            f"{bridge['late_commands']} applied a late one; {bridge['lost_time_s']} s given up "
+            "behind the schedule")
     return {"sim_s": sim_s, "wall_s": wall_s, "factor": sim_s / wall_s,
+            "lost_time_s": float(bridge["lost_time_s"]),
             "waited_steps": int(bridge["waited_steps"]),
             "max_wait_ms": float(bridge["max_wait_ms"]),
             "max_behind_schedule_ms": float(bridge["max_behind_schedule_ms"]),
@@ -249,8 +251,10 @@ def format_table(names: list[str], episodes: list[Episode], predicted: np.ndarra
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-demo", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_model_arguments(parser)
-    parser.add_argument("--num-prefs", type=int, default=5, help="preferences in the sweep")
+    add_model_arguments(parser, robot=True)
+    parser.add_argument("--prefs", type=int, default=5, dest="num_prefs",
+                        help="preferences in the sweep")
+    deprecated_option(parser, "--num-prefs", "--prefs", dest="num_prefs", type=int)
     parser.add_argument("--ramp-time", type=number("[0, inf)"), default=0.5,
                         help="sim seconds over which each new preference ramps in")
     parser.add_argument("--real-time", action="store_true",
@@ -265,24 +269,20 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else ["hypermorl-demo", *argv]
     args = build_parser().parse_args(own_arguments(argv))
-    # Imported once the arguments are good: they load torch, which --help and a bad argument
-    # do not need.
+    # Imported once the arguments are good: the evaluator and the plots, which --help and a
+    # bad argument do without.
     from hypermorl_ros.analysis.plots import demo_figure, save
-    from hypermorl_ros.analysis.rendering import render_gifs
+    from hypermorl_ros.envs.rendering import render_gifs
     from hypermorl_ros.evaluation.evaluate import rollout_deterministic
-    from hypermorl_ros.evaluation.importer import load_model_or_fail
 
-    path, origin = resolve_model(args.env, args.model)
-    model = load_model_or_fail(path)
-    problem = problem_for(model.env_id)
-    if problem is None:
-        fail(f"{path} is a model for {model.env_id}, which the sim bridge does not simulate "
-             f"(it runs {', '.join(PROBLEMS)})")
+    path, origin = resolve_model(args.env, args.model, args.robot)
+    model, problem = served_model(path, args.robot)
     try:
         preferences = sweep_preferences(model.obj_dim, args.num_prefs)
     except ValueError as exc:
         fail(str(exc))
     out = output_folder(args.out)
+    robot = robot_argument(problem, out)  # a built-in id, or a robot file for the bridge
     recording = out / "demo.mcap"
     recording.unlink(missing_ok=True)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     conductor = None
     try:
         processes.start("sim_bridge", "hypermorl_ros.ros.sim_bridge", {
-            "problem": problem.env_id, "lockstep": not args.real_time,
+            **simulated(robot), "lockstep": not args.real_time,
             "real_time_factor": 1.0, "start_paused": True, "pause_at_episode_end": True,
             "republish_period": 0.1, "seed": args.seed})
         processes.start("controller", "hypermorl_ros.ros.controller", {
@@ -331,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
 
     thetas = model.generate(preferences)
     predicted = np.stack([rollout_deterministic(
-        model.env_id, model.layout, thetas[i:i + 1], model.obs_mean, model.obs_var,
+        problem.robot, model.layout, thetas[i:i + 1], model.obs_mean, model.obs_var,
         seed=args.seed + i).objectives[0] for i in range(len(preferences))])
     qpos, lengths, recorded_states = episode_qpos(recording, model, episodes)
     table = format_table(list(model.objective_names), episodes, predicted, lengths)
@@ -350,8 +350,8 @@ def main(argv: list[str] | None = None) -> int:
                                f"{problem.env_id}: ROS loop vs learned front"), out / "demo.png")
     gifs, gif_note = [], "videos skipped (--no-gif)"
     if not args.no_gif:
-        gifs, gif_note = render_gifs(model.env_id, {f"episode_{i}": rows
-                                                    for i, rows in enumerate(qpos)}, out)
+        gifs, gif_note = render_gifs(robot, {f"episode_{i}": rows
+                                             for i, rows in enumerate(qpos)}, out)
     summary = {
         "env_id": model.env_id, "model": str(path), "mode": mode, "seed": args.seed,
         "ramp_time_s": args.ramp_time, "objective_names": list(model.objective_names),

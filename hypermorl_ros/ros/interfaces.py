@@ -12,6 +12,7 @@ that is ``/clock`` as usual, and a command line that remaps the clock itself
 
 from __future__ import annotations
 
+import json
 import time
 from typing import Callable
 
@@ -20,7 +21,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
 
 from hypermorl_ros.core.command_line import split_ros_args
 
@@ -31,6 +32,9 @@ ODOM = "odom"
 OBJECTIVES = "objectives"
 COMMANDS = "effort_controller/commands"
 CLOCK = "clock"
+# Latched std_msgs/String, JSON {"name", "digest"}: the robot a bridge simulates, which a
+# controller compares with its model's (robot_file.model_digest).
+ROBOT = "robot"
 DIAGNOSTICS = "/diagnostics"  # absolute, as diagnostic_updater's: one topic for all robots
 EPISODE_RETURN = f"{BRIDGE}/episode_return"
 PAUSE = f"{BRIDGE}/pause"
@@ -171,6 +175,20 @@ class StatusPublisher:
 
 
 Root = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def robot_message(name: str, digest: str) -> String:
+    """Return the latched message naming the robot a node simulates or serves (:data:`ROBOT`)."""
+    return String(data=json.dumps({"name": name, "digest": digest}))
+
+
+def robot_from_message(msg: String) -> tuple[str, str] | None:
+    """Return (name, digest) of a :func:`robot_message`, or None for anything else."""
+    try:
+        values = json.loads(msg.data)
+        return str(values["name"]), str(values["digest"])
+    except (ValueError, TypeError, KeyError):
+        return None
 
 
 def odometry_message(root: Root, stamp: Time, child_frame: str) -> Odometry:

@@ -15,10 +15,46 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hypermorl_ros.core.command_line import fail
 from hypermorl_ros.ros.node_main import PARENT_PID_VARIABLE
+
+if TYPE_CHECKING:
+    from hypermorl_ros.core.model_file import HyperMORLModel
+    from hypermorl_ros.envs.problems import Problem
+
+
+def simulated(robot: str) -> dict[str, str]:
+    """Return the sim bridge's ``robot`` and ``problem`` for a robot_argument string."""
+    from hypermorl_ros.envs import BUILTIN_PROBLEMS
+
+    builtin = robot in BUILTIN_PROBLEMS
+    return {"robot": "" if builtin else robot, "problem": robot if builtin else ""}
+
+
+def served_model(path: Path, robot: str | None) -> tuple[HyperMORLModel, Problem]:
+    """
+    Return the model at ``path`` and the problem its bridge simulates, or exit in one line.
+
+    ``robot`` (a robot file the user named) must be the model's own; without it the model's
+    robot record gives the problem.  Loaded as the controller loads it (no checkpoints).
+    """
+    from hypermorl_ros.core.model_file import load_model
+    from hypermorl_ros.envs import check_robot_file, model_problem
+
+    try:
+        model = load_model(path)
+        problem = (check_robot_file(model, robot, str(path)) if robot
+                   else model_problem(model, str(path)))
+    except ValueError as exc:  # (a ModelFileError too)
+        fail(str(exc))
+    if problem is None:
+        fail(f"{path} is a model for {model.env_id}, which has no robot file for the sim "
+             "bridge to simulate")
+    return model, problem
 
 
 def parameter_value(value: object) -> str:

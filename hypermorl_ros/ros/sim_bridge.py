@@ -1,17 +1,19 @@
 """
-``sim_bridge``: one of the seven problems in MuJoCo, behind ros2_control's topic conventions.
+``sim_bridge``: a robot file's robot in MuJoCo, behind ros2_control's topic conventions.
 
-Publishes ``joint_states`` (every named 1-DoF joint: position, velocity, applied actuator
-effort), ``odom`` (the free root body of Ant and Humanoid, REP-105), ``clock`` (sim time,
-continuous across episodes) and ``objectives`` (the reward vector of each control step), all
-stamped with sim time; at the end of an episode also ``~/episode_return`` (the summed
-objectives).  ``~/status`` and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) say
-whether it keeps real time, how many steps used a late command and why commands were dropped.
-The services ``~/reset`` and ``~/pause`` restart the episode and hold the simulation; with
+Simulates ``robot`` (a robot file) or ``problem`` (a built-in one, by id).  Publishes
+``joint_states`` (every named 1-DoF joint: position, velocity, applied actuator effort),
+``odom`` (a free root body, Ant's or Humanoid's, REP-105), ``clock`` (sim time, continuous
+across episodes) and ``objectives`` (the reward vector of each control step), all stamped with
+sim time; at the end of an episode also ``~/episode_return`` (the summed objectives).  Latched
+on ``robot``: its name and model digest, which the controller checks against its model's.
+``~/status`` and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) say whether it keeps
+real time, how many steps used a late command and why commands were dropped.  The services
+``~/reset`` and ``~/pause`` restart the episode and hold the simulation; with
 ``pause_at_episode_end`` every episode ends paused, the next one already reset.  Subscribes to
-``effort_controller/commands`` (std_msgs/Float64MultiArray, one value per actuator, in the
-order of :attr:`JointMap.command_joints`).  Every name is relative (``--ros-args -r
-__ns:=/robot1`` moves them all; see ``ros/interfaces.py``).
+``effort_controller/commands`` (std_msgs/Float64MultiArray, one value per actuator, in the order
+of :attr:`JointMap.command_joints`).  Every name is relative (``--ros-args -r __ns:=/robot1``
+moves them all; see ``ros/interfaces.py``).
 
 Two modes.  Real time (``real_time_factor`` > 0) steps the physics on a fixed wall-clock
 schedule, one control period per step.  Each step applies the command that answers the state
@@ -40,24 +42,20 @@ from rclpy.clock import Clock as NodeClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 
-from hypermorl_ros.envs import make_env, problem_for
-from hypermorl_ros.envs.problems import PROBLEMS, control_period_ns
+from hypermorl_ros.envs import BUILTIN_PROBLEMS, load_problem, make_env, problem_for
+from hypermorl_ros.envs.problems import control_period_ns
 from hypermorl_ros.ros.interfaces import (BRIDGE, CLOCK, CLOCK_IN_NAMESPACE, COMMANDS,
-                                          JOINT_STATES, LATEST_QOS, OBJECTIVES, ODOM,
-                                          RECORDED_QOS, STATE_QOS, StatusPublisher,
-                                          answered_stamp, odometry_message, time_from_ns)
+                                          JOINT_STATES, LATCHED_QOS, LATEST_QOS, OBJECTIVES,
+                                          ODOM, RECORDED_QOS, ROBOT, STATE_QOS,
+                                          StatusPublisher, answered_stamp, odometry_message,
+                                          robot_message, time_from_ns)
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
 from hypermorl_ros.serving.joints import JointMap, problems_with_actuators
-
-# Behind schedule by more than this, the bridge gives the time up (and reports it) instead of
-# stepping as fast as it can to catch up.
-MAX_LAG_S = 0.5
-# A timer callback this much early still counts as on time (the executor's wake-up is coarse).
-TICK_TOLERANCE_S = 0.0005
+from hypermorl_ros.serving.real_time import RealTimeSchedule
 
 
 def objectives_message(values: np.ndarray, names: list[str]) -> Float64MultiArray:
@@ -83,8 +81,10 @@ class _Window:
 
 class SimBridge(Node):
     PARAMETERS = [
-        NodeParameter("problem", "MO-Hopper-v2", "benchmark problem to simulate, e.g. "
-                      "MO-Swimmer-v2", read_only=True),
+        NodeParameter("robot", "", "robot file to simulate (empty: the built-in problem)",
+                      read_only=True),
+        NodeParameter("problem", "MO-Hopper-v2", "built-in problem to simulate when robot is "
+                      "empty, e.g. MO-Swimmer-v2", read_only=True),
         NodeParameter("real_time_factor", 1.0, "real-time mode: simulate at this multiple of "
                       "real time (> 0)", read_only=True),
         NodeParameter("lockstep", False, "step one control period per command that answers "
@@ -94,7 +94,8 @@ class SimBridge(Node):
         NodeParameter("answer_wait", 0.25, "real-time mode: seconds a due step waits for the "
                       "command that answers its state before it applies the held one (0: never "
                       "wait, as a hardware loop)", read_only=True, minimum=0),
-        NodeParameter("seed", 0, "reset seed (only Humanoid's reset noise uses it)",
+        NodeParameter("seed", 0, "reset seed (robots with reset noise use it: Humanoid, a "
+                      "robot file's episode.reset_noise)",
                       read_only=True, minimum=0),
         NodeParameter("command_topic", COMMANDS, "Float64MultiArray effort commands, one per "
                       "actuator", read_only=True),
@@ -126,16 +127,16 @@ class SimBridge(Node):
 
     def load_problem(self) -> None:
         """Make the problem's env (the training env itself) and read the stepping mode."""
-        problem_id = self.get_parameter("problem").value
-        self.problem = problem_for(problem_id)
+        robot, problem_id = (self.get_parameter(name).value for name in ("robot", "problem"))
+        self.problem = load_problem(robot) if robot else problem_for(problem_id)
         if self.problem is None:
             raise ValueError(f"unknown problem {problem_id!r}; the problems are "
-                             f"{', '.join(PROBLEMS)}")
+                             f"{', '.join(BUILTIN_PROBLEMS)}, or give a robot file (robot)")
         self.lockstep = bool(self.get_parameter("lockstep").value)
         self.rate = float(self.get_parameter("real_time_factor").value)
         if not self.lockstep and not self.rate > 0:  # NaN too
             raise ValueError("real_time_factor must be > 0 (or set lockstep: true)")
-        self.env = make_env(self.problem.env_id)
+        self.env = make_env(self.problem.robot)
         self.sim = self.env.unwrapped
         self.joints = JointMap.from_model(self.sim.model)
         self.seed = int(self.get_parameter("seed").value)
@@ -149,21 +150,12 @@ class SimBridge(Node):
         self.command_answers: int | None = None   # the stamp the held command answers
         self.last_command_wall = -np.inf
         self.last_publish_wall = time.monotonic()
-        # Real time: the wall-clock time the next step is due; None until a controller has
-        # answered the episode's first state.
-        self.period = self.sim.dt / self.rate if not self.lockstep else 0.0
-        self.wait_s = float(self.get_parameter("answer_wait").value)
-        self.next_due: float | None = None
-        self.awaiting_answer = not self.lockstep
-        self.awaiting_since = time.monotonic()
+        self.schedule = None if self.lockstep else RealTimeSchedule(
+            self.sim.dt / self.rate, float(self.get_parameter("answer_wait").value),
+            time.monotonic())
         self.episode_return = np.zeros(self.problem.obj_dim)
         self.episodes = self.steps = 0
         self.late_commands = self.dropped_commands = 0
-        self.lost_time_s = 0.0
-        # steps that waited over a period for their command, the longest wait, and how far
-        # the steps fell behind the schedule
-        self.waited_steps, self.max_wait_s, self.held_back = 0, 0.0, False
-        self.max_behind_s = 0.0
         self.drop_reason = ""
         self.window = _Window(0)
 
@@ -177,6 +169,8 @@ class SimBridge(Node):
         self.episode_pub = self.create_publisher(Float64MultiArray, "~/episode_return",
                                                  STATE_QOS)
         self.status = StatusPublisher(self, self.problem.env_id)
+        self.robot_pub = self.create_publisher(String, ROBOT, LATCHED_QOS)
+        self.robot_pub.publish(robot_message(self.problem.env_id, self.problem.robot.digest))
         self.create_subscription(Float64MultiArray, self.get_parameter("command_topic").value,
                                  self.on_command, LATEST_QOS)
         self.create_service(Trigger, "~/reset", self.on_reset)
@@ -184,8 +178,8 @@ class SimBridge(Node):
         steady = NodeClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_status, clock=steady)
         self.create_timer(0.05, self.republish_if_idle, clock=steady)
-        self.tick = (None if self.lockstep
-                     else self.create_timer(self.period, self.step_if_due, clock=steady))
+        self.tick = (None if self.lockstep else
+                     self.create_timer(self.schedule.period, self.step_if_due, clock=steady))
 
     # -- simulation -------------------------------------------------------------------------
 
@@ -195,11 +189,15 @@ class SimBridge(Node):
         self.await_answer()
         self.publish_state()
 
+    @property
+    def awaiting_answer(self) -> bool:
+        """Real time: no command has answered the episode's first state yet."""
+        return self.schedule is not None and self.schedule.awaiting_answer
+
     def await_answer(self) -> None:
         """Real time: hold the next step until a command answers the state about to be sent."""
-        if not self.lockstep:
-            self.awaiting_answer, self.awaiting_since = True, time.monotonic()
-            self.next_due, self.held_back = None, False
+        if self.schedule is not None:
+            self.schedule.await_answer(time.monotonic())
             self.window.interrupted = True
 
     def advance(self, command: np.ndarray) -> None:
@@ -246,7 +244,7 @@ class SimBridge(Node):
 
     def start_schedule(self) -> None:
         """Make the next step due one control period from now, the tick timer in phase."""
-        self.next_due = time.monotonic() + self.period
+        self.schedule.start(time.monotonic())
         self.tick.reset()
 
     def step_if_due(self) -> None:
@@ -257,36 +255,22 @@ class SimBridge(Node):
         command, so a step that waited goes as soon as its answer comes.  One step per call:
         the next one waits for the answer to the state this one publishes.
         """
-        if self.paused or self.awaiting_answer or self.next_due is None:
+        if self.paused:
             return
-        now = time.monotonic()
-        if now < self.next_due - TICK_TOLERANCE_S:
-            return
-        if now - self.next_due > MAX_LAG_S:  # cannot keep up: give the time up, say so
-            self.lost_time_s += now - self.next_due
-            self.window.lost_s += now - self.next_due
-            self.start_schedule()
-            self.next_due = now
+        now, lost_before = time.monotonic(), self.schedule.lost_time_s
         answered = self.command_answers is None or self.command_answers == self.sim_time_ns
-        # The answer gets answer_wait from when it was due or, when the bridge runs behind
-        # its schedule, from when the state went out.
-        waited = now - max(self.next_due, self.last_publish_wall)
-        if not answered and waited < self.wait_s - TICK_TOLERANCE_S:
-            self.held_back = True  # the answer may still come: on_command or the next tick
+        step = self.schedule.due(now, answered, self.last_publish_wall)
+        if self.schedule.lost_time_s > lost_before:  # gave time up: the tick back in phase
+            self.window.lost_s += self.schedule.lost_time_s - lost_before
+            self.tick.reset()
+        if step is None:
             return
-        if self.held_back:
-            self.held_back = False
-            if waited > self.period:
-                self.waited_steps += 1
-            self.max_wait_s = max(self.max_wait_s, waited)
-        self.max_behind_s = max(self.max_behind_s, now - self.next_due)
-        self.next_due += self.period
         timeout = float(self.get_parameter("command_timeout").value)
         if now - self.last_command_wall > timeout:
             self.window.zero += 1
             self.advance(np.zeros_like(self.command))
             return
-        if not answered:
+        if step.late:
             self.late_commands += 1
             self.window.late += 1
         self.advance(self.command)
@@ -308,7 +292,6 @@ class SimBridge(Node):
         if self.lockstep:
             self.advance(values)
         elif self.awaiting_answer:  # the episode starts: its first step is one period away
-            self.awaiting_answer = False
             self.start_schedule()
         else:
             self.step_if_due()
@@ -352,6 +335,7 @@ class SimBridge(Node):
         sim = (self.sim_time_ns - window.sim_start_ns) * 1e-9
         values = {
             "problem": self.problem.env_id,
+            "robot_digest": self.problem.robot.digest[:12],
             "mode": "lockstep" if self.lockstep else f"real time x{self.rate:g}",
             "state": ("paused" if self.paused else "waiting for a controller"
                       if self.awaiting_answer else "running"),
@@ -359,11 +343,8 @@ class SimBridge(Node):
             "real_time_factor": f"{sim / wall:.3f}",
             "episodes": str(self.episodes), "steps": str(self.steps),
             "late_commands": str(self.late_commands),
-            "waited_steps": str(self.waited_steps),
-            "max_wait_ms": f"{self.max_wait_s * 1e3:.1f}",
-            "max_behind_schedule_ms": f"{self.max_behind_s * 1e3:.1f}",
             "dropped_commands": str(self.dropped_commands),
-            "lost_time_s": f"{self.lost_time_s:.3f}",
+            **(self.schedule.statistics() if self.schedule else {}),
         }
         self.window = _Window(self.sim_time_ns)
         self.window.interrupted = self.paused or self.awaiting_answer
@@ -376,10 +357,10 @@ class SimBridge(Node):
             return DiagnosticStatus.ERROR, f"dropping commands: {self.drop_reason}"
         if self.paused:
             return DiagnosticStatus.OK, "paused"
-        if self.awaiting_answer and now - self.awaiting_since > 1.0:
+        if self.awaiting_answer and now - self.schedule.awaiting_since > 1.0:
             return DiagnosticStatus.WARN, (
                 f"waiting for a controller: no command answered the episode's first state "
-                f"for {now - self.awaiting_since:.0f} s")
+                f"for {now - self.schedule.awaiting_since:.0f} s")
         if self.lockstep:
             return DiagnosticStatus.OK, "lockstep"
         wall = now - window.started

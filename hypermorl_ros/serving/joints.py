@@ -1,9 +1,9 @@
 """
-How a problem's MuJoCo state travels over ROS: joint states, odometry and effort commands.
+How a robot's MuJoCo state travels over ROS: joint states, odometry and effort commands.
 
 The sim bridge publishes every named 1-DoF joint (slide or hinge) on ``/joint_states`` with its
-position, velocity and the actuator effort applied to it, and the free root body of Ant and
-Humanoid on ``/odom``.  The controller puts those numbers back into a ``MjData`` of the same
+position, velocity and the actuator effort applied to it, and a free root body (Ant's,
+Humanoid's) on ``/odom``.  The controller puts those numbers back into a ``MjData`` of the same
 model, so that the problem's one observation function (``Problem.observe``) sees exactly what
 the simulator has.  Commands follow ros2_control's JointGroupEffortController: one value per
 actuator, in :attr:`JointMap.command_joints` order, in the actuator's control units.
@@ -12,13 +12,12 @@ actuator, in :attr:`JointMap.command_joints` order, in the actuator's control un
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import mujoco
 import numpy as np
 
-from hypermorl_ros.envs.problems import PROBLEMS
-from hypermorl_ros.envs.robots import build_model
+from hypermorl_ros.envs import known_problems, problem_for
 
 
 class StateError(ValueError):
@@ -147,10 +146,15 @@ def _rotation(quat_wxyz: np.ndarray) -> np.ndarray:
     return rotation.reshape(3, 3)
 
 
-@lru_cache(maxsize=1)
+_JOINT_MAPS: dict[str, JointMap] = {}
+
+
 def _problem_joint_maps() -> dict[str, JointMap]:
-    return {env_id: JointMap.from_model(build_model(problem.robot))
-            for env_id, problem in PROBLEMS.items()}
+    """Return the joint map of every problem known here (built in, or a robot loaded so far)."""
+    for name in known_problems():
+        if name not in _JOINT_MAPS:
+            _JOINT_MAPS[name] = JointMap.from_model(problem_for(name).build_model())
+    return _JOINT_MAPS
 
 
 def problems_with_joints(names) -> list[str]:

@@ -14,24 +14,23 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hypermorl_ros.envs import problem_for
+from hypermorl_ros.envs import model_problem
 from hypermorl_ros.envs.problems import limit_action
-from hypermorl_ros.envs.robots import build_model
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.core.policy import DeterministicActor
 from hypermorl_ros.serving.joints import JointMap
 
 
 class PolicyServer:
-    """A model, bound to the MuJoCo model of its problem."""
+    """A model, bound to the MuJoCo model of the robot it was trained on."""
 
     def __init__(self, model: HyperMORLModel):
         self.model = model
-        self.problem = problem_for(model.env_id)
+        self.problem = model_problem(model)
         if self.problem is None:
-            raise ValueError(f"{model.env_id} is not one of the benchmark problems; the "
-                             "controller serves those (it needs their joint layout)")
-        self.mj_model = build_model(self.problem.robot)
+            raise ValueError(f"{model.env_id} has no robot file; the controller serves models "
+                             "of robot files (it needs their joint layout)")
+        self.mj_model = self.problem.build_model()
         self.mj_data = mujoco.MjData(self.mj_model)
         self.joints = JointMap.from_model(self.mj_model)
         self.low, self.high = self.joints.ctrl_low, self.joints.ctrl_high

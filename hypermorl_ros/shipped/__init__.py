@@ -1,20 +1,20 @@
-"""Models shipped with the package: ``hypermorl_ros/shipped/<problem>/model.pt``."""
+"""
+Models shipped with the package: ``hypermorl_ros/shipped/<problem>/model.safetensors``.
+
+``<problem>`` is a built-in problem's id or an example robot's name (``examples/``): the
+tools find a shipped model by either.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail
-from hypermorl_ros.envs import NAMESPACE, problem_for
-from hypermorl_ros.envs.problems import PROBLEMS
+from hypermorl_ros.core.command_line import deprecated_option, fail
+from hypermorl_ros.envs import NAMESPACE, load_problem, problem_for
 
 DEFAULT_PROBLEM = "MO-Hopper-v2"
 MODELS = Path(__file__).resolve().parent
-
-
-# model_file is imported where a model is looked for, not above: it loads torch (seconds), and
-# the command-line tools add --problem/--model and answer --help without it.
 
 
 def shipped_model_path(problem: str) -> Path | None:
@@ -36,29 +36,58 @@ def default_model_path() -> Path | None:
     return shipped_model_path(DEFAULT_PROBLEM)
 
 
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--problem`` (a shipped model) or ``--model PATH``, read by :func:`resolve_model`."""
-    source = parser.add_mutually_exclusive_group()
-    source.add_argument("--env", "--problem", dest="env",
-                        help=f"a shipped model's problem (default {DEFAULT_PROBLEM})")
-    source.add_argument("--model", help="a model file or run folder instead of a shipped one")
+def add_model_arguments(parser: argparse.ArgumentParser, robot: bool = False) -> None:
+    """
+    Add ``--model`` (a model file, a run folder or a shipped model's name): resolve_model's.
+
+    With ``robot``, also ``--robot FILE``: the robot file the tool simulates, whose shipped
+    model serves when no ``--model`` is given.  ``--problem`` (and ``--env``), the old way to
+    name a shipped model, still work with a warning.
+    """
+    parser.add_argument("--model", help="a model file, a run folder, or a shipped model by its "
+                        f"problem or robot name (default: {DEFAULT_PROBLEM}'s)")
+    deprecated_option(parser, "--problem", "--model NAME", dest="env")
+    deprecated_option(parser, "--env", "--model NAME", dest="env")
+    if robot:
+        parser.add_argument("--robot", metavar="FILE", help="a robot file to simulate: the "
+                            "model's robot (checked), or, without --model, the robot whose "
+                            "shipped model serves")
 
 
-def resolve_model(problem: str | None, model: str | None) -> tuple[Path, str]:
-    """(model path, a line saying where it came from); unknown or missing ones exit clearly."""
-    if model:
-        return Path(model), f"model {model}"
-    if problem is not None and problem_for(problem) is None:
-        fail(f"unknown problem {problem!r}; the problems are {', '.join(PROBLEMS)}")
-    if problem is None:
-        problem, origin = DEFAULT_PROBLEM, "the default model"
+def resolve_model(problem: str | None, model: str | None,
+                  robot: str | None = None) -> tuple[Path, str]:
+    """
+    Return (model path, a line saying where it came from); unknown names exit clearly.
+
+    ``model`` is a path, or a shipped model's name (a built-in problem's id, an example
+    robot's name); ``problem`` is that name the old way.  ``robot`` (a robot file) without a
+    model picks the model shipped for that robot.
+    """
+    if problem is not None and model is not None:
+        fail("give --model, not --model and --problem")
+    name = model or problem
+    if name is not None and (Path(name).exists() or "/" in name or name.endswith(
+            (".safetensors", ".pt"))):
+        return Path(name), f"model {name}"
+    if name is None and robot:
+        try:
+            name = load_problem(robot).env_id
+        except ValueError as exc:
+            fail(str(exc))
+    if name is None:
+        name, origin = DEFAULT_PROBLEM, "the default model"
     else:
-        problem = problem_for(problem).env_id
-        origin = f"the shipped {problem} model"
-    path = shipped_model_path(problem)
+        known = problem_for(name)  # (an example robot's name is its shipped folder's)
+        name = known.env_id if known is not None else name
+        origin = f"the shipped {name} model"
+    path = shipped_model_path(name)
     if path is None:
-        fail(f"no shipped model for {problem} "
+        train = f"--robot {robot}" if robot else f"--problem {name}"
+        if problem_for(name) is None and not robot:
+            fail(f"no model file {name} and no shipped model of that name (shipped: "
+                 f"{', '.join(shipped_problems()) or 'none'})")
+        fail(f"no shipped model for {name} "
              f"(shipped: {', '.join(shipped_problems()) or 'none'}); "
-             f"train one with hypermorl-train --env {problem} --out runs/{problem} and pass "
-             "--model runs/" + problem)
+             f"train one with hypermorl-train {train} --out runs/{name} and pass "
+             "--model runs/" + name)
     return path, origin

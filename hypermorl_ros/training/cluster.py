@@ -102,7 +102,7 @@ def _check_reachable(address: str) -> None:
     """Fail within seconds, in one line, where nothing listens at ``host:port``."""
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit():
-        raise ClusterError(f"--address {address!r} is not HOST:PORT or auto")
+        raise ClusterError(f"--ray {address!r} is not HOST:PORT or auto")
     try:
         socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
     except OSError as exc:

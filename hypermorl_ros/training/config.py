@@ -32,7 +32,19 @@ class ConfigError(ValueError):
 
 # Options that do not change what a run trains (how fast it goes, how often the trainer
 # scores it): a run may resume with others (``hypermorl-train --resume --set eval_interval=50``).
-NOT_TRAINING = frozenset({"num_workers", "eval_interval"})
+NOT_TRAINING = frozenset({"sim_threads", "eval_interval", "num_workers"})
+# Old option names that still load (a config written before the rename), with a warning.
+RENAMED = {"num_workers": "sim_threads"}
+_WARNED: set[str] = set()
+
+# Options that act only from Bias-HyperInit on (Pareto-set learning), so runs that differ only
+# in these share their warm-up bit for bit: a study forks its arms from one warm-up
+# (``hypermorl-train --from-warmup``).  The budget and α count too, as long as they give the
+# same number of warm-up iterations (:func:`warmup_differences`).
+PSL_ONLY = frozenset({"total_steps", "warmup_fraction", "psl_lr", "pref_splits",
+                      "hypernet_dim", "hypernet_hidden", "reset_logstd", "scalarization",
+                      "tchebycheff_temperature", "psl_statistics", "shared_noise",
+                      "eval_num_prefs"})
 
 UPDATE_DTYPES = ("float64", "float32")
 
@@ -53,7 +65,7 @@ RANGES: dict[str, str] = {
     "seed": f"[0, {2**64})",  # what torch's generator takes (int vs float compares exactly)
     "num_envs": "[1, inf)",
     "num_steps": "[1, inf)",
-    "num_workers": "[0, inf)",
+    "sim_threads": "[0, inf)",
     "gamma": "(0, 1]",
     "gae_lambda": "[0, 1]",
     "ppo_epochs": "[1, inf)",
@@ -88,12 +100,31 @@ def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
                   != b.get(key, defaults.get(key)))
 
 
+def warmup_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """
+    Return what makes the warm-ups of two ``to_dict`` configs different runs.
+
+    The options outside :data:`PSL_ONLY`, plus ``warmup iterations`` when the budgets and α
+    give the two runs different warm-up lengths.
+    """
+    changed = [key for key in training_differences(a, b) if key not in PSL_ONLY]
+    defaults = TrainConfig().to_dict()
+    # (keys a config of an older version held and this one lacks do not set the length)
+    lengths = {from_dict({**defaults, **{k: v for k, v in config.items() if k in defaults}})
+               .warmup_iterations for config in (a, b)}
+    return changed + (["warmup iterations"] if len(lengths) > 1 else [])
+
+
 @dataclass
 class TrainConfig:
     """Everything a training run needs; ``config/train/<problem>.yaml`` sets the paper's values."""
 
     env_id: str = ""
-    """the problem, e.g. ``MO-Hopper-v2`` (any id :func:`hypermorl_ros.envs.make_env` takes)"""
+    """the problem, e.g. ``MO-Hopper-v2`` (any id :func:`hypermorl_ros.envs.make_env` takes;
+    with ``robot``, the robot file's name)"""
+    robot: str = ""
+    """a robot file to train on (``hypermorl-train --robot FILE``); empty for a built-in
+    problem or a gymnasium id"""
     total_steps: int = 0
     """env-step budget of the warm-up and Pareto-set learning together (paper Table 3)"""
     seed: int = 0
@@ -104,9 +135,10 @@ class TrainConfig:
     """envs per preference (Humanoid: 8)"""
     num_steps: int = 2048
     """steps each env collects per iteration: 8,192 samples per preference (Humanoid 16,384)"""
-    num_workers: int = 0
-    """physics threads of the batched simulator (0: one per core); changes speed, not
-    results"""
+    sim_threads: int = 0
+    """physics threads of the batched simulator (0: one per core), and the processes of the
+    trainer's evaluations; changes speed, not results (it was called ``num_workers``; worker
+    processes are ``--workers`` on the command line)"""
 
     # PPO, as the reference's multi-objective PPO (MOPG) runs it.
     gamma: float = DISCOUNT
@@ -181,12 +213,15 @@ class TrainConfig:
     def num_preferences(self, obj_dim: int) -> int:
         return grid_size(obj_dim, self.pref_splits)
 
+    @property
+    def warmup_iterations(self) -> int:
+        """W_it, as the reference computes it (whatever the number of objectives)."""
+        return int(self.warmup_fraction * self.total_steps) // self.steps_per_iteration
+
     def iterations(self, obj_dim: int) -> tuple[int, int]:
         """(warm-up iterations W_it, PSL iterations T), as the reference computes them."""
-        per_iteration = self.steps_per_iteration
-        warmup = int(self.warmup_fraction * self.total_steps) // per_iteration
-        psl = int((1.0 - self.warmup_fraction) * self.total_steps) // per_iteration
-        return warmup, psl // self.num_preferences(obj_dim)
+        psl = int((1.0 - self.warmup_fraction) * self.total_steps) // self.steps_per_iteration
+        return self.warmup_iterations, psl // self.num_preferences(obj_dim)
 
     def check_values(self, source: str = "config") -> None:
         """Refuse a value no run can train with (a typo, a sign, NaN) before any work starts."""
@@ -215,7 +250,7 @@ class TrainConfig:
     def validate(self, obj_dim: int) -> None:
         """Check everything, the budget for this env's number of objectives included."""
         if not self.env_id:
-            raise ConfigError("no env id (--env or env_id in the config)")
+            raise ConfigError("no env id (--problem or env_id in the config)")
         self.check_values()
         if self.eval_num_prefs:
             try:  # (a size the evaluations cannot use, refused before training, not at PSL 0)
@@ -241,6 +276,15 @@ class TrainConfig:
 
 
 def from_dict(values: dict[str, Any], source: str = "config") -> TrainConfig:
+    for old, new in RENAMED.items():
+        if old in values:
+            values = dict(values)
+            value = values.pop(old)
+            if new not in values:  # (a config with both spellings keeps the new one)
+                if source not in _WARNED:
+                    _WARNED.add(source)
+                    print(f"warning: {source}: {old} is now called {new}", file=sys.stderr)
+                values[new] = value
     known = {f.name: f for f in dataclasses.fields(TrainConfig)}
     unknown = sorted(set(values) - set(known))
     if unknown:
@@ -285,6 +329,21 @@ def parse_overrides(items: list[str], option: str = "--config") -> dict[str, Any
         except yaml.YAMLError:
             raise ConfigError(f"{option} {item!r}: the value is not YAML") from None
     return overrides
+
+
+def robot_defaults(obj_dim: int, act_dim: int) -> dict[str, Any]:
+    """
+    Trainer settings for a robot of your own, before its robot file's ``training`` section.
+
+    The paper's settings where they do not depend on the robot, K from the number of
+    objectives (6 for two, 15 for three, as the paper), and a budget that grows with the
+    actuators as the paper's seven do (about 6M env steps per actuator: Swimmer 12M for 2,
+    Walker2d 30M for 6, Ant 48M for 8, Humanoid 120M for 17), clamped to [12M, 120M].  A
+    starting point: small robots often learn their front with far less (``--total-steps``).
+    """
+    return {"pref_splits": {2: 5, 3: 4}.get(obj_dim, 3), "num_envs": 4,
+            "total_steps": int(min(max(6_000_000 * act_dim, 12_000_000), 120_000_000)),
+            "update_dtype": "float32"}
 
 
 def default_config_path(env_id: str) -> Path | None:

@@ -7,7 +7,8 @@ the policy forward is one batched call.  The envs are the copies of one
 this process (MuJoCo releases the GIL while it steps), so no worker process and no pipe sits
 between the policy and the physics.  A finished episode is reset at once: the next
 observation of a finished env is its reset observation, as in the reference's vector env.
-Env i is seeded with ``seed + i`` at the first reset (only Humanoid's reset noise uses it).
+Env i is seeded with ``seed + i`` at the first reset (robots with reset noise use it: Humanoid,
+a robot file's ``episode.reset_noise``).
 
 (Overlapping inference with stepping, two env groups taking turns, was measured slower on two
 cores: the machine is CPU-bound, and the extra calls cost more than the idle time saved.)
@@ -20,11 +21,12 @@ from typing import Callable
 
 import numpy as np
 
+from hypermorl_ros.envs import ProblemRef
 from hypermorl_ros.envs.batched import make_simulator
 
-# (env id, number of copies) -> a simulator with BatchedSimulator's interface; the default
+# (problem, number of copies) -> a simulator with BatchedSimulator's interface; the default
 # runs in this process, ``hypermorl_ros.training.cluster.sharded_simulators`` on Ray actors.
-SimulatorFactory = Callable[[str, int], object]
+SimulatorFactory = Callable[[ProblemRef, int], object]
 
 
 @dataclass
@@ -36,12 +38,12 @@ class StepResult:
 
 
 class ParallelEnvs:
-    """``num_envs`` auto-resetting copies of one problem (``num_workers`` threads, 0: auto)."""
+    """``num_envs`` auto-resetting copies of one problem (``sim_threads`` threads, 0: auto)."""
 
-    def __init__(self, env_id: str, num_envs: int, seed: int, num_workers: int = 0,
+    def __init__(self, env_id: ProblemRef, num_envs: int, seed: int, sim_threads: int = 0,
                  simulator_factory: SimulatorFactory | None = None):
         if simulator_factory is None:
-            self.sim = make_simulator(env_id, num_envs, num_threads=num_workers or None)
+            self.sim = make_simulator(env_id, num_envs, num_threads=sim_threads or None)
         else:
             self.sim = simulator_factory(env_id, num_envs)
         self.num_envs, self.seed = num_envs, seed

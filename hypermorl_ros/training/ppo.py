@@ -18,8 +18,9 @@ import torch
 from torch import nn
 
 from hypermorl_ros.core.normalization import EPSILON
-from hypermorl_ros.core.policy import (Layers, Params, PolicyLayout, layer_names, mlp_forward,
-                                       mlp_layers)
+from hypermorl_ros.core.policy import PolicyLayout
+from hypermorl_ros.training.policy_net import (Layers, Params, layer_names, mlp_forward,
+                                               mlp_layers)
 from hypermorl_ros.training.rollout import Rollout
 
 

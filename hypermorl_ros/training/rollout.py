@@ -25,7 +25,9 @@ import numpy as np
 import torch
 
 from hypermorl_ros.core.normalization import EPSILON, RunningMeanStd, normalize_observation
-from hypermorl_ros.core.policy import PolicyLayout, mlp_forward, mlp_layers, values
+from hypermorl_ros.core.policy import PolicyLayout
+from hypermorl_ros.training.policy_net import mlp_forward, mlp_layers, values
+from hypermorl_ros.envs import ProblemRef
 from hypermorl_ros.training.parallel_envs import ParallelEnvs, SimulatorFactory
 
 
@@ -122,9 +124,9 @@ class RewardScaler:
 class RolloutCollector:
     """The K x E envs of a training run and the normalization state they share."""
 
-    def __init__(self, env_id: str, layout: PolicyLayout, num_slots: int, envs_per_slot: int,
-                 num_steps: int, gamma: float, reward_clip: float, seed: int,
-                 num_workers: int = 0, simulator_factory: SimulatorFactory | None = None,
+    def __init__(self, env_id: ProblemRef, layout: PolicyLayout, num_slots: int,
+                 envs_per_slot: int, num_steps: int, gamma: float, reward_clip: float, seed: int,
+                 sim_threads: int = 0, simulator_factory: SimulatorFactory | None = None,
                  statistics: str = "shared", shared_noise: bool = False):
         self.layout, self.num_steps = layout, num_steps
         self.num_slots, self.envs_per_slot = num_slots, envs_per_slot
@@ -132,7 +134,7 @@ class RolloutCollector:
         # How the statistics are kept (``TrainConfig.psl_statistics``) and whether the slots
         # share one noise stream (``TrainConfig.shared_noise``).
         self.statistics, self.shared_noise = statistics, shared_noise
-        self.envs = ParallelEnvs(env_id, self.num_envs, seed, num_workers, simulator_factory)
+        self.envs = ParallelEnvs(env_id, self.num_envs, seed, sim_threads, simulator_factory)
         self.obs_rms = RunningMeanStd((layout.obs_dim,))
         self.rewards = RewardScaler(self.num_envs, layout.obj_dim, gamma, reward_clip)
         self._obs_slots: SlotStatistics | None = None

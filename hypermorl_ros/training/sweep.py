@@ -56,7 +56,7 @@ def plan_trials(env_ids: list[str], seeds: list[int], out: str | Path,
         base = (load_config(path) if path else TrainConfig()).to_dict()
         for seed in seeds:
             values = {**base, "env_id": problem.env_id, "seed": seed,
-                      "num_workers": cpus_per_trial, **(overrides or {})}
+                      "sim_threads": cpus_per_trial, **(overrides or {})}
             if total_steps is not None:
                 values["total_steps"] = total_steps
             config = from_dict(values, "--set")
@@ -111,7 +111,7 @@ def run_trial(trial: Trial, on_row: Callable[[dict], None] | None = None,
         model = trainer.run()
         # The paper's protocol on the evaluation grid, as hypermorl-evaluate runs it.
         report = evaluate_model(model, num_prefs=config.eval_num_prefs or None,
-                                workers=config.num_workers or None)
+                                workers=config.sim_threads or None)
         results = results_of_run(trial.folder, model, report)
         atomic_write_bytes(trial.folder / RESULTS, json.dumps(results, indent=1).encode())
     results = json.loads((trial.folder / RESULTS).read_text())

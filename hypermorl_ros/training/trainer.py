@@ -35,17 +35,19 @@ import numpy as np
 import torch
 import yaml
 
-from hypermorl_ros.envs import make_env, problem_for
+from hypermorl_ros.envs import ProblemRef, load_problem, make_env, problem_for
 from hypermorl_ros.core.preferences import default_num_prefs
 from hypermorl_ros.evaluation.evaluate import (evaluate_model, evaluation_pool,
                                                rollout_deterministic)
-from hypermorl_ros.core.hypernet import Hypernet
+from hypermorl_ros.training.hypernet import Hypernet
 from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.model_file import MODEL_FILENAME, HyperMORLModel, atomic_write_bytes
 from hypermorl_ros.core.normalization import RunningMeanStd
-from hypermorl_ros.core.policy import PolicyLayout, initial_theta
+from hypermorl_ros.core.policy import PolicyLayout
+from hypermorl_ros.training.policy_net import initial_theta
 from hypermorl_ros.core.training_log import LOG_FIELDS, log_text, read_training_log
-from hypermorl_ros.training.config import ConfigError, TrainConfig, training_differences
+from hypermorl_ros.training.config import (ConfigError, TrainConfig, load_config,
+                                           training_differences, warmup_differences)
 from hypermorl_ros.training.parallel_envs import SimulatorFactory
 from hypermorl_ros.training.ppo import SinglePolicy, ppo_update, raw_scale, scalarized_batch
 from hypermorl_ros.training.rollout import RolloutCollector, compute_returns
@@ -53,6 +55,9 @@ from hypermorl_ros.training.sampler import sample_preferences
 from hypermorl_ros.training.scalarization import TchebycheffWeights
 
 CHECKPOINT = "checkpoint.pt"
+# The checkpoint of the warm-up's last iteration, kept so that runs differing only in
+# Pareto-set-learning options can start from the same warm-up (:func:`start_from_warmup`).
+WARMUP_CHECKPOINT = "warmup.pt"
 CHECKPOINT_FORMAT = "hypermorl_ros/checkpoint"
 STAGES = ("warmup", "psl", "done")
 
@@ -66,23 +71,31 @@ class EnvInfo:
     act_dim: int
     obj_dim: int
     objective_names: list[str]
+    # What simulators are built from: the robot (it travels to worker processes and Ray
+    # actors), or the gymnasium id of an env without a robot file.
+    ref: ProblemRef
 
 
-def describe_env(env_id: str) -> EnvInfo:
-    env = make_env(env_id)
+def describe_env(ref: ProblemRef) -> EnvInfo:
+    env = make_env(ref)
     try:
         reward_space = getattr(env.unwrapped, "reward_space", None)
         if reward_space is None:
-            raise ConfigError(f"{env_id} has no reward_space: not a multi-objective env")
+            raise ConfigError(f"{ref} has no reward_space: not a multi-objective env")
         obj_dim = int(reward_space.shape[0])
-        problem = problem_for(env_id)
+        problem = problem_for(ref)
         names = (list(problem.objective_names) if problem
                  else [f"objective {i}" for i in range(obj_dim)])
-        return EnvInfo(problem.env_id if problem else env_id,
+        return EnvInfo(problem.env_id if problem else str(ref),
                        int(env.observation_space.shape[0]), int(env.action_space.shape[0]),
-                       obj_dim, names)
+                       obj_dim, names, problem.robot if problem else str(ref))
     finally:
         env.close()
+
+
+def training_problem(config: TrainConfig) -> ProblemRef:
+    """Return what a config trains: its robot file (``robot``), else its env id."""
+    return load_problem(config.robot).robot if config.robot else config.env_id
 
 
 class TrainingStopped(Exception):
@@ -98,17 +111,22 @@ class Trainer:
     True, :meth:`run` raises :class:`TrainingStopped` and ``--resume`` continues from there.
     ``simulator_factory`` (optional) places the envs' physics elsewhere (Ray actors across a
     cluster: :func:`hypermorl_ros.training.cluster.sharded_simulators`); results are the same.
+    ``stop_after_psl`` (optional) stops the run like ``stop_requested`` once that PSL
+    iteration is checkpointed and, when one is due there, evaluated: a study compares arms
+    at one iteration and resumes the best one later.
     """
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, *, resume: bool = False,
                  on_iteration: Callable[[dict[str, Any]], None] | None = None,
                  stop_requested: Callable[[], bool] | None = None,
-                 simulator_factory: SimulatorFactory | None = None):
+                 simulator_factory: SimulatorFactory | None = None,
+                 stop_after_psl: int | None = None):
         self.out = Path(out_dir)
         self.on_iteration = on_iteration
         self.stop_requested = stop_requested
+        self.stop_after_psl = stop_after_psl
         self.simulator_factory = simulator_factory
-        self.env = describe_env(config.env_id)
+        self.env = describe_env(training_problem(config))
         config.env_id = self.env.env_id
         config.validate(self.env.obj_dim)
         self.config = config
@@ -144,7 +162,7 @@ class Trainer:
     # -- the algorithm ----------------------------------------------------------------------
 
     def run(self) -> HyperMORLModel:
-        """Train to the end of the budget and write ``model.pt``; returns the model."""
+        """Train to the end of the budget and write ``model.safetensors``; return the model."""
         self.out.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(self.out / "config.yaml",
                            yaml.safe_dump(self.config.to_dict(), sort_keys=False).encode())
@@ -155,6 +173,7 @@ class Trainer:
                     self._log_warmup_evaluation()
                 self._stop_if_requested()
             if self.stage == "warmup":
+                self._save_checkpoint(WARMUP_CHECKPOINT)
                 self._start_psl()
                 self._save_checkpoint()
             while self.stage == "psl":
@@ -162,6 +181,10 @@ class Trainer:
                     self._evaluate()
                 if self.iteration == self.psl_iterations:
                     break
+                if self.stop_after_psl is not None and self.iteration >= self.stop_after_psl:
+                    raise TrainingStopped(f"stopped after PSL iteration {self.iteration} "
+                                          f"(--stop-after), {self.env_steps} env steps, "
+                                          "checkpointed")
                 preferences = torch.as_tensor(sample_preferences(
                     self.env.obj_dim, self.config.pref_splits, self.np_rng))
                 # lr set before the update, reaching 0 on the last iteration, as the reference.
@@ -204,7 +227,7 @@ class Trainer:
         batch = scalarized_batch(rollout, returns, weights, obj_var).to(self.dtype)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        torch.set_num_threads(_update_threads(config.num_workers))  # the physics idles now
+        torch.set_num_threads(_update_threads(config.sim_threads))  # the physics idles now
         stats = ppo_update(self.theta_net, self.optimizer, preferences.to(self.dtype),
                            self.layout, batch,
                            epochs=config.ppo_epochs, num_minibatches=config.num_minibatches,
@@ -275,8 +298,8 @@ class Trainer:
             config = self.config
             psl = self.stage == "psl"  # (the warm-up keeps the reference's one set)
             self._collector = RolloutCollector(
-                config.env_id, self.layout, num_slots, config.num_envs, config.num_steps,
-                config.gamma, config.reward_clip, config.seed, config.num_workers,
+                self.env.ref, self.layout, num_slots, config.num_envs, config.num_steps,
+                config.gamma, config.reward_clip, config.seed, config.sim_threads,
                 self.simulator_factory,
                 statistics=config.psl_statistics if psl else "shared",
                 shared_noise=psl and config.shared_noise)
@@ -300,23 +323,26 @@ class Trainer:
 
     def model(self) -> HyperMORLModel:
         """Return the current hypernet as a model file object (a warm-up policy has W = 0)."""
-        if isinstance(self.theta_net, Hypernet) and self.dtype == torch.float64:
-            hypernet = self.theta_net
-        else:  # the model file is float64: float32 weights convert exactly
-            hypernet = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
-                                tuple(self.config.hypernet_hidden))
+        if isinstance(self.theta_net, Hypernet):
+            hypernet = self.theta_net.weights()  # float64 (float32 weights convert exactly)
+        else:
             with torch.no_grad():
-                if isinstance(self.theta_net, Hypernet):
-                    hypernet.load_state_dict(self.theta_net.state_dict())
-                else:
-                    hypernet.b.copy_(self.theta_net.theta)
+                empty = Hypernet(self.env.obj_dim, self.layout.n, self.config.hypernet_dim,
+                                 tuple(self.config.hypernet_hidden))
+                empty.b.copy_(self.theta_net.theta)
+            hypernet = empty.weights()
         return HyperMORLModel(
             env_id=self.env.env_id, objective_names=self.env.objective_names,
             layout=self.layout, hypernet=hypernet, obs_mean=self.obs_rms.mean.copy(),
             obs_var=self.obs_rms.var.copy(), obs_count=self.obs_rms.count,
             obj_var=self.obj_rms.var.copy(), obj_count=self.obj_rms.count,
             source=f"hypermorl_ros trainer ({self.stage}, {self.env_steps} env steps)",
-            training_config=self.config.to_dict())
+            training_config=self.config.to_dict(), robot=self._robot_record(),
+            versions={"torch": str(torch.__version__)})
+
+    def _robot_record(self) -> dict[str, Any] | None:
+        robot = self.env.ref
+        return None if isinstance(robot, str) else robot.record()
 
     def _evaluation_due(self) -> bool:
         """
@@ -331,7 +357,7 @@ class Trainer:
 
     def _evaluate(self) -> None:
         if self._pool is None:
-            self._pool = evaluation_pool(self.config.num_workers or None)
+            self._pool = evaluation_pool(self.config.sim_threads or None)
         num_prefs = self.config.eval_num_prefs or default_num_prefs(self.env.obj_dim)
         report = evaluate_model(self.model(), num_prefs=num_prefs, seed=self.config.seed,
                                 pool=self._pool)
@@ -346,7 +372,7 @@ class Trainer:
     def _log_warmup_evaluation(self) -> None:
         """Run a deterministic equal-preference episode, as the reference logs in the warm-up."""
         theta = self._thetas(self._equal_preference()).numpy()
-        result = rollout_deterministic(self.env.env_id, self.layout, theta, self.obs_rms.mean,
+        result = rollout_deterministic(self.env.ref, self.layout, theta, self.obs_rms.mean,
                                        self.obs_rms.var, self.config.seed)
         self._log({"eval_objectives": _vector(result.objectives[0])})
 
@@ -402,15 +428,16 @@ class Trainer:
             # stopped (None before the first rollout, or for envs that cannot save a state).
             "collector": self._collector.get_state() if self._collector else None,
             "tchebycheff": self.tchebycheff.state_dict() if self.tchebycheff else None,
+            "robot_digest": None if isinstance(self.env.ref, str) else self.env.ref.digest,
         }
 
-    def _save_checkpoint(self) -> None:
+    def _save_checkpoint(self, name: str = CHECKPOINT) -> None:
         state = self._checkpoint_state()
         state[DIGEST_KEY] = content_digest(state)
         buffer = io.BytesIO()
         torch.save(state, buffer)
         self.out.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(self.out / CHECKPOINT, buffer.getvalue())
+        atomic_write_bytes(self.out / name, buffer.getvalue())
 
     def _load_checkpoint(self) -> None:
         path = self.out / CHECKPOINT
@@ -428,9 +455,19 @@ class Trainer:
         if digest is not None and digest != content_digest(state):
             raise ConfigError(f"{path}: corrupt checkpoint (the content does not match its "
                               f"digest); resume from a copy or start the run again")
-        if training_differences(state["config"], self.config.to_dict()):
+        # A run still in its warm-up may go on with other Pareto-set-learning options (a fork).
+        differences = warmup_differences if state["stage"] == "warmup" else training_differences
+        if differences(state["config"], self.config.to_dict()):
             raise ConfigError(f"{path}: the run was started with another config; resume "
                               "without --config/--total-steps/--seed")
+        robot = None if isinstance(self.env.ref, str) else self.env.ref
+        digest = None if robot is None else robot.digest
+        recorded = state.get("robot_digest", digest)
+        if recorded != digest and not (robot is not None and robot.has_digest(recorded)):
+            raise ConfigError(f"{path}: the robot changed since the run started (its model "
+                              f"digest was {str(state['robot_digest'])[:12]}, is "
+                              f"{str(digest)[:12]}); "
+                              "restore the robot file or start a new run")
         self.stage, self.iteration = state["stage"], state["iteration"]
         self.env_steps, self.wall_time = state["env_steps"], state["wall_time"]
         self.last_hv, self.evaluated_at = state["last_hv"], state["evaluated_at"]
@@ -469,17 +506,41 @@ class Trainer:
         return per_iteration * (self.warmup_iterations + self.psl_iterations * self.num_prefs)
 
 
-def _update_threads(num_workers: int = 0) -> int:
+def start_from_warmup(source: str | Path, config: TrainConfig, out: str | Path) -> None:
+    """
+    Set up ``out`` to continue ``source``'s warm-up as a run of ``config``.
+
+    ``config`` may differ from the source's only in :data:`~hypermorl_ros.training.config.PSL_ONLY`
+    options (with the same number of warm-up iterations); ``Trainer(config, out, resume=True)``
+    then trains exactly what an uninterrupted run of ``config`` trains, bit for bit on the same
+    machine, without repeating the warm-up.
+    """
+    source, out = Path(source), Path(out)
+    warmup = source / WARMUP_CHECKPOINT
+    if not warmup.is_file():
+        raise ConfigError(f"{source}: no {WARMUP_CHECKPOINT} (its warm-up has not finished, or "
+                          "it was trained before warm-up checkpoints were kept)")
+    changed = warmup_differences(load_config(source / "config.yaml").to_dict(), config.to_dict())
+    if changed:
+        raise ConfigError(f"{source}: its warm-up is another run's ({', '.join(changed)} "
+                          "differ); only Pareto-set-learning options may change")
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out / CHECKPOINT, warmup.read_bytes())
+    if (source / "log.csv").is_file():  # (the resume drops the source's PSL rows)
+        atomic_write_bytes(out / "log.csv", (source / "log.csv").read_bytes())
+
+
+def _update_threads(sim_threads: int = 0) -> int:
     """
     Return the number of threads for the PPO update.
 
     Up to 2, but never more than the cores this process may run on (read each time, so
-    ``taskset`` takes effect on a running trainer) nor than ``num_workers`` when set (a sweep
+    ``taskset`` takes effect on a running trainer) nor than ``sim_threads`` when set (a sweep
     trial's share of a machine).  More threads than cores makes torch's spinning OpenMP
     threads wait on each other, many times slower.
     """
     cores = len(os.sched_getaffinity(0))
-    return max(1, min(2, cores, num_workers or cores))
+    return max(1, min(2, cores, sim_threads or cores))
 
 
 def _vector(values: np.ndarray) -> str:

@@ -19,8 +19,8 @@ import threading
 import time
 from pathlib import Path
 
-from hypermorl_ros.analysis.targets import (Constraint, DENSE_SIZE, TargetAnswer,
-                                            best_preference, cached_dense_front, predicted_at)
+from hypermorl_ros.evaluation.targets import (Constraint, DENSE_SIZE, TargetAnswer,
+                                              best_preference, cached_dense_front, predicted_at)
 from hypermorl_ros.core.model_file import HyperMORLModel, file_sha256
 
 
@@ -48,7 +48,7 @@ class FrontStore:
         if self.dense is None:
             self._child = subprocess.Popen(
                 [sys.executable, "-m", "hypermorl_ros.cli.query", "--model", str(model_file),
-                 "--num-prefs", str(self.num_prefs), "--json"],
+                 "--prefs", str(self.num_prefs), "--json"],
                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                 start_new_session=True)
             try:  # low priority before it spawns its workers (seconds later, after imports)

@@ -1,9 +1,9 @@
 """
 ``hypermorl-explorer``: steer a live robot across its Pareto front from a web page.
 
-    hypermorl-explorer [--problem ID | --model M] [--attach [--bridge B] [--controller C]]
-                       [--ns /r1] [--host 127.0.0.1] [--port 8765] [--real-time]
-                       [--ramp-time 2.0]
+    hypermorl-explorer [--model PATH|NAME] [--robot FILE] [--attach [--bridge B]
+                       [--controller C]] [--ns /r1] [--host 127.0.0.1] [--port 8765]
+                       [--real-time] [--prefs N] [--seed 0] [--ramp-time 2.0]
 
 Starts ``sim_bridge`` and ``controller`` for the model (or, with ``--attach``, joins a pair
 already running in this ROS domain and namespace, under the node names ``--bridge`` and
@@ -34,8 +34,8 @@ import tempfile
 import threading
 from pathlib import Path
 
-from hypermorl_ros.core.command_line import fail, number
-from hypermorl_ros.envs import problem_for
+from hypermorl_ros.core.command_line import deprecated_option, fail, number
+from hypermorl_ros.envs import robot_argument
 from hypermorl_ros.ros.interfaces import BRIDGE, CONTROLLER
 from hypermorl_ros.shipped import add_model_arguments, resolve_model
 
@@ -48,7 +48,7 @@ DEFAULT_RAMP_TIME = 2.0
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hypermorl-explorer", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_model_arguments(parser)
+    add_model_arguments(parser, robot=True)
     parser.add_argument("--attach", action="store_true",
                         help="join a sim_bridge and controller already running (start none)")
     parser.add_argument("--ns", default="", help="the robot's namespace (e.g. /r1)")
@@ -64,8 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--real-time", action="store_true",
                         help="simulate at wall-clock speed (default: lockstep, as fast as the "
                              "loop goes)")
-    parser.add_argument("--num-prefs", type=int, default=None,
+    parser.add_argument("--prefs", type=int, default=None, dest="num_prefs",
                         help="dense grid size for target queries (default 2,000 / 2,016)")
+    deprecated_option(parser, "--num-prefs", "--prefs", dest="num_prefs", type=int)
     parser.add_argument("--seed", type=number("[0, inf)", int), default=0,
                         help="the bridge's reset seed")
     parser.add_argument("--ramp-time", type=number("[0, inf)"), default=None,
@@ -92,9 +93,12 @@ def listen(host: str, port: int) -> socket.socket:
         fail(f"cannot listen on {host}:{port}: {exc.strerror or exc}")
 
 
-def start_nodes(processes, args, model_path: Path, env_id: str) -> None:
+def start_nodes(processes, args, model_path: Path, robot: str) -> None:
+    """Start the bridge (``robot``: a built-in id or a robot file) and the controller."""
+    from hypermorl_ros.ros.processes import simulated
+
     processes.start("sim_bridge", "hypermorl_ros.ros.sim_bridge", {
-        "problem": env_id, "lockstep": not args.real_time,
+        **simulated(robot), "lockstep": not args.real_time,
         "real_time_factor": 1.0, "start_paused": False, "pause_at_episode_end": False,
         "seed": args.seed}, namespace=args.ns)
     processes.start("controller", "hypermorl_ros.ros.controller", {
@@ -123,19 +127,12 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:
         fail(f"the explorer needs aiohttp and plotly ({exc.name} is missing): "
              "pip install 'hypermorl_ros[explorer]'")
-    # Imported once the arguments are good: they load torch, which --help and a bad argument
-    # do not need.
-    from hypermorl_ros.core.model_file import MODEL_FILENAME
-    from hypermorl_ros.evaluation.importer import load_model_or_fail
+    from hypermorl_ros.core.model_file import model_file_path
+    from hypermorl_ros.ros.processes import served_model
 
-    path, origin = resolve_model(args.env, args.model)
-    model_file = path / MODEL_FILENAME if path.is_dir() else path
-    if not model_file.is_file():
-        fail(f"{path} holds no {MODEL_FILENAME} (the authors' checkpoints: convert one with "
-             "hypermorl-import first)")
-    model = load_model_or_fail(model_file)
-    if problem_for(model.env_id) is None:
-        fail(f"{path} is a model for {model.env_id}, which the sim bridge does not simulate")
+    path, origin = resolve_model(args.env, args.model, args.robot)
+    model_file = model_file_path(path)
+    model, problem = served_model(path, args.robot)
     if args.host not in LOOPBACK:
         print(f"warning: listening on {args.host}: anyone who reaches it can steer the robot",
               file=sys.stderr)
@@ -143,12 +140,12 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     try:
-        return asyncio.run(_run(args, argv, model_file, origin, model, server_socket))
+        return asyncio.run(_run(args, argv, model_file, origin, model, problem, server_socket))
     except RuntimeError as exc:
         fail(str(exc))
 
 
-async def _run(args, argv: list[str], path: Path, origin: str, model,
+async def _run(args, argv: list[str], path: Path, origin: str, model, problem,
                server_socket: socket.socket) -> int:
     import rclpy
     from aiohttp import web
@@ -171,8 +168,9 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
     # Every part is stopped in reverse order however far the start got.
     async with contextlib.AsyncExitStack() as parts:
         parts.callback(processes.stop)
+        robot = robot_argument(problem, processes.out)  # for the bridge and the renderer
         if not args.attach:
-            start_nodes(processes, args, path, model.env_id)
+            start_nodes(processes, args, path, robot)
         context = Context()
         rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
         parts.callback(rclpy.try_shutdown, context=context)
@@ -188,7 +186,7 @@ async def _run(args, argv: list[str], path: Path, origin: str, model,
         parts.callback(spinner.join, 5.0)
         parts.callback(executor.shutdown)
         spinner.start()
-        view = RobotView(watcher, model.env_id)
+        view = RobotView(watcher, robot)
         parts.callback(view.stop)
         front = FrontStore(model, path, args.num_prefs)
         parts.callback(front.close)

@@ -25,14 +25,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hypermorl_ros.analysis.rendering import LiveRenderer
+from hypermorl_ros.envs.rendering import LiveRenderer
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.envs import problem_for
-from hypermorl_ros.envs.robots import build_model
+from hypermorl_ros.envs import model_problem
 from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE, BRIDGE_STATUS, CLOCK,
                                           CONTROLLER, EPISODE_RETURN, JOINT_STATES, LATCHED_QOS,
-                                          LATEST_QOS, OBJECTIVES, ODOM, PREFERENCE, STATE_QOS,
-                                          STATUS, ns_from_time, of_node, root_from_odometry)
+                                          LATEST_QOS, OBJECTIVES, ODOM, PREFERENCE,
+                                          RESEND_PERIOD_S, STATE_QOS, STATUS, ns_from_time,
+                                          of_node, root_from_odometry)
 from hypermorl_ros.serving.joints import JointMap, StateError, joint_source, other_problems
 
 EPISODES_KEPT = 100
@@ -115,8 +115,8 @@ class Watcher(Node):
         """``ramp_time``: the controller's preference_ramp_time, where the explorer set it."""
         super().__init__("explorer", namespace=namespace or "/", **kwargs)
         self.names = list(model.objective_names)
-        self.problem = problem_for(model.env_id)
-        self.mj_model = build_model(self.problem.robot)
+        self.problem = model_problem(model)
+        self.mj_model = self.problem.build_model()
         self.mj_data = mujoco.MjData(self.mj_model)
         self.joints = JointMap.from_model(self.mj_model)
         self.lock = threading.Lock()
@@ -135,7 +135,12 @@ class Watcher(Node):
         self.status: dict[str, dict] = {}
         self.seen: dict[str, float] = {}
 
+        self.requested_at = 0.0  # (monotonic) when the newest request was made
         self.preference_pub = self.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
+        # A request is published again every second until the controller's latched
+        # active preference confirms it: one published before the controller runs (or before
+        # it has matched) would otherwise never arrive.
+        self.create_timer(RESEND_PERIOD_S, self.resend_unconfirmed)
         self.create_subscription(Float64MultiArray, of_node(ACTIVE_PREFERENCE, controller),
                                  self.on_active, LATCHED_QOS)
         self.create_subscription(JointState, JOINT_STATES, self.on_joint_state, LATEST_QOS)
@@ -155,19 +160,45 @@ class Watcher(Node):
     # -- the page asks ----------------------------------------------------------------------
 
     def request_preference(self, preference: np.ndarray) -> None:
-        """Publish an already validated preference (the controller's ramp, if set, applies)."""
+        """Publish a validated preference, again until it is confirmed (ramped, if set)."""
         with self.lock:
-            self.requested = preference
+            self.requested, self.requested_at = preference, time.monotonic()
         self.preference_pub.publish(Float64MultiArray(data=[float(w) for w in preference]))
+
+    def _unconfirmed(self) -> bool:
+        """Whether a request waits for the controller's confirmation (hold the lock)."""
+        return self.requested is not None and not (
+            self.active is not None and np.array_equal(self.active, self.requested))
+
+    def delivery(self) -> dict:
+        """Say whether the newest request reached the controller: confirmed, or pending."""
+        with self.lock:
+            if self.requested is None:
+                return {"state": "none"}
+            if not self._unconfirmed():
+                return {"state": "confirmed"}
+            waited = time.monotonic() - self.requested_at
+        controller = "no controller has answered yet" if self.active is None else \
+            "the controller has not confirmed it yet"
+        return {"state": "pending", "waited_s": round(waited, 1),
+                "why": f"{controller}; publishing it again every {RESEND_PERIOD_S:g} s"}
+
+    def resend_unconfirmed(self) -> None:
+        with self.lock:
+            pending, preference = self._unconfirmed(), self.requested
+        if pending:
+            self.preference_pub.publish(Float64MultiArray(data=[float(w) for w in preference]))
 
     def snapshot(self) -> dict:
         """Return the state the page shows (``GET /api/state``), as JSON-ready values."""
         now = time.monotonic()
+        delivery = self.delivery()
         with self.lock:
             last = self.episodes[-1] if self.episodes else None
             return {
                 "preference": _listed(self.active),
                 "requested": _listed(self.requested),
+                "delivery": delivery,
                 "sim_time": None if self.sim_time_ns is None else self.sim_time_ns * 1e-9,
                 "running": {"steps": self.tally.steps,
                             "objectives": dict(zip(self.names, self.tally.objectives.tolist())),

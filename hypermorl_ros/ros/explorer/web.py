@@ -10,7 +10,9 @@ Routes (every error is a 4xx or 5xx with ``{"error": "one line"}``; the robot ke
 * ``GET /api/state``: active and requested preference, sim time, running and finished
   episodes' objectives (a finished one's ``steps`` and ``fell`` are null while unknown), the
   prediction at the active preference, node and renderer status;
-* ``POST /api/preference`` ``{"preference": [0.8, 0.2]}``: publish it (normalized);
+* ``POST /api/preference`` ``{"preference": [0.8, 0.2]}``: publish it (normalized), again every
+  second until the controller confirms it; the answer's ``delivery`` says whether it has
+  (``confirmed``, or ``pending`` with why), as ``GET /api/state``'s does after;
 * ``POST /api/target`` ``{"constraints": [{"objective": "speed", "min": 3000}],
   "maximize": "jump height"}``: the best grid preference, ``{"preference", "predicted",
   "feasible"}``;
@@ -32,7 +34,7 @@ from pathlib import Path
 
 from aiohttp import WSCloseCode, WSMsgType, web
 
-from hypermorl_ros.analysis.targets import Constraint
+from hypermorl_ros.evaluation.targets import Constraint
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.ros.explorer.front import FrontFailed, FrontNotReady, FrontStore
 from hypermorl_ros.ros.explorer.watcher import RobotView, Watcher
@@ -42,6 +44,8 @@ PAGE = Path(__file__).resolve().parent / "page"
 STATE_PERIOD_S = 0.1
 FRAME_POLL_S = 1.0 / 60
 MAX_BODY_BYTES = 64 * 1024
+# How long POST /api/preference waits for the controller's confirmation before it answers.
+CONFIRM_WAIT_S = 1.0
 
 
 @dataclass
@@ -192,7 +196,14 @@ async def post_preference(request: web.Request) -> web.Response:
     except PreferenceError as exc:
         raise ApiError(400, f"invalid preference {values}: {exc}") from None
     explorer.watcher.request_preference(preference)
-    return web.json_response({"requested": preference.tolist()})
+    # A running controller confirms within a few control steps; the answer says whether it
+    # did, and /api/state goes on saying so (the watcher publishes it again until it does).
+    deadline = asyncio.get_running_loop().time() + CONFIRM_WAIT_S
+    while (explorer.watcher.delivery()["state"] != "confirmed"
+           and asyncio.get_running_loop().time() < deadline):
+        await asyncio.sleep(0.02)
+    return web.json_response({"requested": preference.tolist(),
+                              "delivery": explorer.watcher.delivery()})
 
 
 def _constraint(item) -> Constraint:

@@ -113,6 +113,12 @@ class McapRecorder:
                           "topic_type_hash": type_hash(type_name)})
             self._sequence[topic] = 0
 
+    def add_metadata(self, name: str, values: dict[str, str]) -> None:
+        """Add a metadata record (a name of its own: readers keep the last of a name)."""
+        with self._lock:
+            if not self._closed:
+                self._writer.add_metadata(name, {k: str(v) for k, v in values.items()})
+
     def write(self, topic: str, data: bytes, log_time_ns: int | None = None,
               publish_time_ns: int | None = None) -> None:
         log_time = time.time_ns() if log_time_ns is None else log_time_ns

@@ -41,12 +41,21 @@ function requestPreference(preference) {
   if (!inFlight) sendPending();
 }
 
+// The requested preference, and whether the controller has confirmed it (the explorer sends
+// it again until it does; until then the page says why it is not applied yet).
+function showRequested(requested, delivery) {
+  const waiting = delivery && delivery.state === "pending";
+  $("requested").textContent = formatPreference(requested) +
+    (waiting ? ` (not applied yet: ${delivery.why}; ${delivery.waited_s} s)` : "");
+  $("requested").className = waiting ? "warn" : "";
+}
+
 function sendPending() {
   const preference = pending;
   pending = null;
   inFlight = true;
   api("/api/preference", {preference})
-    .then((answer) => { $("requested").textContent = formatPreference(answer.requested); })
+    .then((answer) => { showRequested(answer.requested, answer.delivery); })
     .catch((error) => { $("requested").textContent = error.message; })
     .finally(() => setTimeout(() => {
       inFlight = false;
@@ -253,7 +262,7 @@ function updateState(s) {
     $("active").textContent = formatPreference(s.preference);
     showActiveOnPicker(s.preference);
   }
-  if (s.requested && !pending) $("requested").textContent = formatPreference(s.requested);
+  if (s.requested && !pending) showRequested(s.requested, s.delivery);
   const view = s.robot_view;
   $("render-status").textContent = view.frames ? `${view.fps.toFixed(1)} frames/s, ` +
     `${view.frames} drawn (${view.note})` : view.note;
