@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
+from concurrent.futures.process import BrokenProcessPool
+
 import numpy as np
 import pytest
 import torch
@@ -11,12 +15,13 @@ from hypermorl_ros.core.preferences import (covering_grid, evaluation_preference
                                             preference_grid)
 from hypermorl_ros.evaluation.metrics import (expected_utility, hypervolume, pareto_front,
                                               sparsity, widest_gap)
-from hypermorl_ros.evaluation.evaluate import (evaluate_model, evaluate_thetas, front_report,
-                                               rollout_deterministic)
+from hypermorl_ros.evaluation.evaluate import (EvaluationPool, evaluate_model, evaluate_thetas,
+                                               front_report, rollout_deterministic)
 from hypermorl_ros.evaluation.protocols import PROTOCOLS
 from hypermorl_ros.core.normalization import RunningMeanStd, normalize_observation
 from hypermorl_ros.core.policy import DeterministicActor, PolicyLayout
 from hypermorl_ros.training.policy_net import initial_theta
+from process_helpers import children, still_running
 
 
 def test_grids() -> None:
@@ -167,3 +172,29 @@ def test_evaluate_model_reports_protocol_and_sizes(hopper_model) -> None:
     assert sizes["separate_policies_for_the_front"] == (model.layout.n
                                                         * report["num_nondominated"])
     assert {"hv", "sparsity", "eu", "seed", "preferences", "objectives"} <= set(report)
+
+
+def test_a_worker_killed_while_the_pool_starts_stops_every_worker() -> None:
+    """
+    Every worker starts in the first submit, so one killed then leaves none running.
+
+    Started one per submit, the second worker could start after the first one's death had
+    broken the pool: nothing stopped it, and the process waited for it at exit for ever.
+    """
+    others = set(children(os.getpid(), "spawn_main"))  # (any other test's pool)
+    pool = EvaluationPool(2)
+    pidfds: list[int] = []
+    try:
+        future = pool.submit(os.getpid)
+        started = set(children(os.getpid(), "spawn_main")) - others
+        pidfds = [os.pidfd_open(pid) for pid in started]
+        assert len(pidfds) == 2  # (both, before the pool watches either)
+        signal.pidfd_send_signal(pidfds[0], signal.SIGKILL)
+        with pytest.raises(BrokenProcessPool):
+            future.result(timeout=60)
+            pool.submit(os.getpid).result(timeout=60)
+    finally:
+        pool.shutdown()
+    assert not still_running(pidfds, 10)
+    for pidfd in pidfds:
+        os.close(pidfd)

@@ -103,11 +103,20 @@ class EvaluationPool(ProcessPoolExecutor):
     signal mask: SIGINT is held there, so that one arriving while the worker still imports
     waits until :func:`_end_on_interrupt` has run.  (A SIGINT the parent receives meanwhile is
     handled by another of its threads, or on release: none is lost.)
+
+    All workers start in the first :meth:`submit`, before the pool begins to watch them.
+    Started one per submit (the standard library's way with "spawn"), a worker killed while
+    the next one was still starting broke the pool before that next one was on its list: it
+    was never stopped, and the tool waited for it at exit for ever (a CI run of
+    ``test_a_stopped_evaluation_ends_in_one_line``; Python 3.14 fixes it in its own way).
     """
 
     def __init__(self, workers: int | None = None):
         super().__init__(workers or os.cpu_count() or 1, mp_context=get_context("spawn"),
                          initializer=_end_on_interrupt)
+        # The flag the standard library clears for "fork", where all workers must exist before
+        # its watcher thread starts; the same order closes the race above.
+        self._safe_to_dynamically_spawn_children = False
 
     def submit(self, fn, /, *args, **kwargs):
         held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
