@@ -115,10 +115,12 @@ def round_trips(problem_id: str, count: int) -> np.ndarray:
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile
+    from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from hypermorl_ros.serving.joints import JointMap
+    from hypermorl_ros.core.robot_layout import JointMap
+    from hypermorl_ros.ros.interfaces import odometry_message
 
     sim = make_env(problem_id).unwrapped
     sim.reset(seed=0)
@@ -133,6 +135,9 @@ def round_trips(problem_id: str, count: int) -> np.ndarray:
     node.create_subscription(Float64MultiArray, "/effort_controller/commands",
                              lambda _: replies.append(time.perf_counter()), QoSProfile(depth=10))
     pub = node.create_publisher(JointState, "/joint_states", QoSProfile(depth=10))
+    # (a free root's state comes as odometry: the controller answers once it has one)
+    odom = (node.create_publisher(Odometry, "/odom", QoSProfile(depth=10))
+            if joints.free_qpos_adr is not None else None)
     deadline = time.monotonic() + 30
     while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
@@ -142,6 +147,9 @@ def round_trips(problem_id: str, count: int) -> np.ndarray:
         msg = JointState(name=list(joints.names), position=positions.tolist(),
                          velocity=velocities.tolist(), effort=efforts.tolist())
         msg.header.stamp = node.get_clock().now().to_msg()
+        if odom is not None:
+            odom.publish(odometry_message(joints.odometry(sim.data), msg.header.stamp,
+                                          joints.root_body))
         seen = len(replies)
         sent = time.perf_counter()
         pub.publish(msg)

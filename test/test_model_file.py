@@ -7,6 +7,8 @@ where torch is installed, and the checks below run on both.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import json
 import os
 import pickle
@@ -88,6 +90,20 @@ def test_version_2_files_load_with_torch_and_convert(tmp_path: Path, hopper_mode
     assert done.returncode == 0, done.stderr
     again = HyperMORLModel.load(converted)
     np.testing.assert_array_equal(again.generate(prefs), hopper_model.generate(prefs))
+    assert again.to_payload()[DIGEST_KEY] == hopper_model.to_payload()[DIGEST_KEY]
+
+
+def test_import_gives_an_older_file_its_robot_layout(tmp_path: Path, hopper_model) -> None:
+    """A file written before robot layouts serves through MuJoCo; imported, it has its layout."""
+    robot = {k: v for k, v in hopper_model.robot.items() if k != "layout"}
+    older = dataclasses.replace(hopper_model, robot=robot).save(tmp_path / "older.safetensors")
+    assert HyperMORLModel.load(older).robot_layout is None
+    converted = tmp_path / "model.safetensors"
+    done = subprocess.run([str(Path(sys.executable).parent / "hypermorl-import"), str(older),
+                           "--out", str(converted)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    again = HyperMORLModel.load(converted)
+    assert again.robot_layout.to_record() == hopper_model.robot_layout.to_record()
     assert again.to_payload()[DIGEST_KEY] == hopper_model.to_payload()[DIGEST_KEY]
 
 
@@ -199,6 +215,40 @@ def test_unexpected_keys_shapes_and_values(tmp_path: Path, hopper_model, version
     assert "format version 99" in _error(save("f", lambda p: p.update(format_version=99)))
 
 
+def test_a_broken_robot_layout_is_refused(tmp_path: Path, hopper_model) -> None:
+    """The layout serving reads (joints, observation) is checked on load, and against its robot."""
+    from hypermorl_ros.envs import model_problem
+    from hypermorl_ros.envs.robot_file import RobotFileError
+
+    def layout_edit(change):
+        def edit(payload):
+            robot = payload["metadata"]["robot"] = copy.deepcopy(payload["metadata"]["robot"])
+            change(robot["layout"])
+        return edit
+
+    def beyond_qpos(layout):
+        layout["joints"]["qpos_adr"][-1] = 99
+    assert "the joints are invalid" in _error(_save_payload(
+        hopper_model, tmp_path / "a", layout_edit(beyond_qpos)))
+
+    def no_clip_key(layout):
+        del layout["observation"][1]["clip"]
+    assert "an observation part record has" in _error(_save_payload(
+        hopper_model, tmp_path / "b", layout_edit(no_clip_key)))
+
+    def wider(layout):
+        layout["observation"][0]["indices"].append(0)
+    assert "does not fit its joints" in _error(_save_payload(
+        hopper_model, tmp_path / "c", layout_edit(wider)))
+
+    def other_gear(layout):  # well-formed, but not the robot's: refused where it is rebuilt
+        layout["joints"]["gear"][0] = 1.0
+    model = HyperMORLModel.load(_save_payload(hopper_model, tmp_path / "d",
+                                              layout_edit(other_gear)))
+    with pytest.raises(RobotFileError, match="recorded layout of robot MO-Hopper-v2"):
+        model_problem(model)
+
+
 class _Exploit:
     def __reduce__(self):
         return (os.system, ("touch /tmp/hypermorl_pwned",))
@@ -221,16 +271,20 @@ def test_pickled_code_never_runs(tmp_path: Path, hopper_model) -> None:
 
 
 def test_serving_reads_a_model_without_torch(tmp_path: Path, hopper_model) -> None:
-    """The model file (here a run folder's), θ(ω) and the action need numpy alone."""
+    """The model file (here a run folder's), θ(ω), the action and serving need numpy alone."""
     hopper_model.save(tmp_path / "model.safetensors")
     code = f"""
 import sys
 sys.modules["torch"] = sys.modules["mujoco"] = None  # importing either now fails
 from hypermorl_ros.core.model_file import load_model
 from hypermorl_ros.core.policy import DeterministicActor
+from hypermorl_ros.serving.policy_server import PolicyServer
 model = load_model({str(tmp_path)!r})
 theta = model.generate([[0.3, 0.7]])
 print(DeterministicActor(model.layout, theta)(model.normalize([[0.1] * 11])).tolist())
+server = PolicyServer(model)  # (from the robot layout the file records)
+server.set_preference([0.3, 0.7])
+print(server.act(list(server.joints.names), [0.1] * 6, [0.2] * 6, [0.0] * 6).tolist())
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=60)
@@ -239,7 +293,14 @@ print(DeterministicActor(model.layout, theta)(model.normalize([[0.1] * 11])).tol
 
     expected = DeterministicActor(hopper_model.layout, hopper_model.generate([[0.3, 0.7]]))(
         hopper_model.normalize([[0.1] * 11]))
-    assert json.loads(done.stdout) == expected.tolist()
+    actions, served = map(json.loads, done.stdout.splitlines())
+    assert actions == expected.tolist()
+    from hypermorl_ros.serving.policy_server import PolicyServer
+
+    server = PolicyServer(hopper_model)
+    server.set_preference(np.array([0.3, 0.7]))
+    names = list(server.joints.names)
+    assert served == server.act(names, [0.1] * 6, [0.2] * 6, [0.0] * 6).tolist()
 
 
 def test_theta_is_the_same_alone_or_in_a_batch(hopper_model) -> None:

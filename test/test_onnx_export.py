@@ -83,7 +83,7 @@ def test_the_graph_acts_as_the_controller(name: str) -> None:
     expected = controller_actions(server, states, preferences)
     span = server.high - server.low
     for dtype in ("float64", "float32"):
-        proto = build_onnx(model, server.problem, dtype)
+        proto = build_onnx(model, model_problem(model), dtype)
         session = onnxruntime.InferenceSession(proto.SerializeToString(),
                                                providers=["CPUExecutionProvider"])
         got = graph_actions(session, observations, preferences, dtype)

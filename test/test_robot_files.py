@@ -291,9 +291,12 @@ server.act(names, np.zeros(len(names)), np.zeros(len(names)), np.zeros(len(names
 print("served", flush=True)
 from pathlib import Path
 assert not Path({str(marker)!r}).exists()
-data = server.mj_data
-server.problem.objectives(server.mj_model, data, server.problem.progress(server.mj_model, data),
-                          np.zeros(3), 0.02)
+from hypermorl_ros.envs import model_problem
+problem = model_problem(server.model)
+model = problem.build_model()
+import mujoco
+data = mujoco.MjData(model)
+problem.objectives(model, data, problem.progress(model, data), np.zeros(3), 0.02)
 print("scored", Path({str(marker)!r}).exists())
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

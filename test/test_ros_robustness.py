@@ -343,7 +343,7 @@ def test_the_age_check_refuses_states_ahead_and_keeps_an_explicit_wall_clock(
     from rosgraph_msgs.msg import Clock
 
     from hypermorl_ros.ros.controller import Controller
-    from hypermorl_ros.serving.joints import StateError
+    from hypermorl_ros.core.robot_layout import StateError
 
     model = Parameter("model", value=str(untrained_model_file("MO-Swimmer-v2")))
     context = Context()

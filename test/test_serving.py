@@ -9,6 +9,8 @@ the env's, and (2) the command is the action the env would take, clamped as the 
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ from hypermorl_ros.envs import make_env, problem_for
 from hypermorl_ros.envs import BUILTIN_PROBLEMS
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.core.policy import DeterministicActor
+from hypermorl_ros.core.robot_layout import rotation
 from hypermorl_ros.serving.policy_server import PolicyServer
 
 # The free root's linear velocity crosses ROS in the body frame (REP-105 odometry) and is
@@ -59,6 +62,50 @@ def test_rebuilt_observation_and_command_are_the_envs(problem_id: str,
             obs, _ = env.reset(seed=0)
     if not problem.clip_action:
         assert unclamped > 0  # the pass-through was exercised
+
+
+@pytest.mark.parametrize("problem_id", sorted(BUILTIN_PROBLEMS))
+def test_the_recorded_layout_serves_the_bits_of_a_mujoco_state(problem_id: str,
+                                                               untrained_model_file) -> None:
+    """
+    A model file's layout serves what a MuJoCo state of its robot serves, bit for bit.
+
+    The layout (joints, observation coordinates) is how the controller serves without MuJoCo;
+    a file without one (written before layouts) is served from a MuJoCo state, as Humanoid's
+    is, whose observation reads fields MuJoCo derives.
+    """
+    model = HyperMORLModel.load(untrained_model_file(problem_id))
+    robot = problem_for(problem_id).robot
+    assert model.robot_layout.to_record() == robot.layout.to_record()
+    assert (model.robot_layout.observation is None) == (problem_id == "MO-Humanoid-v2")
+    without = {key: value for key, value in model.robot.items() if key != "layout"}
+    servers = PolicyServer(model), PolicyServer(dataclasses.replace(model, robot=without))
+    assert isinstance(servers[1].state, mujoco.MjData)
+    assert isinstance(servers[0].state, mujoco.MjData) == (problem_id == "MO-Humanoid-v2")
+    env = make_env(problem_id)
+    sim = env.unwrapped
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    joints = servers[0].joints
+    for _ in range(50):
+        state = (list(joints.names), *joints.joint_state(sim.data),
+                 joints.odometry(sim.data) if joints.free_qpos_adr is not None else None)
+        first, second = (server.act(*state) for server in servers)
+        assert np.array_equal(first, second)
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, first.shape))
+        if terminated or truncated:
+            env.reset(seed=1)
+
+
+def test_the_root_rotation_is_mujocos_to_rounding() -> None:
+    """The free root's rotation (numpy, serving without MuJoCo) is mju_quat2Mat's, normalized."""
+    rng = np.random.default_rng(0)
+    for quat in [*rng.normal(size=(1000, 4)), np.zeros(4), np.array([2.0, 0, 0, 0])]:
+        unit = quat.copy()
+        mujoco.mju_normalize4(unit)
+        expected = np.zeros(9)
+        mujoco.mju_quat2Mat(expected, unit)
+        np.testing.assert_allclose(rotation(quat).ravel(), expected, rtol=0, atol=4e-16 * 4)
 
 
 def test_humanoid_observation_is_of_the_state_it_reports() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hypermorl_ros.serving.joints import StateError
+from hypermorl_ros.core.robot_layout import StateError
 from hypermorl_ros.serving.state_age import Clocks, follows_sim_clock
 
 NOW = 1_700_000_000 * 10**9  # a wall clock's nanoseconds

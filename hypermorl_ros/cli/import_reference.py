@@ -8,7 +8,8 @@ SOURCE is a reference Hyper-MORL checkpoint folder (the authors' ``policy.pt`` a
 written by ``torch.save``; reading it needs torch), or a run folder holding one.  The output is
 the current format (version 3, safetensors), which serving reads without torch; the model is
 the same, bit for bit.  A model written before robot files gets the robot file of its
-built-in problem.
+built-in problem; one written before robot layouts gets its robot's layout, from which the
+controller serves without MuJoCo.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hypermorl-import", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("checkpoint", metavar="SOURCE", help="a reference checkpoint folder "
-                        "(policy.pt and normalization.pkl), or a model.pt of version 2")
+                        "(policy.pt and normalization.pkl), a model.pt of version 2, or an "
+                        "older model file")
     parser.add_argument("--out", required=True, help="model file to write")
     parser.add_argument("--problem", dest="env", default=None,
                         help="the problem, if a checkpoint's args.txt is missing")
@@ -39,12 +41,14 @@ def main(argv: list[str] | None = None) -> int:
         model = load_model_or_checkpoint(args.checkpoint, args.env)
     except ModelFileError as exc:
         fail(str(exc))
-    if model.robot is None:  # written before robot files: its built-in problem's robot
-        from hypermorl_ros.envs import problem_for
+    from hypermorl_ros.envs import model_problem
 
-        problem = problem_for(model.env_id)
-        if problem is not None:
-            model = dataclasses.replace(model, robot=problem.robot.record())
+    try:  # the robot, rebuilt and checked: its record as written today, with its layout
+        problem = model_problem(model, args.checkpoint)
+    except ValueError as exc:
+        fail(str(exc))
+    if problem is not None:
+        model = dataclasses.replace(model, robot=problem.robot.record())
     path = model.save(args.out)
     print(f"imported {model.env_id} ({model.layout.n} policy parameters, d={model.hypernet.d}) "
           f"-> {path}")

@@ -39,6 +39,7 @@ from hypermorl_ros.core.digest import DIGEST_KEY, content_digest
 from hypermorl_ros.core.hypernet import HypernetWeights
 from hypermorl_ros.core.normalization import normalize_observation
 from hypermorl_ros.core.policy import PolicyLayout
+from hypermorl_ros.core.robot_layout import LayoutError, RobotLayout
 
 FORMAT = "hypermorl_ros/hypernet"
 FORMAT_VERSION = 3
@@ -73,8 +74,9 @@ class HyperMORLModel:
     discounted return per objective, used during training to scale rewards.  ``robot`` is the
     record of the robot file it was trained on (``Robot.record()``: its text, the model files
     it read and the digest of the compiled model), from which ``hypermorl_ros.envs`` rebuilds
-    the problem anywhere; ``None`` in files written before robot files, which name a built-in
-    problem by ``env_id``.
+    the problem anywhere, and the robot's layout (:attr:`robot_layout`), from which a
+    controller serves without MuJoCo; ``None`` in files written before robot files, which
+    name a built-in problem by ``env_id``.
     """
 
     env_id: str
@@ -105,6 +107,14 @@ class HyperMORLModel:
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return normalize_observation(obs, self.obs_mean, self.obs_var)
+
+    @property
+    def robot_layout(self) -> RobotLayout | None:
+        """Return the layout serving reads (``core/robot_layout.py``), where the file has one."""
+        if self.robot is None or "layout" not in self.robot:
+            return None
+        return RobotLayout.from_record(self.robot["layout"], self.robot["name"],
+                                       self.robot["digest"])
 
     # -- save -------------------------------------------------------------------------------
 
@@ -444,13 +454,19 @@ def _exact_keys(what: str, mapping: dict, expected: set[str]) -> None:
 
 def _check_robot_record(record: dict) -> None:
     """Check the robot record's shape (``envs.robot_file`` checks its content on rebuilding)."""
-    _exact_keys("metadata 'robot'", record, {"name", "text", "digest", "assets"})
+    keys = {"name", "text", "digest", "assets"}
+    _exact_keys("metadata 'robot'", record, keys | ({"layout"} & set(record)))
     assets = record["assets"]
     if not (all(isinstance(record[k], str) for k in ("name", "text", "digest"))
             and isinstance(assets, dict)
             and all(isinstance(k, str) and isinstance(v, str) for k, v in assets.items())):
         raise ModelFileError("metadata 'robot' is invalid: name, text and digest are text, "
                              "assets maps file names to hex")
+    if "layout" in record:
+        try:
+            RobotLayout.from_record(record["layout"], record["name"], record["digest"])
+        except LayoutError as exc:
+            raise ModelFileError(f"metadata 'robot': {exc}") from None
 
 
 def _positive_int(value: Any) -> bool:

@@ -25,8 +25,9 @@ import mujoco.batch
 import numpy as np
 from gymnasium.utils import seeding
 
+from hypermorl_ros.core.robot_layout import limit_action
 from hypermorl_ros.envs import ProblemRef, make_env, name_of, problem_for
-from hypermorl_ros.envs.problems import add_reset_noise, end_step, limit_action
+from hypermorl_ros.envs.problems import add_reset_noise, end_step
 
 # What a copy's state row holds: all mj_step needs to continue exactly, the constraint solver's
 # warm start included (mjSTATE_FULLPHYSICS leaves it out, and a copy in contact then steps
@@ -85,8 +86,8 @@ class BatchedSimulator:
         """
         problem, fields = self.problem, self.fields
         ids = None if active is None else np.flatnonzero(active)
-        applied = limit_action(problem, np.asarray(actions, dtype=np.float64), self.low,
-                               self.high)
+        applied = limit_action(problem.clip_action, np.asarray(actions, dtype=np.float64),
+                               self.low, self.high)
         if ids is None:
             fields.ctrl[:] = applied
         else:

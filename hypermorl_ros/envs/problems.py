@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Callable
 import mujoco
 import numpy as np
 
+from hypermorl_ros.core.robot_layout import CoordinateRead, limit_action
 from hypermorl_ros.envs.terms import Data, Model
 
 if TYPE_CHECKING:
@@ -58,6 +59,9 @@ class Problem:
     derived_fields: tuple[str, ...] = ()
     # The name of each observation entry (``qpos:rootz``, ...), in order.
     observation_labels: tuple[str, ...] = ()
+    # The observation's parts where all are joint coordinates (what serving reads without
+    # MuJoCo: core/robot_layout.py), else None.
+    observation_coordinates: tuple[CoordinateRead, ...] | None = None
 
     @property
     def obj_dim(self) -> int:
@@ -109,14 +113,6 @@ def reset_state(problem: Problem, model: Model, data: mujoco.MjData,
     return problem.observe(model, data)
 
 
-def limit_action(problem: Problem, action: np.ndarray, low: np.ndarray,
-                 high: np.ndarray) -> np.ndarray:
-    """Clamp ``action`` to ``[low, high]`` where the problem does (``control.clip_action``)."""
-    if not problem.clip_action:  # Humanoid: MuJoCo's ctrlrange clamps the force, not the control
-        return action
-    return np.minimum(np.maximum(action, low), high)  # (faster than np.clip on 3-vectors)
-
-
 def begin_step(problem: Problem, model: Model, data: Data, action: np.ndarray,
                low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
@@ -124,8 +120,8 @@ def begin_step(problem: Problem, model: Model, data: Data, action: np.ndarray,
 
     The action is clamped to ``[low, high]`` where the problem clamps (all but Humanoid).
     """
-    action = limit_action(problem, np.asarray(action, dtype=np.float64).reshape(low.shape),
-                          low, high)
+    action = np.asarray(action, dtype=np.float64).reshape(low.shape)
+    action = limit_action(problem.clip_action, action, low, high)
     before = problem.progress(model, data)
     data.ctrl[:] = action
     return action, before

@@ -35,6 +35,8 @@ import mujoco
 import numpy as np
 import yaml
 
+from hypermorl_ros.core import robot_layout
+from hypermorl_ros.core.robot_layout import JointMap, RobotLayout
 from hypermorl_ros.envs import terms
 from hypermorl_ros.envs.problems import Problem
 from hypermorl_ros.envs.terms import RobotFileError, finite_number
@@ -170,8 +172,10 @@ class Robot:
         derive = control.get("forward_after_step", "auto")
         derive = bool(fields) if derive == "auto" else derive
 
+        reads = tuple(part.read for part in parts)
+
         def observe(model: mujoco.MjModel, data: terms.Data) -> np.ndarray:
-            return np.concatenate([part.read(data) for part in parts], axis=-1)
+            return robot_layout.observe(reads, data)
 
         def objectives(model: mujoco.MjModel, data: terms.Data, before: np.ndarray,
                        action: np.ndarray, dt: float) -> np.ndarray:
@@ -183,6 +187,8 @@ class Robot:
         return Problem(
             env_id=self.name, robot=self,
             observation_labels=tuple(lab for part in parts for lab in part.labels),
+            observation_coordinates=(None if any(p.coordinates is None for p in parts)
+                                     else tuple(p.coordinates for p in parts)),
             frame_skip=int(control.get("frame_skip", 1)),
             objective_names=tuple(values["objectives"]), observe=observe,
             progress=tracked.progress(),
@@ -193,6 +199,22 @@ class Robot:
             reset_noise=float(episode.get("reset_noise", 0.0)),
             forward_after_step=derive, observe_needs_forward=bool(observed),
             derived_fields=tuple(sorted(fields)))
+
+    @functools.cached_property
+    def layout(self) -> RobotLayout | None:
+        """
+        Return what serving needs of the robot (``core/robot_layout.py``); model files carry it.
+
+        None for a robot the controller cannot serve (a ball joint: no ROS joint state holds
+        one); such a robot trains and evaluates all the same.
+        """
+        problem = self.problem
+        try:
+            joints = JointMap.from_model(self._compiled)
+        except ValueError:
+            return None
+        return RobotLayout(self.name, self.digest, joints, problem.observation_labels,
+                           problem.observation_coordinates, problem.clip_action)
 
     def _where(self, key: str) -> str:
         return f"{self.path or self.name}: {key}"
@@ -217,8 +239,11 @@ class Robot:
 
     def record(self) -> dict[str, Any]:
         """Return what a model file stores of its robot (plain JSON-able values)."""
-        return {"name": self.name, "text": self.text, "digest": self.digest,
-                "assets": {name: data.hex() for name, data in sorted(self.assets.items())}}
+        record = {"name": self.name, "text": self.text, "digest": self.digest,
+                  "assets": {name: data.hex() for name, data in sorted(self.assets.items())}}
+        if self.layout is not None:
+            record["layout"] = self.layout.to_record()
+        return record
 
 
 def load_robot(path: str | os.PathLike) -> Robot:
@@ -256,6 +281,10 @@ def robot_from_record(record: dict[str, Any], where: str) -> Robot:
         raise RobotFileError(f"{where}: robot {robot.name} compiles to another model here "
                              f"({robot.digest[:12]}) than when it was trained ({digest[:12]}): "
                              "another MuJoCo or gymnasium version?")
+    layout = robot.layout.to_record() if robot.layout is not None else None
+    if "layout" in record and record["layout"] != layout:
+        raise RobotFileError(f"{where}: the recorded layout of robot {robot.name} (its joints "
+                             "and observation, which serving reads) is not its robot's")
     return robot
 
 

@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 
 from hypermorl_ros.core.reproducible import fixed_order_sum
+from hypermorl_ros.core.robot_layout import CoordinateRead, compact_index
 
 Model = mujoco.MjModel
 # One robot, or the copies of a batch (a mujoco.batch.Batch, or its fields as the batched
@@ -123,13 +124,6 @@ def coordinate_address(model: Model, params: dict, where: str) -> int:
     return address
 
 
-def _index(indices: list[int]) -> slice | np.ndarray:
-    """Return a slice where the indices are one ascending run (numpy returns a view), else them."""
-    if indices and indices == list(range(indices[0], indices[-1] + 1)):
-        return slice(indices[0], indices[-1] + 1)
-    return np.asarray(indices, dtype=int)
-
-
 def _check_keys(params: dict, allowed: set[str], where: str) -> None:
     unknown = sorted(set(params) - allowed)
     if unknown:
@@ -159,12 +153,14 @@ class Part:
 
     ``labels`` name the k entries (``qpos:rootz``, ``qvel:root:wx``, ``cinert:torso:3``): the
     layout an ONNX export records, so another stack can build the same vector.  ``fields`` are
-    the derived fields it reads.
+    the derived fields it reads.  A part of joint coordinates (qpos, qvel) reads through its
+    ``coordinates``, which a model file records so that serving reads the same without MuJoCo.
     """
 
     read: Callable[[Data], np.ndarray]
     labels: tuple[str, ...]
     fields: tuple[str, ...] = ()
+    coordinates: CoordinateRead | None = None  # a part of joint coordinates (what it reads)
 
 
 # A free joint's qpos and qvel entries, and a ball joint's, by their meaning.
@@ -238,19 +234,24 @@ def part_qpos(model: Model, params: dict, where: str) -> Part:
     _check_keys(params, {"joints", "exclude_root"}, where)
     excluded = set(root_coordinates(model, params.get("exclude_root", []), where))
     kept = [a for a in _joint_coordinates(model, params, where, False) if a not in excluded]
-    index, names = _index(kept), coordinate_labels(model, False)
-    return Part(lambda data: data.qpos[..., index], tuple(f"qpos:{names[a]}" for a in kept))
+    names = coordinate_labels(model, False)
+    return _coordinate_part(CoordinateRead("qpos", tuple(kept)),
+                            tuple(f"qpos:{names[a]}" for a in kept))
 
 
 def part_qvel(model: Model, params: dict, where: str) -> Part:
     _check_keys(params, {"joints", "clip"}, where)
     kept = _joint_coordinates(model, params, where, True)
-    index, names = _index(kept), coordinate_labels(model, True)
-    labels = tuple(f"qvel:{names[a]}" for a in kept)
+    names = coordinate_labels(model, True)
     clip = finite_number(params, "clip", where)
-    if clip is None:
-        return Part(lambda data: data.qvel[..., index], labels)
-    return Part(lambda data: np.clip(data.qvel[..., index], -clip, clip), labels)
+    if clip is not None and clip <= 0:
+        raise RobotFileError(f"{where}: clip must be > 0, not {clip:g}")
+    return _coordinate_part(CoordinateRead("qvel", tuple(kept), clip),
+                            tuple(f"qvel:{names[a]}" for a in kept))
+
+
+def _coordinate_part(coordinates: CoordinateRead, labels: tuple[str, ...]) -> Part:
+    return Part(coordinates.read, labels, coordinates=coordinates)
 
 
 def _whole(name: str) -> Callable[[Model, dict, str], Part]:
@@ -327,7 +328,7 @@ class Tracked:
             return lambda model, data: np.zeros((*leading(data), 0))
         kinds = {key[0] for key in self.keys}
         if kinds in ({"qpos"}, {"ctrl"}):
-            index = _index([key[1] for key in self.keys])
+            index = compact_index([key[1] for key in self.keys])
             if kinds == {"qpos"}:
                 return lambda model, data: data.qpos[..., index].copy()
             return lambda model, data: data.ctrl[..., index].copy()

@@ -70,7 +70,8 @@ from hypermorl_ros.ros.interfaces import (CLOCK_IN_NAMESPACE, COMMANDS, CONTROLL
                                           StatusPublisher, command_message, ns_from_time,
                                           robot_from_message, root_from_odometry)
 from hypermorl_ros.serving.command_shaping import CommandShaper, PreferenceRamp
-from hypermorl_ros.serving.joints import StateError, joint_source, other_problems
+from hypermorl_ros.core.robot_layout import StateError
+from hypermorl_ros.serving.joints import joint_source, other_problems
 from hypermorl_ros.serving.state_age import Clocks, follows_sim_clock
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
@@ -291,15 +292,16 @@ class Controller(LifecycleNode):
         except ValueError as exc:
             return str(exc)
         if self.server is not None:
-            old, new = self.server.problem, server.problem
-            if new.robot.digest != old.robot.digest:
-                return (f"{path} is a model of robot {new.env_id} (model digest "
-                        f"{new.robot.digest[:12]}), this controller serves {old.env_id} "
-                        f"(model digest {old.robot.digest[:12]}); still serving "
+            old, new = self.server.layout, server.layout
+            if new.digest != old.digest:
+                return (f"{path} is a model of robot {new.name} (model digest "
+                        f"{new.digest[:12]}), this controller serves {old.name} "
+                        f"(model digest {old.digest[:12]}); still serving "
                         f"{self.model_path}")
-            if new.observation_labels != old.observation_labels or new.obj_dim != old.obj_dim:
-                return (f"{path} observes {new.env_id} otherwise or has {new.obj_dim} "
-                        f"objectives (this controller's preference has {old.obj_dim}); still "
+            new_m, old_m = server.model.obj_dim, self.server.model.obj_dim
+            if new.observation_labels != old.observation_labels or new_m != old_m:
+                return (f"{path} observes {new.name} otherwise or has {new_m} "
+                        f"objectives (this controller's preference has {old_m}); still "
                         f"serving {self.model_path}")
         self.swap_candidate = (path, server)
         return None
@@ -331,7 +333,7 @@ class Controller(LifecycleNode):
                                                 RECORDED_QOS)
         self.active_pub = self.create_publisher(Float64MultiArray, "~/active_preference",
                                                 LATCHED_QOS)
-        self.status = StatusPublisher(self, self.server.problem.env_id)
+        self.status = StatusPublisher(self, self.server.layout.name)
         made += [self.command_pub, self.action_pub, self.active_pub, self.status.own,
                  self.status.shared]
         made.append(self.create_subscription(Float64MultiArray, PREFERENCE,
@@ -498,17 +500,17 @@ class Controller(LifecycleNode):
     def on_robot(self, msg: String) -> None:
         """Compare the robot a bridge simulates with the model's (name and model digest)."""
         robot = robot_from_message(msg)
-        problem = self.server.problem
-        if robot is None or robot[1] == problem.robot.digest:
+        layout = self.server.layout
+        if robot is None or robot[1] == layout.digest:
             self.robot_mismatch = ""
             return
         name, digest = robot
         self.robot_mismatch = (
-            f"the model is for robot {problem.env_id} (model digest "
-            f"{problem.robot.digest[:12]}), the bridge simulates {name} (model digest "
+            f"the model is for robot {layout.name} (model digest "
+            f"{layout.digest[:12]}), the bridge simulates {name} (model digest "
             f"{digest[:12]}): " + ("its robot file was edited since training; retrain, or "
-                                   "restore the file" if name == problem.env_id else
-                                   f"serve a model of {name} or run a {problem.env_id} bridge"))
+                                   "restore the file" if name == layout.name else
+                                   f"serve a model of {name} or run a {layout.name} bridge"))
         self.get_logger().error(self.robot_mismatch)
 
     def on_joint_state(self, msg: JointState) -> None:

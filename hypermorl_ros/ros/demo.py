@@ -56,7 +56,7 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE_STATUS, CLOC
                                           EPISODE_RETURN, JOINT_STATES, LATCHED_QOS, ODOM, PAUSE,
                                           PREFERENCE, STATE_QOS, ns_from_time,
                                           publish_until_confirmed, root_from_odometry)
-from hypermorl_ros.serving.joints import JointMap
+from hypermorl_ros.core.robot_layout import JointMap
 from hypermorl_ros.ros.node_main import own_arguments
 from hypermorl_ros.ros.processes import NodeProcesses, served_model, simulated
 
@@ -205,8 +205,8 @@ def episode_qpos(recording_path: Path, model: HyperMORLModel,
         qpos = []
         for stamp in sorted(s for s in states if episode.start_ns <= s < episode.end_ns):
             state = states[stamp]
-            joints.load(sim.model, sim.data, list(state.name), state.position, state.velocity,
-                        state.effort, odometry.get(stamp), forward=False)
+            joints.load(sim.data, list(state.name), state.position, state.velocity,
+                        state.effort, odometry.get(stamp))
             qpos.append(sim.data.qpos.copy())
         rows.append(np.array(qpos).reshape(-1, sim.model.nq))
     env.close()

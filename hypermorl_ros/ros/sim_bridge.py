@@ -54,7 +54,8 @@ from hypermorl_ros.ros.interfaces import (BRIDGE, CLOCK, CLOCK_IN_NAMESPACE, COM
                                           robot_message, time_from_ns)
 from hypermorl_ros.ros.node_main import RateLimitedLog, run_node
 from hypermorl_ros.ros.parameters import NodeParameter, declare_all
-from hypermorl_ros.serving.joints import JointMap, problems_with_actuators
+from hypermorl_ros.core.robot_layout import JointMap
+from hypermorl_ros.serving.joints import problems_with_actuators
 from hypermorl_ros.serving.real_time import RealTimeSchedule
 
 

@@ -27,7 +27,7 @@ from hypermorl_ros.core.model_file import HyperMORLModel, atomic_write_bytes
 from hypermorl_ros.core.normalization import EPSILON, OBS_CLIP
 from hypermorl_ros.core.preferences import validate_preference
 from hypermorl_ros.envs.problems import Problem
-from hypermorl_ros.serving.joints import JointMap
+from hypermorl_ros.core.robot_layout import JointMap
 
 DTYPES = ("float32", "float64")
 OPSET = 17

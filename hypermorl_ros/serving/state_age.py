@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from hypermorl_ros.serving.joints import StateError
+from hypermorl_ros.core.robot_layout import StateError
 
 SIM_STAMP_S = 3600  # a stamp this far from wall time is taken for sim time (or vice versa)
 

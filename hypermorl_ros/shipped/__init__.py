@@ -2,7 +2,8 @@
 Models shipped with the package: ``hypermorl_ros/shipped/<problem>/model.safetensors``.
 
 ``<problem>`` is a built-in problem's id or an example robot's name (``examples/``): the
-tools find a shipped model by either.
+tools find a shipped model by either.  Finding one imports no robot code (nor MuJoCo), so
+that the controller serving a shipped model needs neither.
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ import argparse
 from pathlib import Path
 
 from hypermorl_ros.core.command_line import deprecated_option, fail
-from hypermorl_ros.envs import NAMESPACE, load_problem, problem_for
 
 DEFAULT_PROBLEM = "MO-Hopper-v2"
 MODELS = Path(__file__).resolve().parent
@@ -20,7 +20,7 @@ MODELS = Path(__file__).resolve().parent
 def shipped_model_path(problem: str) -> Path | None:
     from hypermorl_ros.core.model_file import MODEL_FILENAME
 
-    path = MODELS / problem.removeprefix(f"{NAMESPACE}/") / MODEL_FILENAME
+    path = MODELS / problem.rsplit("/", 1)[-1] / MODEL_FILENAME  # (hypermorl_ros/NAME: NAME)
     return path if path.is_file() else None
 
 
@@ -63,6 +63,8 @@ def resolve_model(problem: str | None, model: str | None,
     robot's name); ``problem`` is that name the old way.  ``robot`` (a robot file) without a
     model picks the model shipped for that robot.
     """
+    from hypermorl_ros.envs import load_problem, problem_for
+
     if problem is not None and model is not None:
         fail("give --model, not --model and --problem")
     name = model or problem

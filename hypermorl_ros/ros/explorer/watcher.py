@@ -33,7 +33,8 @@ from hypermorl_ros.ros.interfaces import (ACTIVE_PREFERENCE, BRIDGE, BRIDGE_STAT
                                           LATEST_QOS, OBJECTIVES, ODOM, PREFERENCE,
                                           RESEND_PERIOD_S, STATE_QOS, STATUS, ns_from_time,
                                           of_node, root_from_odometry)
-from hypermorl_ros.serving.joints import JointMap, StateError, joint_source, other_problems
+from hypermorl_ros.core.robot_layout import JointMap, StateError
+from hypermorl_ros.serving.joints import joint_source, other_problems
 
 EPISODES_KEPT = 100
 # Every step's objectives count towards the running episode: a deep queue, and as many of a
@@ -221,8 +222,8 @@ class Watcher(Node):
         if state is None:
             return None
         try:
-            self.joints.load(self.mj_model, self.mj_data, list(state.name), state.position,
-                             state.velocity, state.effort, odometry, forward=False)
+            self.joints.load(self.mj_data, list(state.name), state.position, state.velocity,
+                             state.effort, odometry)
         except StateError as exc:
             problem = (joint_source(state.name, self.problem.env_id)
                        if other_problems(state.name, self.problem.env_id) else str(exc))
