@@ -48,9 +48,12 @@ class PolicyServer:
         from hypermorl_ros.envs import model_problem
 
         problem = model_problem(self.model)
-        if problem is None or problem.robot.layout is None:
-            raise ValueError(f"{self.model.env_id} has no robot file the controller can serve "
-                             "(it needs the robot's joint layout)")
+        if problem is None:
+            raise ValueError(f"{self.model.env_id} has no robot file; the controller serves "
+                             "models of robot files (it needs their joint layout)")
+        if problem.robot.layout is None:
+            raise ValueError(f"robot {problem.env_id} has a ball joint, which no ROS joint "
+                             "state carries: the controller cannot serve it")
         model = problem.build_model()
         self.layout, self.state = problem.robot.layout, mujoco.MjData(model)
         self._observe = lambda: problem.observe(model, self.state)
