@@ -21,7 +21,7 @@ value per actuator, in :attr:`JointMap.command_joints` order, in the actuator's 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Callable
 
@@ -250,12 +250,10 @@ class RobotLayout:
     # MuJoCo derives (serving then needs MuJoCo's forward pass).
     observation: tuple[CoordinateRead, ...] | None
     clip_action: bool = True          # whether actions are clamped to the control range
-    reads: tuple[Callable[[Any], np.ndarray], ...] = field(init=False, repr=False,
-                                                           compare=False)
 
-    def __post_init__(self) -> None:
-        reads = tuple(part.read for part in self.observation or ())
-        object.__setattr__(self, "reads", reads)
+    @cached_property
+    def reads(self) -> tuple[Callable[[Any], np.ndarray], ...]:
+        return tuple(part.read for part in self.observation or ())
 
     def observe(self, data: Any) -> np.ndarray:
         """Return the observation of ``data`` (only where :attr:`observation` is not None)."""
