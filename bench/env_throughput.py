@@ -2,10 +2,13 @@
 Raw stepping rate of each problem: robot files against the hand-written problems they replaced.
 
     python bench/env_throughput.py [--steps 20000] [--blocks 4] [--problem MO-Hopper-v2 ...]
-                                   [--baseline 08b08d9]
+                                   [--baseline a99bc20]
 
-The seven built-in problems were hand-written Python until commit 08b08d9; they are robot
-files now (``hypermorl_ros/robots/``).  This bench checks out that commit into a temporary git
+The seven built-in problems were hand-written Python until commit a99bc20, the last with them
+on main; they are robot files now (``hypermorl_ros/robots/``).  The robot files were made to
+reproduce 08b08d9's problems bit for bit, a later commit that did not land (its code is in
+12aa739); a99bc20's hopper still checked the foot angle for MO-Hopper-v2, so against it the
+hoppers' rates differ by more than code.  This bench checks out that commit into a temporary git
 worktree and measures both in the same run, in interleaved blocks, each block in a fresh
 process of its own code: one gym env (``make_env``, the controller's and the demo's path) and
 the batched simulator with 8 copies on one thread (the trainer's path), random actions,
@@ -85,7 +88,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--blocks", type=int, default=4, help="interleaved measurement blocks")
     parser.add_argument("--problem", dest="env", action="append")
-    parser.add_argument("--baseline", default="08b08d9",
+    parser.add_argument("--baseline", default="a99bc20",
                         help="the commit with the hand-written problems")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
