@@ -143,6 +143,7 @@ class Controller(LifecycleNode):
         self.odometry: dict[int, Root] = {}
         self.pending_state: JointState | None = None
         self.robot_mismatch = ""  # why the simulated robot is not the model's, if it is not
+        self.robot_seen = False   # whether a bridge's robot message has arrived
         self.ramp: PreferenceRamp | None = None
         self.swap_candidate = None  # (path, model) validated by a set of the model parameter
         self._configure_error: ValueError | None = None
@@ -233,7 +234,7 @@ class Controller(LifecycleNode):
             except Exception:  # (Ctrl-C may have shut the context down: the bridge's
                 pass           # command_timeout then drops the efforts to zero)
         self.active = False
-        self.robot_mismatch, self.pending_state = "", None
+        self.robot_mismatch, self.robot_seen, self.pending_state = "", False, None
         self.odometry.clear()
         if self.recorder is not None:
             self.recorder.close()
@@ -343,7 +344,8 @@ class Controller(LifecycleNode):
         made.append(self.state_sub)
         if self.server.joints.free_qpos_adr is not None:
             made.append(self.create_subscription(Odometry, ODOM, self.on_odometry, LATEST_QOS))
-        made.append(self.create_subscription(String, ROBOT, self.on_robot, LATCHED_QOS))
+        self.robot_sub = self.create_subscription(String, ROBOT, self.on_robot, LATCHED_QOS)
+        made.append(self.robot_sub)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         made.append(self.create_timer(1.0, self.publish_status, clock=steady))
 
@@ -499,6 +501,7 @@ class Controller(LifecycleNode):
 
     def on_robot(self, msg: String) -> None:
         """Compare the robot a bridge simulates with the model's (name and model digest)."""
+        self.robot_seen = True
         robot = robot_from_message(msg)
         layout = self.server.layout
         if robot is None or robot[1] == layout.digest:
@@ -527,6 +530,12 @@ class Controller(LifecycleNode):
             self.pending_state = msg
             return
         if not self.active:  # configured, not activated (or deactivated): no commands
+            return
+        if not self.robot_seen and self.count_publishers(self.robot_sub.topic_name):
+            # A bridge says which robot it simulates, and its first joint states can arrive
+            # before that: none is answered until the robot is known to be the model's (the
+            # bridge sends its state again).  7 µs a state until then; a real robot publishes
+            # no robot message.
             return
         self.advance_ramp(stamp_ns)
         self.window.states += 1
