@@ -111,6 +111,41 @@ class Probe:
         finally:
             self.node.destroy_client(client)
 
+    def set_preference(self, preference: list[float], namespace: str = "",
+                       timeout: float = 60.0) -> None:
+        """
+        Publish ``preference`` until the controller's latched active preference is it.
+
+        One message published as soon as the controller's reader has matched can still be
+        lost: Fast DDS's writer may know the reader before the reader knows the writer, and
+        a reader drops samples of a writer it does not know yet (CI lost one so).
+        """
+        from std_msgs.msg import Float64MultiArray
+
+        from hypermorl_ros.ros.interfaces import LATCHED_QOS, STATE_QOS, publish_until_confirmed
+
+        active: list[list[float]] = []
+        subscription = self.node.create_subscription(
+            Float64MultiArray, f"{namespace}/controller/active_preference",
+            lambda msg: active.append(list(msg.data)), LATCHED_QOS)
+        publisher = self.node.create_publisher(Float64MultiArray, f"{namespace}/preference",
+                                               STATE_QOS)
+        message = Float64MultiArray(data=[float(w) for w in preference])
+
+        def publish() -> bool:
+            if publisher.get_subscription_count() == 0:
+                return False
+            publisher.publish(message)
+            return True
+        try:
+            assert publish_until_confirmed(
+                publish, lambda: bool(active) and active[-1] == message.data.tolist(),
+                lambda: self.executor.spin_once(timeout_sec=0.02), timeout), \
+                f"{namespace}/controller never confirmed {preference}: {active}"
+        finally:
+            self.node.destroy_publisher(publisher)
+            self.node.destroy_subscription(subscription)
+
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:

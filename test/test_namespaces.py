@@ -39,7 +39,7 @@ def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Pa
     try:
         with probe_node() as probe:
             node = probe.node
-            publishers, clients = {}, {}
+            clients = {}
             # Every node's health on the one /diagnostics topic, named by the node's full name.
             health = probe.collect(DiagnosticArray, "/diagnostics", lambda msg: [
                 (status.name, status.hardware_id) for status in msg.status])
@@ -50,15 +50,11 @@ def test_two_robots_side_by_side_each_steered_by_its_own_preference(tmp_path: Pa
                 node.create_subscription(
                     Float64MultiArray, f"{ns}/sim_bridge/episode_return",
                     lambda msg, ns=ns: returns.setdefault(ns, np.array(msg.data)), STATE_QOS)
-                publishers[ns] = node.create_publisher(Float64MultiArray, f"{ns}/preference",
-                                                       STATE_QOS)
                 clients[ns] = node.create_client(SetBool, f"{ns}/sim_bridge/pause")
-            assert probe.spin_until(lambda: all(p.get_subscription_count() >= 1
-                                                for p in publishers.values())
-                                    and all(c.service_is_ready() for c in clients.values()),
+            assert probe.spin_until(lambda: all(c.service_is_ready() for c in clients.values()),
                                     timeout=90)
             for ns, (_, preference) in ROBOTS.items():
-                publishers[ns].publish(Float64MultiArray(data=preference))
+                probe.set_preference(preference, ns, timeout=90)
             assert probe.spin_until(lambda: all(active.get(ns) == pref
                                                 for ns, (_, pref) in ROBOTS.items()),
                                     timeout=60), active

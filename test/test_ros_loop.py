@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
@@ -37,14 +36,12 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
         with probe_node() as probe:
             episodes = probe.collect(Float64MultiArray, "/sim_bridge/episode_return",
                                      lambda msg: np.array(msg.data))
-            pub = probe.node.create_publisher(Float64MultiArray, "/preference",
-                                              QoSProfile(depth=10))
             assert probe.spin_until(lambda: len(episodes) >= 1, timeout=120), \
                 (tmp_path / "controller.log").read_text()
-            assert probe.spin_until(lambda: pub.get_subscription_count() > 0, timeout=60)
-            pub.publish(Float64MultiArray(data=[0.0, 1.0]))
-            # Episode 2 switches preference midway; episode 3 runs on (0, 1) throughout.
-            assert probe.spin_until(lambda: len(episodes) >= 3, timeout=120)
+            probe.set_preference([0.0, 1.0])
+            # The episode under way switches preference midway; the next runs on (0, 1).
+            switched = len(episodes)
+            assert probe.spin_until(lambda: len(episodes) >= switched + 2, timeout=120)
     finally:
         assert stop_node(controller) == 0
         assert stop_node(bridge) == 0
@@ -55,7 +52,7 @@ def test_closed_loop_follows_the_preference(swimmer_model: Path, tmp_path: Path)
     expected = rollout_deterministic("MO-Swimmer-v2", model.layout,
                                      model.generate(prefs), model.obs_mean,
                                      model.obs_var).objectives
-    fast, frugal = episodes[0], episodes[2]
+    fast, frugal = episodes[0], episodes[switched + 1]
     print("closed loop", fast, frugal, "evaluate", expected)
     assert fast[0] > frugal[0] and frugal[1] > fast[1]  # the trade-off follows ω
     # Lockstep makes the loop the evaluator's rollout: same numbers up to float round-off.
