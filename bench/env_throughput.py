@@ -12,8 +12,10 @@ hoppers' rates differ by more than code.  This bench checks out that commit into
 worktree and measures both in the same run, in interleaved blocks, each block in a fresh
 process of its own code: one gym env (``make_env``, the controller's and the demo's path) and
 the batched simulator with 8 copies on one thread (the trainer's path), random actions,
-auto-reset.  It prints the rates and the ratio robot file / hand-written (a ratio means more
-than a rate on a VM whose speed drifts); the target is 0.95 or more on all seven.
+auto-reset.  It prints the median rates and the median of the blocks' ratios robot file /
+hand-written, each ratio from two blocks run back to back (a ratio means more than a rate on a
+VM whose speed drifts, and a pair's more than the ratio of two medians); the target is 0.95 or
+more on all seven.
 """
 
 from __future__ import annotations
@@ -103,13 +105,15 @@ def main() -> None:
                   f"   batched: {'robot file/s':>13} {'hand-written/s':>15} {'ratio':>6}")
             for env_id in args.env or list(BUILTIN_PROBLEMS):
                 ours, theirs = [], []
-                for _ in range(args.blocks):
-                    ours.append(block(ROOT, env_id, args.steps // args.blocks))
-                    theirs.append(block(baseline, env_id, args.steps // args.blocks))
+                for i in range(args.blocks):  # in pairs, which of the two goes first alternates
+                    pair = [(ROOT, ours), (baseline, theirs)][::1 if i % 2 == 0 else -1]
+                    for code, results in pair:
+                        results.append(block(code, env_id, args.steps // args.blocks))
                 row = []
                 for key in ("single", "batched"):
                     a, b = median([r[key] for r in ours]), median([r[key] for r in theirs])
-                    row.append(f"{a:>13.0f} {b:>15.0f} {a / b:>6.3f}")
+                    ratio = median([x[key] / y[key] for x, y in zip(ours, theirs)])
+                    row.append(f"{a:>13.0f} {b:>15.0f} {ratio:>6.3f}")
                 print(f"{env_id:<20} {row[0]}   batched: {row[1]}", flush=True)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
