@@ -21,6 +21,7 @@ from explorer_helpers import (FRONT_POINTS, drag, element, http, running_explore
 from ros_helpers import start_node, stop_node
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_three_objectives_on_the_triangle(browser, tmp_path: Path,
                                           three_objective_model: Path) -> None:
@@ -70,6 +71,7 @@ def test_an_uncached_grid_is_evaluated_in_the_background(untrained_model_file,
     assert leftover == ""
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_falls_are_marked_with_their_length(browser, untrained_model_file,
                                             tmp_path: Path) -> None:
