@@ -15,7 +15,8 @@ the batched simulator with 8 copies on one thread (the trainer's path), random a
 auto-reset.  It prints the median rates and the median of the blocks' ratios robot file /
 hand-written, each ratio from two blocks run back to back (a ratio means more than a rate on a
 VM whose speed drifts, and a pair's more than the ratio of two medians); the target is 0.95 or
-more on all seven.
+more on all seven.  ``--baseline HEAD`` measures the code against itself: the spread of its
+ratios around 1 is the smallest difference a run on that machine resolves.
 """
 
 from __future__ import annotations
