@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,8 +16,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from hypermorl_ros.ros.node_main import PARENT_PID_VARIABLE
+from paths import BIN
 
-BIN = Path(sys.executable).parent
 SWIMMER_JOINTS = ["slider1", "slider2", "rot", "rot2", "rot3"]  # MO-Swimmer-v2's joints
 _STARTED: list[subprocess.Popen] = []  # every node started, for reap_nodes
 

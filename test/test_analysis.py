@@ -7,7 +7,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,9 +17,8 @@ from hypermorl_ros.core.training_log import LOG_FIELDS
 from hypermorl_ros.shipped import shipped_model_path
 from hypermorl_ros.analysis.plots import front_figure, learning_curve_figure, save, tsne_embedding
 from hypermorl_ros.analysis.report import PAPER_HV, load_results, results_table
+from paths import BIN
 from process_helpers import evaluation_workers
-
-BIN = Path(sys.executable).parent
 
 
 def run(tool: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:

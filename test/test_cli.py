@@ -12,10 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from paths import BIN
 from process_helpers import evaluation_workers, still_running
-
-
-BIN = Path(sys.executable).parent
 
 
 def run(tool: str, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:

@@ -11,10 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from paths import BIN, ROOT
 from ros2run import resolve
-
-ROOT = Path(__file__).resolve().parents[1]
-VENV_BIN = Path(sys.executable).parent
 
 
 def ros_executables() -> list[str]:
@@ -28,7 +26,7 @@ def ros_executables() -> list[str]:
 
 @pytest.fixture(scope="module")
 def colcon_install(tmp_path_factory) -> Path:
-    colcon = shutil.which("colcon", path=str(VENV_BIN)) or shutil.which("colcon")
+    colcon = shutil.which("colcon", path=str(BIN)) or shutil.which("colcon")
     if colcon is None:
         pytest.fail("colcon is not installed (pip install colcon-common-extensions)")
     workspace = tmp_path_factory.mktemp("ws")

@@ -22,12 +22,10 @@ from hypermorl_ros.analysis.plots import demo_figure
 from hypermorl_ros.envs.rendering import frame_plan, render_gifs
 from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.demo import sweep_preferences
+from paths import BIN, EXAMPLES
 from process_helpers import children, still_running
 
 pytestmark = pytest.mark.ros
-
-
-BIN = Path(sys.executable).parent
 
 
 def demo(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
@@ -91,9 +89,6 @@ def test_demo_sweeps_three_objectives_over_the_simplex(tmp_path: Path,
     picture = demo_figure(None, preferences, achieved, predicted, summary["objective_names"],
                           "three objectives")
     assert picture.axes[0].name == "3d"
-
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.mark.skipif(shipped_model_path("arm") is None, reason="no shipped arm model")

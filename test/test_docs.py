@@ -15,8 +15,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
+from paths import BIN, ROOT
 
 
 def test_generated_pages_are_up_to_date() -> None:

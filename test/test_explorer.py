@@ -22,11 +22,10 @@ from std_msgs.msg import Float64MultiArray
 
 from explorer_helpers import (FRONT_POINTS, active_text, drag, element, frames, http,
                               running_explorer, screenshot, wait_for, wait_running)
+from paths import ROOT
 from ros_helpers import probe_node
 
 pytestmark = pytest.mark.ros
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,8 @@ import ast
 import importlib
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from paths import ROOT
+
 LAUNCH = ROOT / "launch" / "demo.launch.py"
 NODE_SOURCES = {"sim_bridge": "hypermorl_ros.ros.sim_bridge:SimBridge",
                 "controller": "hypermorl_ros.ros.controller:Controller"}

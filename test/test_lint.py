@@ -7,12 +7,11 @@ convention), over the package, its tests, benches and launch file.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ament_flake8.main import main_with_errors
 from ament_pep257.main import main as pep257_main
 
-ROOT = Path(__file__).resolve().parents[1]
+from paths import ROOT
+
 NAMES = ("hypermorl_ros", "test", "bench", "launch", "setup.py")
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,10 +25,10 @@ from hypermorl_ros.envs import make_env, model_problem  # noqa: E402
 from hypermorl_ros.serving.onnx_export import build_onnx  # noqa: E402
 from hypermorl_ros.serving.policy_server import PolicyServer  # noqa: E402
 from hypermorl_ros.shipped import MODELS, shipped_problems  # noqa: E402
+from paths import BIN  # noqa: E402
 
 STATES, PREFERENCES = 1000, 20
 TOLERANCE = {"float64": 1e-9, "float32": 1e-2}  # float32: of the action range
-BIN = Path(sys.executable).parent
 
 
 def recorded_states(model: HyperMORLModel, server: PolicyServer, count: int, seed: int = 0):

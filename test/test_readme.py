@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 
 from hypermorl_ros.shipped import shipped_model_path
+from paths import BIN
 from platform_bits import EXACT_BITS, HV_TOLERANCE, REASON
 
 README = Path(__file__).resolve().parents[1] / "README.md"
-BIN = Path(sys.executable).parent
 
 
 def readme_block(section: str, page: Path = README) -> str:

@@ -20,7 +20,8 @@ from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.ros.recording.bag import read_recording
 from hypermorl_ros.ros.recording.message_definitions import message_definition
-from ros_helpers import BIN, SWIMMER_JOINTS, probe_node, start_node, stop_node
+from paths import BIN
+from ros_helpers import SWIMMER_JOINTS, probe_node, start_node, stop_node
 
 pytestmark = pytest.mark.ros
 

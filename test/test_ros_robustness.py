@@ -25,12 +25,11 @@ from std_msgs.msg import Float64MultiArray
 
 from hypermorl_ros.core.preferences import ramp_preference
 from hypermorl_ros.envs import make_env
+from paths import BIN, EXAMPLES
 from process_helpers import still_running
 from ros_helpers import SWIMMER_JOINTS, probe_node, start_node, stop_node
 
 pytestmark = pytest.mark.ros
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def valid_state(rng: np.random.Generator) -> JointState:
@@ -568,8 +567,6 @@ def test_a_preference_is_published_again_until_confirmed() -> None:
 def test_malformed_ros_arguments_are_one_line_errors_of_every_ros_executable() -> None:
     """Report rcl's refusal of a malformed rule on one line (rclpy raises it as a traceback)."""
     import subprocess
-
-    from ros_helpers import BIN
 
     commands = [["hypermorl-preference", "0.5", "0.5"], ["hypermorl-replay", "any.mcap"],
                 ["hypermorl-demo"], ["hypermorl-explorer"]]

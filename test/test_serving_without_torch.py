@@ -21,12 +21,11 @@ from pathlib import Path
 import pytest
 
 from hypermorl_ros.shipped import shipped_model_path
+from paths import BIN
 from ros_helpers import start_node, stop_node
 from test_readme import segment_rows
 
 pytestmark = pytest.mark.ros
-
-BIN = Path(sys.executable).parent
 
 
 def blocking(folder: Path, *modules: str) -> dict[str, str]:

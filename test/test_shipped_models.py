@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,11 +15,11 @@ from hypermorl_ros.evaluation.evaluate import evaluate_thetas, evaluation_pool, 
 from hypermorl_ros.envs import BUILTIN_PROBLEMS, problem_ref
 from hypermorl_ros.evaluation.protocols import PROTOCOLS
 from hypermorl_ros.training.config import TrainConfig
+from paths import EXAMPLES
 from platform_bits import EXACT_BITS, HV_TOLERANCE, REASON
 from hypermorl_ros.shipped import DEFAULT_PROBLEM, MODELS, default_model_path, shipped_problems
 
 SHIPPED = shipped_problems()
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 # Every shipped model folder: one per problem, and alternatives inside a problem's folder
 # (MO-Hopper-v2/seed52016) that are not the problem's default.
 FOLDERS = sorted(str(path.parent.relative_to(MODELS))

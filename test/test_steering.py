@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +19,7 @@ from hypermorl_ros.evaluation.steering import (SteeringEpisodes, default_points,
                                                steering_summary)
 from hypermorl_ros.serving.policy_server import PolicyServer
 from hypermorl_ros.shipped import shipped_model_path
-
-BIN = Path(sys.executable).parent
+from paths import BIN
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,8 @@ import pytest
 
 from hypermorl_ros.evaluation.targets import (Constraint, best_preference, dense_front,
                                               parse_bound)
-from ros_helpers import BIN, start_node, stop_node
+from paths import BIN
+from ros_helpers import start_node, stop_node
 
 FRONT = {"objective_names": ["speed", "jump height"],
          "preferences": [[1.0, 0.0], [0.75, 0.25], [0.5, 0.5], [0.25, 0.75], [0.0, 1.0]],

@@ -13,7 +13,6 @@ import re
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -27,9 +26,8 @@ from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.training.config import TrainConfig
 from hypermorl_ros.core.training_log import read_training_log
 from hypermorl_ros.training.trainer import Trainer, TrainingStopped
+from paths import BIN
 from process_helpers import evaluation_workers, still_running
-
-BIN = Path(sys.executable).parent
 
 
 def _rows(run: Path) -> list[dict]:

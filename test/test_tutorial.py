@@ -12,16 +12,14 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from paths import BIN, ROOT
 from test_readme import readme_block, segment_rows
 
-ROOT = Path(__file__).resolve().parents[1]
 TUTORIAL = ROOT / "docs" / "tutorial-your-robot.md"
-BIN = Path(sys.executable).parent
 
 
 @pytest.mark.slow

@@ -13,14 +13,13 @@ import argparse
 import importlib
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from paths import BIN, ROOT
+
 VOCABULARY = ROOT / "docs" / "reference" / "vocabulary.md"
-BIN = Path(sys.executable).parent
 
 # tool -> the module:function that builds its parser (or runs main with --help)
 PARSERS = {
