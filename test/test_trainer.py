@@ -25,7 +25,7 @@ from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.core.model_file import HyperMORLModel
 from hypermorl_ros.training.config import TrainConfig
 from hypermorl_ros.core.training_log import read_training_log
-from hypermorl_ros.training.trainer import Trainer, TrainingStopped
+from hypermorl_ros.training.trainer import Trainer, TrainingStopped, start_from_warmup
 from paths import BIN
 from process_helpers import evaluation_workers, still_running
 
@@ -178,6 +178,29 @@ def test_option_runs_resume_exactly_and_save_float64(tmp_path: Path, name: str) 
     assert psl_rows and set(psl_rows) == {"psl"}
     assert ((tmp_path / "run" / "model.safetensors").read_bytes()
             == (tmp_path / "whole" / "model.safetensors").read_bytes())
+
+
+def test_a_resume_keeps_a_stop_point_not_yet_reached(tmp_path: Path) -> None:
+    """
+    Stop at ``stop_after_psl`` after a resume that did not repeat it; train on once there.
+
+    A fork from the run's warm-up is a run of its own and does not inherit the stop point.
+    """
+    config, run = TrainConfig(**SMALL), tmp_path / "run"
+    interrupted = Trainer(config, run, stop_after_psl=2,
+                          stop_requested=lambda: interrupted.iteration >= 1)
+    with pytest.raises(TrainingStopped, match="stopped at iteration 1 \\(warmup\\)"):
+        interrupted.run()
+    with pytest.raises(TrainingStopped, match="stopped after PSL iteration 2"):
+        Trainer(config, run, resume=True).run()
+    assert not (run / "model.safetensors").exists()
+    Trainer(config, run, resume=True).run()  # reached: on to the end of the budget
+    assert (run / "model.safetensors").is_file()
+
+    start_from_warmup(run, config, tmp_path / "fork")
+    Trainer(config, tmp_path / "fork", resume=True).run()
+    assert ((tmp_path / "fork" / "model.safetensors").read_bytes()
+            == (run / "model.safetensors").read_bytes())
 
 
 def test_how_often_a_run_is_scored_does_not_change_what_it_trains(tmp_path: Path) -> None:

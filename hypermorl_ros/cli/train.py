@@ -21,7 +21,8 @@ often: ``--resume --set eval_interval=50``).
 config and ``--set`` changes of Pareto-set-learning options only (``--set reset_logstd=false``):
 the arms of a study share one warm-up, and each trains what a run of its config from scratch
 trains.  ``--stop-after N`` stops after PSL iteration N (and its evaluation, when one is due);
-``--resume`` continues it.
+``--resume`` continues it.  A run interrupted before N keeps N: resumed without
+``--stop-after``, it still stops there (give another N to move it).
 
 ``--ray`` places the envs' physics on Ray actors (``local``: a Ray instance on this machine;
 ``auto`` or ``HOST:PORT``: an existing cluster), one shard per node unless ``--ray-shards``
@@ -71,7 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="start from the end of RUN's warm-up, with RUN's config and "
                         "--set changes of Pareto-set-learning options only")
     parser.add_argument("--stop-after", type=number("[0, inf)", int), metavar="N",
-                        help="stop after PSL iteration N (checkpointed; --resume continues)")
+                        help="stop after PSL iteration N (checkpointed; a --resume before it "
+                        "still stops there, one after it continues)")
     parser.add_argument("--ray", metavar="ADDRESS",
                         help="simulate on Ray actors: local, auto or HOST:PORT")
     parser.add_argument("--ray-shards", type=number("[1, inf)", int), default=None,

@@ -113,7 +113,9 @@ class Trainer:
     cluster: :func:`hypermorl_ros.training.cluster.sharded_simulators`); results are the same.
     ``stop_after_psl`` (optional) stops the run like ``stop_requested`` once that PSL
     iteration is checkpointed and, when one is due there, evaluated: a study compares arms
-    at one iteration and resumes the best one later.
+    at one iteration and resumes the best one later.  The checkpoint keeps it, so a run
+    interrupted before it still stops there when resumed without one; once reached, a resume
+    trains on past it.
     """
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, *, resume: bool = False,
@@ -429,10 +431,13 @@ class Trainer:
             "collector": self._collector.get_state() if self._collector else None,
             "tchebycheff": self.tchebycheff.state_dict() if self.tchebycheff else None,
             "robot_digest": None if isinstance(self.env.ref, str) else self.env.ref.digest,
+            "stop_after_psl": self.stop_after_psl,
         }
 
     def _save_checkpoint(self, name: str = CHECKPOINT) -> None:
         state = self._checkpoint_state()
+        if name == WARMUP_CHECKPOINT:  # a fork from it is a run of its own: not this stop
+            state["stop_after_psl"] = None
         state[DIGEST_KEY] = content_digest(state)
         buffer = io.BytesIO()
         torch.save(state, buffer)
@@ -471,6 +476,10 @@ class Trainer:
         self.stage, self.iteration = state["stage"], state["iteration"]
         self.env_steps, self.wall_time = state["env_steps"], state["wall_time"]
         self.last_hv, self.evaluated_at = state["last_hv"], state["evaluated_at"]
+        kept = state.get("stop_after_psl")  # (None in checkpoints from before it was kept)
+        if self.stop_after_psl is None and kept is not None and (
+                self.stage == "warmup" or self.stage == "psl" and self.iteration < kept):
+            self.stop_after_psl = kept
         if self.stage != "warmup":
             self._start_psl()
             self.stage, self.iteration = state["stage"], state["iteration"]
