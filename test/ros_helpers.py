@@ -113,37 +113,27 @@ class Probe:
     def set_preference(self, preference: list[float], namespace: str = "",
                        timeout: float = 60.0) -> None:
         """
-        Publish ``preference`` until the controller's latched active preference is it.
+        Deliver ``preference`` as ``hypermorl-preference`` does: again until confirmed.
 
         One message published as soon as the controller's reader has matched can still be
         lost: Fast DDS's writer may know the reader before the reader knows the writer, and
-        a reader drops samples of a writer it does not know yet (CI lost one so).
+        a reader drops samples of a writer it does not know yet (CI lost one so).  The probe
+        spins meanwhile, so its own subscriptions miss nothing.
         """
-        from std_msgs.msg import Float64MultiArray
+        import numpy as np
 
-        from hypermorl_ros.ros.interfaces import LATCHED_QOS, STATE_QOS, publish_until_confirmed
+        from hypermorl_ros.ros.preference import deliver_preference
 
-        active: list[list[float]] = []
-        subscription = self.node.create_subscription(
-            Float64MultiArray, f"{namespace}/controller/active_preference",
-            lambda msg: active.append(list(msg.data)), LATCHED_QOS)
-        publisher = self.node.create_publisher(Float64MultiArray, f"{namespace}/preference",
-                                               STATE_QOS)
-        message = Float64MultiArray(data=[float(w) for w in preference])
-
-        def publish() -> bool:
-            if publisher.get_subscription_count() == 0:
-                return False
-            publisher.publish(message)
-            return True
+        node = rclpy.create_node("probe_preference", namespace=namespace or "/",
+                                 context=self.node.context, start_parameter_services=False)
+        self.executor.add_node(node)
         try:
-            assert publish_until_confirmed(
-                publish, lambda: bool(active) and active[-1] == message.data.tolist(),
-                lambda: self.executor.spin_once(timeout_sec=0.02), timeout), \
-                f"{namespace}/controller never confirmed {preference}: {active}"
+            assert deliver_preference(node, lambda: self.executor.spin_once(timeout_sec=0.02),
+                                      np.asarray(preference, dtype=float), timeout) is not None, \
+                f"{namespace}/controller never confirmed {preference}"
         finally:
-            self.node.destroy_publisher(publisher)
-            self.node.destroy_subscription(subscription)
+            self.executor.remove_node(node)
+            node.destroy_node()
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Callable
 
 import numpy as np
 
@@ -47,7 +48,6 @@ def set_preference(target: np.ndarray, namespace: str, timeout: float,
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-    from std_msgs.msg import Float64MultiArray
 
     from hypermorl_ros.ros.node_main import own_arguments
 
@@ -58,9 +58,29 @@ def set_preference(target: np.ndarray, namespace: str, timeout: float,
                              start_parameter_services=False)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    try:
+        return deliver_preference(node, lambda: executor.spin_once(timeout_sec=0.05), target,
+                                  timeout, controller)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def deliver_preference(node, spin_once: Callable[[], None], target: np.ndarray,
+                       timeout: float, controller: str = CONTROLLER) -> np.ndarray | None:
+    """
+    On ``node``, publish ``target`` until its namespace's controller confirms it, or None.
+
+    ``spin_once`` spins the executor ``node`` is on; the subscription and the publisher made
+    here are gone again when it returns.
+    """
+    from std_msgs.msg import Float64MultiArray
+
     active: list[np.ndarray] = []
-    node.create_subscription(Float64MultiArray, of_node(ACTIVE_PREFERENCE, controller),
-                             lambda msg: active.append(np.array(msg.data)), LATCHED_QOS)
+    subscription = node.create_subscription(
+        Float64MultiArray, of_node(ACTIVE_PREFERENCE, controller),
+        lambda msg: active.append(np.array(msg.data)), LATCHED_QOS)
     publisher = node.create_publisher(Float64MultiArray, PREFERENCE, STATE_QOS)
     message = Float64MultiArray(data=[float(w) for w in target])
     published: list[bool] = []
@@ -76,14 +96,12 @@ def set_preference(target: np.ndarray, namespace: str, timeout: float,
         return bool(published and active and active[-1].shape == target.shape
                     and np.allclose(active[-1], target, rtol=0, atol=1e-12))
     try:
-        if not publish_until_confirmed(publish, confirmed,
-                                       lambda: executor.spin_once(timeout_sec=0.05), timeout):
+        if not publish_until_confirmed(publish, confirmed, spin_once, timeout):
             return None
         return active[-1]
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        node.destroy_publisher(publisher)
+        node.destroy_subscription(subscription)
 
 
 def main(argv: list[str] | None = None) -> int:
