@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from hypermorl_ros.core.model_file import HyperMORLModel
-from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.batched import make_simulator
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.evaluation.importer import load_model_or_checkpoint
@@ -54,9 +53,8 @@ def main() -> None:
     preferences = np.array([[w, 1.0 - w] for w in args.w1])
     for path in args.models:
         model, stage = load(path)
-        env = make_env(model.env_id)
-        low, high = env.action_space.low, env.action_space.high
-        env.close()
+        joints = model.robot_layout.joints  # (the actuators' control range)
+        low, high = joints.ctrl_low, joints.ctrl_high
         steps: list[tuple[np.ndarray, np.ndarray]] = []  # (actions of the live rows, rows)
 
         def simulator(env_id, count):
