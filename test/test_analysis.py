@@ -136,7 +136,8 @@ def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) ->
     with open(tmp_path / "run" / "log.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=["stage", "iteration", "env_steps",
                                                     "wall_time_s", "rollout_s", "update_s",
-                                                    "steps_per_s", "hv"])
+                                                    "steps_per_s", "clip_fraction",
+                                                    "approx_kl", "hv"])
         writer.writeheader()
         clock, steps = 0.0, 0
         # warm-up: 1 + 1 s each, one of them stopped for 100 s; PSL: 3 + 1 s each.
@@ -146,7 +147,9 @@ def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) ->
             clock, steps = clock + rollout + update, steps + 100
             writer.writerow({"stage": stage, "iteration": iteration, "env_steps": steps,
                              "wall_time_s": clock, "rollout_s": rollout, "update_s": update,
-                             "steps_per_s": 100 / (rollout + update), "hv": hv})
+                             "steps_per_s": 100 / (rollout + update),
+                             "clip_fraction": {"warmup": 0.1, "psl": 0.3}[stage] + iteration / 100,
+                             "approx_kl": {"warmup": 0.01, "psl": 0.05}[stage], "hv": hv})
         handle.write("psl,4,700,122,3,1,25,9.0")  # a row cut short by a kill: left out
     result = run("hypermorl-report", "summary", str(tmp_path / "run"))
     assert result.returncode == 0, result.stderr
@@ -157,6 +160,8 @@ def test_run_summary_counts_slowed_iterations_at_their_median(tmp_path: Path) ->
     assert lines[3] == "trainer clock        118 s (0.03 h)"
     assert lines[4].startswith("slowdowns taken out  18 s (0.01 h): 1 iteration over 3x")
     assert lines[5] == "median throughput    50 env steps/s in warm-up, 25 env steps/s in PSL"
+    assert lines[6] == ("median PPO update    clip fraction 0.120 and approx. KL 0.0100 in "
+                        "warm-up, clip fraction 0.320 and approx. KL 0.0500 in PSL")
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / "log.csv").write_text("stage,iteration,env_steps,wall_time_s\n")
     result = run("hypermorl-report", "summary", str(tmp_path / "empty"))

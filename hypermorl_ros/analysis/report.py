@@ -219,7 +219,7 @@ SLOW_ITERATION_FACTOR = 3.0
 
 def run_summary(run: str | Path) -> str:
     """
-    Summarize a training run from its ``log.csv``: steps, HV, clock, throughput.
+    Summarize a training run from its ``log.csv``: steps, HV, clock, throughput, update size.
 
     The trainer's clock holds every pause and every slowdown from sharing the machine.  The
     clock with slowdowns taken out sums the iterations' rollout and update seconds, counting
@@ -240,9 +240,12 @@ def _summary(rows: list[dict[str, str]]) -> str:
         raise ValueError("no training iterations logged yet")
     seconds: dict[str, list[float]] = defaultdict(list)
     rates: dict[str, list[float]] = defaultdict(list)
+    updates: dict[str, list[tuple[float, float]]] = defaultdict(list)  # (clip fraction, KL)
     for row in timed:
         seconds[row["stage"]].append(float(row["rollout_s"]) + float(row["update_s"]))
         rates[row["stage"]].append(float(row["steps_per_s"]))
+        if row.get("clip_fraction") and row.get("approx_kl"):
+            updates[row["stage"]].append((float(row["clip_fraction"]), float(row["approx_kl"])))
     alone, slow = 0.0, 0
     for times in seconds.values():
         median = statistics.median(times)
@@ -268,4 +271,9 @@ def _summary(rows: list[dict[str, str]]) -> str:
               "median throughput    " + ", ".join(
                   f"{statistics.median(r):,.0f} env steps/s in {stage_names.get(s, s)}"
                   for s, r in rates.items())]
+    if updates:  # how far the updates moved the policy: the share of samples clipped, and KL
+        lines.append("median PPO update    " + ", ".join(
+            f"clip fraction {statistics.median(c for c, _ in u):.3f} and approx. KL "
+            f"{statistics.median(k for _, k in u):.4f} in {stage_names.get(s, s)}"
+            for s, u in updates.items()))
     return "\n".join(lines)

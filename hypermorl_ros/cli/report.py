@@ -13,8 +13,8 @@ holding a ``results.json``.  ``table`` groups them by problem, method and protoc
 HV mean ± std over the runs with the paper's published rows (PGMORL protocol) beside them.
 ``gaps`` gives each two-objective run's widest front gap (where a linear scalarization leaves
 a concave stretch unreached) and the runs' mean ± std.  ``summary`` reads a training run's
-``log.csv``: steps, last and peak HV, the trainer's clock, and that clock with the slowdowns of
-a shared machine taken out.
+``log.csv``: steps, last and peak HV, the trainer's clock, that clock with the slowdowns of a
+shared machine taken out, and each stage's median PPO update size (clip fraction, approx. KL).
 ``curves`` draws HV over env steps from each run's ``log.csv``; runs given the same LABEL are
 drawn as their mean ± std.
 """
