@@ -3,12 +3,14 @@ How far a model's actions leave its robot's control range, per preference (the H
 
     python docs/design/action_range.py MODEL_OR_RUN [MODEL_OR_RUN ...] [--w1 0.5 0.9 1.0]
 
-For each model (a model file, a run folder, a shipped model's folder, or a run folder still
-training: its ``checkpoint.pt`` is read from a copy, the run is not touched) and each
-preference (w1, 1 - w1), one deterministic episode as the evaluation runs it; printed: the share
-of action entries beyond the actuators' control range (MuJoCo clamps the force there, while
-MO-Humanoid-v2's energy objective reads the unclamped action), the mean Σa² a step, the
-objective vector and the episode length.  Give the shipped model first as the baseline.
+For each model (a model file, a run folder, a shipped model's folder, a run folder still
+training: its ``checkpoint.pt`` is read from a copy, the run is not touched, or a run's
+``warmup.pt``: the warm-up policy) and each preference (w1, 1 - w1), one deterministic episode
+as the evaluation runs it; printed: the share of action entries beyond the actuators' control
+range (MuJoCo clamps the force there, while MO-Humanoid-v2's energy objective reads the
+unclamped action), the mean Σa² a step, the exploration std θ(ω) gives (mean over the action
+entries, and its range), the objective vector and the episode length.  Give the shipped model
+first as the baseline.
 """
 
 from __future__ import annotations
@@ -28,12 +30,17 @@ from hypermorl_ros.evaluation.importer import load_model_or_checkpoint
 
 def load(path: Path) -> tuple[HyperMORLModel, str]:
     """Return the model of ``path`` and where it stands (a training run's stage and step)."""
-    if (path / "checkpoint.pt").is_file() and not (path / "model.safetensors").is_file():
+    warmup = path.name == "warmup.pt"  # a run's warm-up checkpoint: the warm-up policy
+    training = (path / "checkpoint.pt").is_file() and not (path / "model.safetensors").is_file()
+    if warmup or training:
         from hypermorl_ros.training.config import load_config
         from hypermorl_ros.training.trainer import Trainer
 
         copy = Path(tempfile.mkdtemp()) / "run"  # resuming rewrites the log: never the run's own
-        shutil.copytree(path, copy, ignore=shutil.ignore_patterns("tensorboard", "warmup.pt"))
+        shutil.copytree(path.parent if warmup else path, copy,
+                        ignore=shutil.ignore_patterns("tensorboard", "warmup.pt"))
+        if warmup:
+            shutil.copyfile(path, copy / "checkpoint.pt")
         trainer = Trainer(load_config(copy / "config.yaml"), copy, resume=True)
         try:
             stage = f"{trainer.stage} {trainer.iteration}, {trainer.env_steps} steps"
@@ -69,17 +76,18 @@ def main() -> None:
         result = rollout_deterministic(model.env_id, model.layout,
                                        model.generate(preferences), model.obs_mean,
                                        model.obs_var, simulator=simulator)
+        std = np.exp(model.layout.split(model.generate(preferences))["log_std"])
         beyond = np.zeros(len(preferences))
         energy = np.zeros(len(preferences))
         for actions, rows in steps:
             beyond[rows] += ((actions < low) | (actions > high)).mean(axis=1)
             energy[rows] += np.square(actions).sum(axis=1)
         print(f"{path} ({stage})")
-        for w1, b, e, objectives, length in zip(args.w1, beyond, energy, result.objectives,
-                                                result.lengths):
+        for w1, b, e, s, objectives, length in zip(args.w1, beyond, energy, std,
+                                                   result.objectives, result.lengths):
             print(f"  w1 = {w1:.2f}: beyond the range {100 * b / length:5.1f} %, "
-                  f"Σa² {e / length:6.2f} a step, objectives {np.round(objectives)}, "
-                  f"{length} steps")
+                  f"Σa² {e / length:6.2f} a step, std {s.mean():.3f} ({s.min():.3f}-"
+                  f"{s.max():.3f}), objectives {np.round(objectives)}, {length} steps")
 
 
 if __name__ == "__main__":
