@@ -73,10 +73,10 @@ def main() -> None:
                 return step(actions, alive)
             sim.step = recording_step
             return sim
-        result = rollout_deterministic(model.env_id, model.layout,
-                                       model.generate(preferences), model.obs_mean,
+        thetas = model.generate(preferences)
+        result = rollout_deterministic(model.env_id, model.layout, thetas, model.obs_mean,
                                        model.obs_var, simulator=simulator)
-        std = np.exp(model.layout.split(model.generate(preferences))["log_std"])
+        std = np.exp(model.layout.split(thetas)["log_std"])
         beyond = np.zeros(len(preferences))
         energy = np.zeros(len(preferences))
         for actions, rows in steps:
