@@ -3,7 +3,7 @@ The shape of two-objective fronts next to the authors' stored ones (the Humanoid
 
     python docs/design/front_shape.py FRONT [FRONT ...] [--w1 0 0.5 0.7 0.9 1] [--min-energy 4000]
 
-A FRONT is a results JSON (``hypermorl-evaluate``'s, or a training run's
+A FRONT is a results JSON (``hypermorl-evaluate``'s, a folder holding one, or a training run's
 ``evaluations/psl_NNNNN.json``) or the reference code's ``objs.txt`` (the authors' stored runs:
 ``../shared/reference/authors-fronts/MO-Humanoid-v2/run*-objs.txt``).  Both hold one objective
 vector per preference of the same grid, (i/199, 1 - i/199) for i = 0..199, in order.  Printed
@@ -15,18 +15,18 @@ efficiency) is at least ``--min-energy``: at the same energy, the better gait ru
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
+from hypermorl_ros.analysis.report import load_results
 from hypermorl_ros.evaluation.metrics import hypervolume
 
 
 def read_front(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Return (preferences, objectives) of a results JSON or an ``objs.txt``."""
-    if path.suffix == ".json":
-        result = json.loads(path.read_text())
+    if path.suffix != ".txt":
+        result = load_results(path)
         return np.array(result["preferences"]), np.array(result["objectives"])
     objectives = np.loadtxt(path, delimiter=",", skiprows=2)  # (lines 1-2: hv=, time=)
     w1 = np.arange(len(objectives)) / (len(objectives) - 1)
