@@ -367,12 +367,31 @@ def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Pa
     _check_completed(run)
 
 
+def test_bias_hyperinit_sets_the_exploration_std(tmp_path: Path) -> None:
+    """b is the warm-up policy with every log-std entry reset (to log 1, or log reset_std)."""
+    arms = {"paper": ({}, 0.0), "smaller": ({"reset_std": 0.25}, np.log(0.25)),
+            "keep": ({"reset_logstd": False}, None)}
+    for name, (changes, log_std) in arms.items():
+        (tmp_path / name).mkdir()  # (run() makes it; this test calls the stages itself)
+        trainer = Trainer(TrainConfig(**{**SMALL, **changes}), tmp_path / name)
+        trainer._iteration(trainer._equal_preference(), lr=1e-3)  # moves the log-std off 0
+        warmup = trainer.layout.split(trainer.theta_net.theta.detach().clone())
+        assert warmup["log_std"].abs().min() > 1e-4
+        trainer._start_psl()
+        b = trainer.layout.split(trainer.theta_net.b.detach())
+        for part, values in warmup.items():
+            expected = values if part != "log_std" or log_std is None else \
+                torch.full_like(values, log_std)
+            assert torch.equal(b[part], expected), (name, part)
+
+
 @pytest.mark.parametrize("args,message", [
     (["--problem", "MO-Nope-v1", "--total-steps", "100000"], "unknown problem"),
     (["--problem", "MO-Nope-v1"], "unknown problem 'MO-Nope-v1'"),  # not "no budget"
     (["--problem", "MO-Swimmer-v2", "--set", "ppo_epochs=-1"],
      "ppo_epochs must be in [1, inf), not -1"),  # it would train without updates
     (["--problem", "MO-Swimmer-v2", "--set", "clip=.nan"], "clip must be in (0, inf), not nan"),
+    (["--problem", "MO-Swimmer-v2", "--set", "reset_std=0"], "reset_std must be in (0, inf)"),
     (["--problem", "MO-Swimmer-v2", "--total-steps", "1000"],
      "set at least 57,826 (runs train whole iterations, 8,192 steps per warm-up iteration "
      "and 6 x 8,192 = 49,152 per PSL iteration, so fewer steps than the budget)"),

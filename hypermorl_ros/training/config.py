@@ -42,7 +42,7 @@ _WARNED: set[str] = set()
 # (``hypermorl-train --from-warmup``).  The budget and α count too, as long as they give the
 # same number of warm-up iterations (:func:`warmup_differences`).
 PSL_ONLY = frozenset({"total_steps", "warmup_fraction", "psl_lr", "pref_splits",
-                      "hypernet_dim", "hypernet_hidden", "reset_logstd", "scalarization",
+                      "hypernet_dim", "hypernet_hidden", "reset_logstd", "reset_std", "scalarization",
                       "tchebycheff_temperature", "psl_statistics", "shared_noise",
                       "eval_num_prefs"})
 
@@ -81,6 +81,7 @@ RANGES: dict[str, str] = {
     "pref_splits": "[1, inf)",
     "hypernet_dim": "[1, inf)",
     "reward_clip": "(0, inf)",
+    "reset_std": "(0, inf)",
     "tchebycheff_temperature": "(0, inf)",
     "eval_interval": "[1, inf)",
     "eval_num_prefs": "[0, inf)",
@@ -181,7 +182,11 @@ class TrainConfig:
     per-problem configs choose float32 (measured: the same HV, a faster update); float64 here
     is what a config written before the option existed trained with"""
     reset_logstd: bool = True
-    """Bias-HyperInit resets the warm-up policy's log-std to 0 before PSL, as the reference"""
+    """Bias-HyperInit resets the warm-up policy's exploration std before PSL, as the reference"""
+    reset_std: float = 1.0
+    """the std that reset gives every action entry: 1 (log-std 0) is the paper's and the
+    reference's; a smaller one perturbs a warm-up gait that a std of 1 fells (the Humanoid
+    study, ``docs/design/humanoid-study.md``)"""
 
     # Normalization (observations are always clipped to ±10: the model format relies on it).
     reward_clip: float = 10.0

@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -251,10 +252,10 @@ class Trainer:
         self._save_checkpoint()
 
     def _start_psl(self) -> None:
-        """Bias-HyperInit: b = the warm-up policy (log-std reset to 0), W = 0."""
+        """Bias-HyperInit: b = the warm-up policy (its exploration std reset to 1), W = 0."""
         theta = self.theta_net.theta.detach().clone()
         if self.config.reset_logstd:
-            self.layout.split(theta)["log_std"].zero_()
+            self.layout.split(theta)["log_std"].fill_(math.log(self.config.reset_std))
         # f_μ gets PyTorch's default init, drawn from a seed of the run's own generator so that
         # a run is reproducible without touching the global RNG.
         with torch.random.fork_rng(devices=[]):
