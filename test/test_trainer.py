@@ -368,7 +368,7 @@ def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Pa
 
 
 def test_bias_hyperinit_sets_the_exploration_std(tmp_path: Path) -> None:
-    """b is the warm-up policy with every log-std entry reset (to log 1, or log reset_std)."""
+    """Bias-HyperInit's b is the warm-up policy with its log-std reset (to 0 or log reset_std)."""
     arms = {"paper": ({}, 0.0), "smaller": ({"reset_std": 0.25}, np.log(0.25)),
             "keep": ({"reset_logstd": False}, None)}
     for name, (changes, log_std) in arms.items():

@@ -42,8 +42,8 @@ _WARNED: set[str] = set()
 # (``hypermorl-train --from-warmup``).  The budget and α count too, as long as they give the
 # same number of warm-up iterations (:func:`warmup_differences`).
 PSL_ONLY = frozenset({"total_steps", "warmup_fraction", "psl_lr", "pref_splits",
-                      "hypernet_dim", "hypernet_hidden", "reset_logstd", "reset_std", "scalarization",
-                      "tchebycheff_temperature", "psl_statistics", "shared_noise",
+                      "hypernet_dim", "hypernet_hidden", "reset_logstd", "reset_std",
+                      "scalarization", "tchebycheff_temperature", "psl_statistics", "shared_noise",
                       "eval_num_prefs"})
 
 UPDATE_DTYPES = ("float64", "float32")
