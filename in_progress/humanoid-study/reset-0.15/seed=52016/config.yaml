@@ -1,0 +1,37 @@
+env_id: MO-Humanoid-v2
+robot: ''
+total_steps: 120000000
+seed: 52016
+num_envs: 8
+num_steps: 2048
+sim_threads: 1
+gamma: 0.995
+gae_lambda: 0.95
+ppo_epochs: 10
+num_minibatches: 32
+clip: 0.2
+value_coef: 0.5
+entropy_coef: 0.0
+max_grad_norm: 0.5
+adam_eps: 1.0e-05
+warmup_lr: 5.0e-05
+psl_lr: 5.0e-05
+warmup_fraction: 0.15
+pref_splits: 5
+hypernet_dim: 10
+hypernet_hidden:
+- 128
+- 128
+policy_hidden:
+- 64
+- 64
+update_dtype: float32
+reset_logstd: true
+reset_std: 0.15
+reward_clip: 10.0
+scalarization: linear
+tchebycheff_temperature: 0.1
+psl_statistics: shared
+shared_noise: false
+eval_interval: 25
+eval_num_prefs: 0
