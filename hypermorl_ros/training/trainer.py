@@ -252,7 +252,7 @@ class Trainer:
         self._save_checkpoint()
 
     def _start_psl(self) -> None:
-        """Bias-HyperInit: b = the warm-up policy (its std reset to reset_std, 1 in §3.3), W = 0."""
+        """Bias-HyperInit: b = the warm-up policy (its std set to reset_std, §3.3: 1), W = 0."""
         theta = self.theta_net.theta.detach().clone()
         if self.config.reset_logstd:
             self.layout.split(theta)["log_std"].fill_(math.log(self.config.reset_std))
