@@ -8,6 +8,7 @@ and a larger learning rate than the paper; everything else is the real algorithm
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -369,7 +370,7 @@ def test_a_killed_evaluation_worker_is_one_line_and_the_run_resumes(tmp_path: Pa
 
 def test_bias_hyperinit_sets_the_exploration_std(tmp_path: Path) -> None:
     """Bias-HyperInit's b is the warm-up policy with its log-std reset (to 0 or log reset_std)."""
-    arms = {"paper": ({}, 0.0), "smaller": ({"reset_std": 0.25}, np.log(0.25)),
+    arms = {"paper": ({}, 0.0), "smaller": ({"reset_std": 0.25}, math.log(0.25)),
             "keep": ({"reset_logstd": False}, None)}
     for name, (changes, log_std) in arms.items():
         (tmp_path / name).mkdir()  # (run() makes it; this test calls the stages itself)
