@@ -1,5 +1,5 @@
 """
-The paper's two ablations (§5.4): the hypernet's reduced dimension d, and the warm-up α.
+The paper's two ablations (§5.1, §5.2): the hypernet's reduced dimension d, and the warm-up α.
 
     hypermorl-ablation --study d --problem MO-Swimmer-v2 --total-steps 2000000 --out runs/abl-d
                        [--values 1 2 3 5 10 20] [--seed 470241 ...] [--prefs N]
