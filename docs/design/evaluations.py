@@ -14,17 +14,22 @@ of N.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
+from hypermorl_ros.analysis.report import load_results
 from hypermorl_ros.envs import problem_for
+
+
+def iteration(path: Path) -> int:
+    """Return the PSL iteration of an ``evaluations/psl_NNNNN.json``."""
+    return int(path.stem.removeprefix("psl_"))
 
 
 def summary(path: Path, w1s: list[float]) -> str:
     """Return one evaluation's line."""
-    data = json.loads(path.read_text())
+    data = load_results(path)
     objectives, preferences = np.array(data["objectives"]), np.array(data["preferences"])
     lengths = np.array(data["episode_lengths"])
     problem = problem_for(data["env_id"])
@@ -34,7 +39,7 @@ def summary(path: Path, w1s: list[float]) -> str:
         nearest = int(np.argmin(np.abs(preferences[:, 0] - w1)))
         at.append(f"w1={w1:g}: " + "/".join(f"{v:,.0f}" for v in objectives[nearest]))
     falls = int((lengths < full).sum())
-    return (f"PSL {int(path.stem.split('_')[1]):4d}  HV {data['hv']:.4g}  "
+    return (f"PSL {iteration(path):4d}  HV {data['hv']:.4g}  "
             f"fastest {objectives[:, 0].max():,.0f}  falls {falls} of {len(lengths)}  "
             + "  ".join(at))
 
@@ -49,7 +54,7 @@ def main() -> None:
     for run in args.runs:
         print(run)
         for path in sorted((run / "evaluations").glob("psl_*.json")):
-            if int(path.stem.split("_")[1]) % args.every == 0:
+            if iteration(path) % args.every == 0:
                 print("  " + summary(path, args.w1))
 
 
