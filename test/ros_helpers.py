@@ -96,6 +96,18 @@ class Probe:
                                       QoSProfile(depth=10))
         return received
 
+    def matched(self, topic: str, timeout: float = 30.0) -> bool:
+        """
+        Spin until every subscription of the probe's on ``topic`` has matched a publisher.
+
+        The count is the reader's own (the writer may know the reader first, and a reader
+        drops samples of a writer it does not know yet): from then on it misses nothing.
+        """
+        subscriptions = [s for s in self.node.subscriptions if s.topic_name == topic]
+        assert subscriptions, f"the probe does not subscribe to {topic}"
+        return self.spin_until(
+            lambda: all(s.get_publisher_count() > 0 for s in subscriptions), timeout)
+
     def parameter(self, node_name: str, name: str, timeout: float = 20.0):
         """Return the value of another node's parameter, read over its get_parameters service."""
         from rcl_interfaces.srv import GetParameters

@@ -89,6 +89,7 @@ def test_a_manager_configures_activates_deactivates_and_cleans_up(tmp_path: Path
             assert not commands  # nothing loaded, nothing commanded
             assert _transition(probe, Transition.TRANSITION_CONFIGURE)
             assert _state(probe) == "inactive"
+            assert probe.matched("/effort_controller/commands")  # a command would arrive now
             probe.spin_for(2.0)
             assert not commands  # configured: the model is loaded, the robot not commanded
             assert _transition(probe, Transition.TRANSITION_ACTIVATE)
@@ -176,7 +177,9 @@ def test_blend_in_moves_the_command_from_rest_to_the_policy(tmp_path: Path) -> N
             actions = probe.collect(Float64MultiArray, "/controller/policy_action",
                                     lambda msg: np.array(msg.data))
             assert _transition(probe, Transition.TRANSITION_CONFIGURE)
-            probe.spin_for(2.0)  # every subscription matched before the first command
+            # Both readers know their writers before the first command is sent.
+            assert probe.matched("/effort_controller/commands")
+            assert probe.matched("/controller/policy_action")
             assert _transition(probe, Transition.TRANSITION_ACTIVATE)
             assert probe.spin_until(lambda: len(commands) >= 30 and len(actions) >= 30,
                                     timeout=60)
