@@ -98,7 +98,7 @@ class Probe:
 
     def matched(self, topic: str, timeout: float = 30.0) -> bool:
         """
-        Spin until every subscription of the probe's on ``topic`` has matched a publisher.
+        Spin until each of the probe's subscriptions to ``topic`` has matched a publisher.
 
         The count is the reader's own (the writer may know the reader first, and a reader
         drops samples of a writer it does not know yet): from then on it misses nothing.
