@@ -39,7 +39,7 @@ def summary(path: Path, w1s: list[float]) -> str:
         nearest = int(np.argmin(np.abs(preferences[:, 0] - w1)))
         at.append(f"w1={w1:g}: " + "/".join(f"{v:,.0f}" for v in objectives[nearest]))
     falls = int((lengths < full).sum())
-    return (f"PSL {iteration(path):4d}  HV {data['hv']:.4g}  "
+    return (f"PSL {iteration(path):4d}  HV {data['hv']:.4e}  "
             f"fastest {objectives[:, 0].max():,.0f}  falls {falls} of {len(lengths)}  "
             + "  ".join(at))
 
