@@ -39,4 +39,5 @@ nav:
       - Tchebycheff scalarization: design/tchebycheff.md
   - Reference:
       - Command-line tools: reference/cli.md
+      - Training options: reference/training-options.md
       - One word per concept: reference/vocabulary.md

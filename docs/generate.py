@@ -7,6 +7,8 @@ Write the docs' generated pages, in docs/reference/, from the sources they descr
 * ``cli.md``: every command-line tool's ``--help`` (the argparse parsers themselves);
 * ``sim_bridge-parameters.md``, ``controller-parameters.md``: each node's parameter table,
   from its ``NodeParameter`` declarations;
+* ``training-options.md``: every training option (``TrainConfig``'s fields) with its default,
+  allowed values and docstring;
 * ``results-table.md``: the shipped models' ``results.json`` beside the paper's numbers
   (``hypermorl-report table``'s);
 * ``benchmarks.md``: the latest figures of each bench script, from the data files the scripts
@@ -80,6 +82,56 @@ def parameters_page(node: str, source: str) -> str:
     return "".join(lines)
 
 
+def training_options_page() -> str:
+    """TrainConfig's fields with their docstrings (read from the source: Python drops them)."""
+    import ast
+    import dataclasses
+    import re
+
+    from hypermorl_ros.training import config
+
+    source = Path(config.__file__)
+    body = next(node for node in ast.parse(source.read_text()).body
+                if isinstance(node, ast.ClassDef) and node.name == "TrainConfig").body
+    docs = {field.target.id: " ".join(doc.value.value.split())
+            for field, doc in zip(body, body[1:])
+            if isinstance(field, ast.AnnAssign) and isinstance(doc, ast.Expr)}
+    undocumented = {f.name for f in dataclasses.fields(config.TrainConfig)} - set(docs)
+    if undocumented:  # (every option gets a docstring: this page is where users look it up)
+        raise RuntimeError(f"TrainConfig fields without a docstring: {sorted(undocumented)}")
+    choices = {"update_dtype": config.UPDATE_DTYPES, "psl_statistics": config.PSL_STATISTICS,
+               "scalarization": config.SCALARIZATIONS}
+    defaults = config.TrainConfig()
+    lines = [HEADER.format(source="hypermorl_ros/training/config.py (TrainConfig)"),
+             "# Training options\n\n",
+             "Every option of `hypermorl-train` and `hypermorl-sweep`: a key of "
+             "`config/train/<problem>.yaml` or of a robot file's `training:` section, or "
+             "`--set KEY=VALUE` on the command line ([Training](../training.md#configuration)).  "
+             "The defaults are the paper's; the per-problem configs set the budget, the envs "
+             "per preference and the update's precision.  *PSL only*: arms that differ only "
+             "in these can fork from one warm-up (`--from-warmup`; the budget and α "
+             "only where they give the same number of warm-up iterations).  *Resumable*: "
+             "`--resume` may change it, since it changes speed or bookkeeping, not what the "
+             "run trains."
+             "\n\n| option | default | allowed | what it is | |\n|---|---|---|---|---|\n"]
+    for name, text in docs.items():
+        text = re.sub(r":\w+:`([^`]*)`", r"`\1`", text).replace("``", "`").replace("|", "\\|")
+        default = getattr(defaults, name)
+        if name in choices:
+            allowed = ", ".join(f"`{choice}`" for choice in choices[name])
+        elif isinstance(default, bool):
+            allowed = "`true`, `false`"
+        elif isinstance(default, list):
+            allowed = "positive layer widths"
+        else:
+            allowed = config.RANGES.get(name, "").replace(str(2**64), "2⁶⁴")
+        notes = (["PSL only"] if name in config.PSL_ONLY else []) + (
+            ["resumable"] if name in config.NOT_TRAINING else [])
+        lines.append(f"| `{name}` | `{json.dumps(default)}` | {allowed} | {text} | "
+                     f"{', '.join(notes)} |\n")
+    return "".join(lines)
+
+
 def results_page() -> str:
     from hypermorl_ros.analysis.report import results_table
     from hypermorl_ros.shipped import MODELS
@@ -115,6 +167,7 @@ def pages() -> dict[str, str]:
             "sim_bridge", "hypermorl_ros.ros.sim_bridge:SimBridge"),
         "controller-parameters.md": parameters_page(
             "controller", "hypermorl_ros.ros.controller:Controller"),
+        "training-options.md": training_options_page(),
         "results-table.md": results_page(),
         "benchmarks.md": benchmarks_page(),
     }
