@@ -99,8 +99,6 @@ def training_options_page() -> str:
     undocumented = {f.name for f in dataclasses.fields(config.TrainConfig)} - set(docs)
     if undocumented:  # (every option gets a docstring: this page is where users look it up)
         raise RuntimeError(f"TrainConfig fields without a docstring: {sorted(undocumented)}")
-    choices = {"update_dtype": config.UPDATE_DTYPES, "psl_statistics": config.PSL_STATISTICS,
-               "scalarization": config.SCALARIZATIONS}
     defaults = config.TrainConfig()
     lines = [HEADER.format(source="hypermorl_ros/training/config.py (TrainConfig)"),
              "# Training options\n\n",
@@ -117,8 +115,8 @@ def training_options_page() -> str:
     for name, text in docs.items():
         text = re.sub(r":\w+:`([^`]*)`", r"`\1`", text).replace("``", "`").replace("|", "\\|")
         default = getattr(defaults, name)
-        if name in choices:
-            allowed = ", ".join(f"`{choice}`" for choice in choices[name])
+        if name in config.CHOICES:
+            allowed = ", ".join(f"`{choice}`" for choice in config.CHOICES[name])
         elif isinstance(default, bool):
             allowed = "`true`, `false`"
         elif isinstance(default, list):

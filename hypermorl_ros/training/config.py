@@ -87,6 +87,11 @@ RANGES: dict[str, str] = {
     "eval_num_prefs": "[0, inf)",
 }
 
+# The options that take one of a few names.
+CHOICES: dict[str, tuple[str, ...]] = {"update_dtype": UPDATE_DTYPES,
+                                       "scalarization": tuple(SCALARIZATIONS),
+                                       "psl_statistics": tuple(PSL_STATISTICS)}
+
 
 def training_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     """
@@ -245,9 +250,7 @@ class TrainConfig:
         if self.num_steps % self.num_minibatches:
             raise ConfigError(f"{source}: num_steps {self.num_steps} is not a multiple of "
                               f"num_minibatches {self.num_minibatches}")
-        choices = {"update_dtype": UPDATE_DTYPES, "scalarization": tuple(SCALARIZATIONS),
-                   "psl_statistics": tuple(PSL_STATISTICS)}
-        for name, allowed in choices.items():
+        for name, allowed in CHOICES.items():
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{source}: {name} must be one of {', '.join(allowed)}, "
                                   f"not {getattr(self, name)!r}")
