@@ -190,8 +190,8 @@ class TrainConfig:
     """Bias-HyperInit resets the warm-up policy's exploration std before PSL, as the reference"""
     reset_std: float = 1.0
     """the std that reset gives every action entry: 1 (log-std 0) is the paper's and the
-    reference's; a smaller one perturbs a warm-up gait that a std of 1 fells (the Humanoid
-    study, ``docs/design/humanoid-study.md``)"""
+    reference's; a smaller one perturbs a warm-up gait that a std of 1 fells (the shipped
+    MO-Humanoid-v2 uses 0.15: the Humanoid study, ``docs/design/humanoid-study.md``)"""
 
     # Normalization (observations are always clipped to ±10: the model format relies on it).
     reward_clip: float = 10.0

@@ -1,9 +1,10 @@
 env_id: MO-Humanoid-v2
+robot: ''
 total_steps: 120000000
 seed: 470241
 num_envs: 8
 num_steps: 2048
-num_workers: 2
+sim_threads: 2
 gamma: 0.995
 gae_lambda: 0.95
 ppo_epochs: 10
@@ -26,10 +27,11 @@ policy_hidden:
 - 64
 update_dtype: float32
 reset_logstd: true
+reset_std: 0.15
 reward_clip: 10.0
 scalarization: linear
 tchebycheff_temperature: 0.1
 psl_statistics: shared
 shared_noise: false
-eval_interval: 50
+eval_interval: 25
 eval_num_prefs: 0
