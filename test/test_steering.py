@@ -15,7 +15,7 @@ from hypermorl_ros.envs import make_env
 from hypermorl_ros.envs.problems import control_period_ns
 from hypermorl_ros.evaluation.evaluate import rollout_deterministic
 from hypermorl_ros.evaluation.steering import (SteeringEpisodes, default_points,
-                                               steering_pairs, steering_rollouts,
+                                               stair_counts, steering_pairs, steering_rollouts,
                                                steering_summary)
 from hypermorl_ros.serving.policy_server import PolicyServer
 from hypermorl_ros.shipped import shipped_model_path
@@ -29,14 +29,23 @@ def hopper() -> HyperMORLModel:
 
 
 def served_episode(model: HyperMORLModel, start, target, change_step: int,
-                   ramp_time: float) -> tuple[np.ndarray, int, bool]:
+                   ramp_time: float, stairs: int = 1,
+                   stair_steps: int = 0) -> tuple[np.ndarray, int, bool]:
     """
     Run one episode the way the controller runs it: joint states in, efforts out.
 
     The policy server generates θ again at every state of the ramp, from the preference the
     controller's ramp gives (elapsed: the states since the change times the bridge's control
-    period; ``test_ros_robustness.py`` checks the controller ramps with these bits).
+    period; ``test_ros_robustness.py`` checks the controller ramps with these bits).  With
+    ``stairs`` > 1, a new preference is published every ``stair_steps`` states, each a further
+    ``1/stairs`` of the way, as a user stepping it by hand.
     """
+    start, target = np.asarray(start, dtype=np.float64), np.asarray(target, dtype=np.float64)
+
+    def stair_end(k: int) -> np.ndarray:
+        return start if k == 0 else target if k == stairs else start + k / stairs * (
+            target - start)
+
     server = PolicyServer(model)
     env = make_env(model.env_id)
     data, period_ns = env.unwrapped.data, control_period_ns(env.unwrapped.dt)
@@ -44,9 +53,10 @@ def served_episode(model: HyperMORLModel, start, target, change_step: int,
     total, steps = np.zeros(model.obj_dim), 0
     while True:
         since = steps - change_step
-        preference = (np.asarray(start, dtype=np.float64) if since < 0
-                      else ramp_preference(np.asarray(start), np.asarray(target),
-                                           since * period_ns, ramp_time))
+        k = min(since // stair_steps, stairs - 1) if stairs > 1 else 0
+        preference = (start if since < 0
+                      else ramp_preference(stair_end(k), stair_end(k + 1),
+                                           (since - k * stair_steps) * period_ns, ramp_time))
         server.set_preference(preference)
         positions, velocities, efforts = server.joints.joint_state(data)
         action = server.act(list(server.joints.names), positions, velocities, efforts)
@@ -75,6 +85,28 @@ def test_ramped_episodes_are_the_served_ones_falls_included(hopper: HyperMORLMod
     objectives, length, fell = served_episode(hopper, (0.6, 0.4), (0.3, 0.7), 300, 0.0)
     assert np.array_equal(jump.objectives[0], objectives)
     assert (jump.lengths[0], jump.fell[0]) == (length, fell)
+
+
+def test_stairs_are_the_served_episodes(hopper: HyperMORLModel) -> None:
+    """A preference stepped down by hand (three stairs, 60 states apart) runs as published."""
+    starts, targets = np.array([[1.0, 0.0], [0.2, 0.8]]), np.array([[0.4, 0.6], [0.8, 0.2]])
+    period = control_period_ns(make_env(hopper.env_id).unwrapped.dt)
+    batch = steering_rollouts(hopper, starts, targets, np.array([100, 50]), 0.1,
+                              stairs=np.array([3, 2]), stair_time=60 * period * 1e-9)
+    for i, (row_stairs, step) in enumerate(((3, 100), (2, 50))):
+        objectives, length, fell = served_episode(hopper, starts[i], targets[i], step, 0.1,
+                                                  row_stairs, 60)
+        assert np.array_equal(batch.objectives[i], objectives), i
+        assert (batch.lengths[i], batch.fell[i]) == (length, fell), i
+    with pytest.raises(ValueError, match="stair time"):
+        steering_rollouts(hopper, starts, targets, np.array([0, 0]), 0.0, stairs=np.array([2, 1]))
+    # How many stairs a change takes: its largest weight change over the stair, rounded up.
+    grid_starts, grid_targets, _ = steering_pairs(2, 11, [0])
+    counts = stair_counts(grid_starts, grid_targets, 0.1)
+    assert counts.tolist() == np.maximum(1, np.round(
+        np.abs(grid_targets - grid_starts)[:, 0] * 10)).astype(int).tolist()
+    assert stair_counts(starts, targets, 0.25).tolist() == [3, 3]  # 0.6 in stairs of 0.2
+    assert stair_counts(starts, targets, 0.0).tolist() == [1, 1]
 
 
 def test_held_preferences_are_the_evaluations_episodes(hopper: HyperMORLModel) -> None:
@@ -114,17 +146,21 @@ def test_pairs_and_summary() -> None:
 def test_the_tool_writes_its_study_and_refuses_bad_input(tmp_path: Path) -> None:
     out = tmp_path / "steering.json"
     result = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), "--prefs", "3",
-                             "--change-steps", "0", "125", "--workers", "2", "--quiet"],
+                             "--change-steps", "0", "125", "--workers", "2", "--quiet",
+                             "--stair", "0.5", "--stair-time", "0.2"],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert "preference changed:" in result.stdout and "changed at step 125" in result.stdout
+    assert "stairs of 0.5 every 0.2 s" in result.stdout
     report = json.loads(out.read_text())
+    assert (report["stair"], report["stair_time_s"]) == (0.5, 0.2)
     assert report["env_id"] == "MO-Hopper-v2" and len(report["episodes"]) == 18
     assert report["summary"]["held"]["falls"] == 0
     assert report["summary"]["changed"]["episodes"] == 12
     corrupt = tmp_path / "corrupt.pt"
     corrupt.write_bytes(b"not a model")
     for args in (["--change-steps", "500"], ["--prefs", "1"], ["--ramp-time", "-1"],
+                 ["--stair", "1.5"], ["--stair", "0.5", "--stair-time", "0"],
                  ["--model", str(tmp_path / "missing.pt")], ["--model", str(corrupt)],
                  ["--model", "MO-Nope-v0"]):
         bad = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), *args],

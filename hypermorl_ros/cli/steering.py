@@ -2,14 +2,17 @@
 ``hypermorl-steering``: how often the robot falls when its preference changes under way.
 
     hypermorl-steering [--model PATH|NAME] --out steering.json [--prefs N]
-                       [--change-steps S ...] [--ramp-time 0.5] [--seed 0] [--workers N]
-                       [--quiet]
+                       [--change-steps S ...] [--ramp-time 0.5] [--stair 0.1 --stair-time 2]
+                       [--seed 0] [--workers N] [--quiet]
 
 Runs every ordered pair (a, b) of a grid of ``--prefs`` preferences (a = b included: those are
 the evaluation's own episodes) as one deterministic episode per change step: preference a, then at
 the change step a linear ramp to b over ``--ramp-time`` sim seconds, as the controller ramps
 (``preference_ramp_time``; 0 switches at once).  The change steps default to the quarters of
 the episode (0, 125, 250, 375 for 500 steps; 0 is a ramp from the reset state, as in the demo).
+``--stair`` steps each change instead, as a user publishing preferences by hand: in the fewest
+equal stairs that move no weight by more than the stair, one every ``--stair-time`` seconds,
+each ramped over ``--ramp-time``.
 It prints the fall rates (episodes the problem's termination ended before the time limit: the
 torso too low or tilted, HalfCheetah flipped over) and writes them and every episode to the
 JSON.  Swimmer never terminates, so it cannot fall.
@@ -46,6 +49,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the quarters of the episode)")
     parser.add_argument("--ramp-time", type=number("[0, inf)"), default=0.5,
                         help="sim seconds of the ramp (default 0.5, the demo's; 0: a jump)")
+    parser.add_argument("--stair", type=number("[0, 1]"), default=0.0,
+                        help="step each change in stairs of at most this much of any weight "
+                             "(default 0: one change)")
+    parser.add_argument("--stair-time", type=number("(0, inf)"), default=2.0,
+                        help="sim seconds from one stair to the next (default 2)")
     parser.add_argument("--seed", type=number("[0, inf)", int), default=0,
                         help="env seed of every episode (robots with reset noise use it)")
     parser.add_argument("--workers", type=number("[1, inf)", int), default=None,
@@ -89,12 +97,15 @@ def main(argv: list[str] | None = None) -> int:
         steps = [problem.max_episode_steps * i // 4 for i in range(4)]
     try:
         report = steering_report(model, points, steps, args.ramp_time, args.workers,
-                                 progress=not args.quiet, seed=args.seed)
+                                 progress=not args.quiet, seed=args.seed, stair=args.stair,
+                                 stair_time=args.stair_time)
     except ValueError as exc:
         fail(str(exc))
     out.write_text(json.dumps(report, indent=1))
     summary = report["summary"]
-    print(f"{model.env_id} ({origin}), ramp {args.ramp_time:g} s, "
+    stairs = (f", stairs of {args.stair:g} every {args.stair_time:g} s" if args.stair > 0
+              else "")
+    print(f"{model.env_id} ({origin}), ramp {args.ramp_time:g} s{stairs}, "
           f"{points}-point grid, {report['wall_time_s']:.1f} s -> {out}")
     print(_line("preference changed", summary["changed"]))
     for step, rate in summary["changed_by_step"].items():

@@ -11,10 +11,11 @@ a property of the model the HV does not see: two models of similar HV can differ
 :func:`steering_rollouts` runs the controller's schedule for many episodes at once: preference
 ``a`` before state ``change_step``, from that state on the ramp of :func:`ramp_preference`
 (``k·dt / ramp_time`` of the way to ``b`` at the k-th state; ``ramp_time`` 0 is a jump), then
-``b`` to the end.  The actions are the controller's deterministic ones, the same bits
-(:meth:`Hypernet.generate` and :class:`DeterministicActor` are row-independent).  An episode
-*falls* when the problem's termination ends it before the time limit.  With a = b an episode
-is the evaluation's own episode at that preference, bit for bit.
+``b`` to the end; or in equal stairs ``stair_time`` seconds apart, each ramped so, as a user
+stepping the preference by hand would.  The actions are the controller's deterministic ones,
+the same bits (:meth:`Hypernet.generate` and :class:`DeterministicActor` are row-independent).
+An episode *falls* when the problem's termination ends it before the time limit.  With a = b
+an episode is the evaluation's own episode at that preference, bit for bit.
 
 :func:`steering_study` runs every ordered pair of a preference grid at each of some change steps
 and :func:`steering_summary` reduces the episodes to fall rates; ``hypermorl-steering`` writes
@@ -58,19 +59,31 @@ class SteeringEpisodes:
 
 def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.ndarray,
                       change_steps: np.ndarray, ramp_time: float, env_id: str | None = None,
-                      seed: int = 0) -> SteeringEpisodes:
+                      seed: int = 0, stairs: np.ndarray | None = None,
+                      stair_time: float = 0.0) -> SteeringEpisodes:
     """
     Run one deterministic episode per row, all in lockstep in this process (see the module).
 
     Row i acts with ``starts[i]`` on its first ``change_steps[i]`` states and ramps to
     ``targets[i]`` from there (the preference came just before state ``change_steps[i]``); θ is
-    generated again only for rows whose preference moved.
+    generated again only for rows whose preference moved.  With ``stairs[i]`` = n > 1 the way
+    goes in n equal stairs: the k-th (from 0) comes k·``stair_time`` seconds (in whole states)
+    after the change and ramps from the stair before's end to its own.  One stair (the
+    default) is one change.
     """
     env_id = env_id or problem_ref(model)
     starts = np.asarray(starts, dtype=np.float64)
     targets = np.asarray(targets, dtype=np.float64)
     change_steps = np.asarray(change_steps, dtype=np.int64)
     count = len(starts)
+    stairs = np.ones(count, dtype=np.int64) if stairs is None else np.asarray(stairs, np.int64)
+
+    def stair_end(k: np.ndarray) -> np.ndarray:
+        """Where stair k ends (k = 0: the start); the last stair ends on the target's bits."""
+        point = starts + (k / stairs)[:, None] * (targets - starts)
+        return np.where((k == stairs)[:, None], targets,
+                        np.where((k == 0)[:, None], starts, point))
+
     sim = make_simulator(env_id, count, num_threads=1)
     obs = np.stack([sim.reset(i, seed=seed) for i in range(count)])
     preferences = starts.copy()
@@ -84,10 +97,17 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
     # would move a's last bits.
     held = (starts == targets).all(axis=1, keepdims=True)
     period_ns = control_period_ns(sim.dt)  # the bridge's stamps advance by this much a state
+    stair_steps = int(round(stair_time * 1e9 / period_ns))  # states from one stair to the next
+    if (stairs < 1).any() or (stair_steps < 1 and (stairs > 1).any()):
+        sim.close()
+        raise ValueError(f"stairs must be >= 1, and more than one needs a stair time of at "
+                         f"least one control step ({sim.dt:g} s), got {stair_time:g} s")
     while alive.any():
         since = lengths - change_steps  # states since the change; < 0: not yet
+        stair = np.clip(since // max(stair_steps, 1), 0, stairs - 1)  # the stair under way
         wanted = np.where((since < 0)[:, None] | held, starts,
-                          ramp_preference(starts, targets, since * period_ns, ramp_time))
+                          ramp_preference(stair_end(stair), stair_end(stair + 1),
+                                          (since - stair * stair_steps) * period_ns, ramp_time))
         moved = alive & (wanted != preferences).any(axis=1)
         if moved.any():
             preferences[moved] = wanted[moved]
@@ -132,10 +152,25 @@ def steering_pairs(obj_dim: int, points: int, change_steps: Iterable[int]
     return starts, targets, np.repeat(steps, a.size)
 
 
+def stair_counts(starts: np.ndarray, targets: np.ndarray, stair: float) -> np.ndarray:
+    """Return the fewest equal stairs per row that move no weight by more than ``stair``."""
+    if stair <= 0.0:
+        return np.ones(len(starts), dtype=np.int64)
+    largest = np.abs(np.asarray(targets) - np.asarray(starts)).max(axis=1)
+    # rounded first: a change of 0.3 can be 0.30000000000000004 in floats, 4 stairs of 0.1
+    return np.maximum(1, np.ceil(np.round(largest / stair, 9))).astype(np.int64)
+
+
 def steering_study(model: "HyperMORLModel", points: int, change_steps: Iterable[int],
                    ramp_time: float, workers: int | None = None, progress: bool = False,
-                   seed: int = 0) -> SteeringEpisodes:
-    """Every pair of :func:`steering_pairs`, split over ``workers`` processes (default: cores)."""
+                   seed: int = 0, stair: float = 0.0, stair_time: float = 0.0
+                   ) -> SteeringEpisodes:
+    """
+    Every pair of :func:`steering_pairs`, split over ``workers`` processes (default: cores).
+
+    ``stair`` > 0 steps each change in the fewest equal stairs that move no objective's weight
+    by more than ``stair``, ``stair_time`` seconds apart (see :func:`steering_rollouts`).
+    """
     problem = model_problem(model)
     if problem is None:
         raise ValueError(f"{model.env_id} has no robot file")
@@ -147,14 +182,21 @@ def steering_study(model: "HyperMORLModel", points: int, change_steps: Iterable[
     if not (math.isfinite(ramp_time) and ramp_time >= 0.0):
         raise ValueError(f"the ramp time must be a finite number of seconds >= 0, "
                          f"got {ramp_time}")
+    if not (math.isfinite(stair) and 0.0 <= stair <= 1.0):
+        raise ValueError(f"the stair must be a preference step in [0, 1] (0: one change), "
+                         f"got {stair}")
+    if stair > 0.0 and not (math.isfinite(stair_time) and stair_time > 0.0):
+        raise ValueError(f"stairs need a stair time > 0 s, got {stair_time}")
     starts, targets, steps = steering_pairs(model.obj_dim, points, change_steps)
+    stairs = stair_counts(starts, targets, stair)
     workers = workers or os.cpu_count() or 1
     chunks = work_chunks(len(starts), workers)
     parts: list[SteeringEpisodes] = []
     bar = progress_bar(len(starts), progress, f"steering {model.env_id}", unit="episode")
     with evaluation_pool(workers) as pool:
         futures = [pool.submit(steering_rollouts, model, starts[chunk], targets[chunk],
-                               steps[chunk], ramp_time, None, seed) for chunk in chunks]
+                               steps[chunk], ramp_time, None, seed, stairs[chunk], stair_time)
+                   for chunk in chunks]
         try:
             for chunk, future in zip(chunks, futures):
                 parts.append(future.result())
@@ -193,14 +235,18 @@ def steering_summary(episodes: SteeringEpisodes) -> dict:
 
 def steering_report(model: "HyperMORLModel", points: int, change_steps: Iterable[int],
                     ramp_time: float, workers: int | None = None,
-                    progress: bool = False, seed: int = 0) -> dict:
+                    progress: bool = False, seed: int = 0, stair: float = 0.0,
+                    stair_time: float = 0.0) -> dict:
     """Return the JSON ``hypermorl-steering`` writes: the summary, then every episode."""
     start = time.perf_counter()
-    episodes = steering_study(model, points, change_steps, ramp_time, workers, progress, seed)
+    episodes = steering_study(model, points, change_steps, ramp_time, workers, progress, seed,
+                              stair, stair_time)
     return {
         "env_id": model.env_id,
         "seed": seed,
         "ramp_time_s": ramp_time,
+        "stair": stair,
+        "stair_time_s": stair_time if stair > 0.0 else 0.0,
         "grid_points": points,
         "change_steps": np.unique(episodes.change_steps).tolist(),
         "objective_names": list(model.objective_names),
