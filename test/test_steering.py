@@ -100,6 +100,9 @@ def test_stairs_are_the_served_episodes(hopper: HyperMORLModel) -> None:
         assert (batch.lengths[i], batch.fell[i]) == (length, fell), i
     with pytest.raises(ValueError, match="stair time"):
         steering_rollouts(hopper, starts, targets, np.array([0, 0]), 0.0, stairs=np.array([2, 1]))
+    with pytest.raises(ValueError, match="the ramp time"):  # the next stair would come mid-ramp
+        steering_rollouts(hopper, starts, targets, np.array([0, 0]), 0.5, stairs=np.array([2, 1]),
+                          stair_time=0.2)
     # How many stairs a change takes: its largest weight change over the stair, rounded up.
     grid_starts, grid_targets, _ = steering_pairs(2, 11, [0])
     counts = stair_counts(grid_starts, grid_targets, 0.1)
@@ -147,13 +150,13 @@ def test_the_tool_writes_its_study_and_refuses_bad_input(tmp_path: Path) -> None
     out = tmp_path / "steering.json"
     result = subprocess.run([str(BIN / "hypermorl-steering"), "--out", str(out), "--prefs", "3",
                              "--change-steps", "0", "125", "--workers", "2", "--quiet",
-                             "--stair", "0.5", "--stair-time", "0.2"],
+                             "--stair", "0.5", "--stair-time", "0.5"],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert "preference changed:" in result.stdout and "changed at step 125" in result.stdout
-    assert "stairs of 0.5 every 0.2 s" in result.stdout
+    assert "stairs of 0.5 every 0.5 s" in result.stdout
     report = json.loads(out.read_text())
-    assert (report["stair"], report["stair_time_s"]) == (0.5, 0.2)
+    assert (report["stair"], report["stair_time_s"]) == (0.5, 0.5)
     assert report["env_id"] == "MO-Hopper-v2" and len(report["episodes"]) == 18
     assert report["summary"]["held"]["falls"] == 0
     assert report["summary"]["changed"]["episodes"] == 12

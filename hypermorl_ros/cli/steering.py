@@ -12,7 +12,8 @@ the change step a linear ramp to b over ``--ramp-time`` sim seconds, as the cont
 the episode (0, 125, 250, 375 for 500 steps; 0 is a ramp from the reset state, as in the demo).
 ``--stair`` steps each change instead, as a user publishing preferences by hand: in the fewest
 equal stairs that move no weight by more than the stair, one every ``--stair-time`` seconds,
-each ramped over ``--ramp-time``.
+each ramped over ``--ramp-time`` (at most the stair time); stairs due after the episode's end
+never come.
 It prints the fall rates (episodes the problem's termination ended before the time limit: the
 torso too low or tilted, HalfCheetah flipped over) and writes them and every episode to the
 JSON.  Swimmer never terminates, so it cannot fall.

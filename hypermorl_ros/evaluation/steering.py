@@ -69,7 +69,7 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
     generated again only for rows whose preference moved.  With ``stairs[i]`` = n > 1 the way
     goes in n equal stairs: the k-th (from 0) comes k·``stair_time`` seconds (in whole states)
     after the change and ramps from the stair before's end to its own.  One stair (the
-    default) is one change.
+    default) is one change; stairs due after the episode's end never come.
     """
     env_id = env_id or problem_ref(model)
     starts = np.asarray(starts, dtype=np.float64)
@@ -98,10 +98,12 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
     held = (starts == targets).all(axis=1, keepdims=True)
     period_ns = control_period_ns(sim.dt)  # the bridge's stamps advance by this much a state
     stair_steps = int(round(stair_time * 1e9 / period_ns))  # states from one stair to the next
-    if (stairs < 1).any() or (stair_steps < 1 and (stairs > 1).any()):
-        sim.close()
+    if (stairs < 1).any() or ((stairs > 1).any() and (
+            stair_steps < 1 or ramp_time > stair_steps * period_ns * 1e-9)):
+        sim.close()  # (a stair that came mid-ramp would ramp from where the last was headed)
         raise ValueError(f"stairs must be >= 1, and more than one needs a stair time of at "
-                         f"least one control step ({sim.dt:g} s), got {stair_time:g} s")
+                         f"least one control step ({sim.dt:g} s) and the ramp time "
+                         f"({ramp_time:g} s), got {stair_time:g} s")
     while alive.any():
         since = lengths - change_steps  # states since the change; < 0: not yet
         stair = np.clip(since // max(stair_steps, 1), 0, stairs - 1)  # the stair under way
