@@ -157,6 +157,9 @@ def test_the_tool_writes_its_study_and_refuses_bad_input(tmp_path: Path) -> None
     assert "stairs of 0.5 every 0.5 s" in result.stdout
     report = json.loads(out.read_text())
     assert (report["stair"], report["stair_time_s"]) == (0.5, 0.5)
+    # each change's stairs of at most 0.5: (0, 1) -> (1, 0) in two, (0, 1) -> (0.5, 0.5) in one
+    stairs = {(e["start"][0], e["target"][0]): e["stairs"] for e in report["episodes"]}
+    assert (stairs[0.0, 1.0], stairs[0.0, 0.5], stairs[0.5, 0.5]) == (2, 1, 1)
     assert report["env_id"] == "MO-Hopper-v2" and len(report["episodes"]) == 18
     assert report["summary"]["held"]["falls"] == 0
     assert report["summary"]["changed"]["episodes"] == 12

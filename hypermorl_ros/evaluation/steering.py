@@ -254,9 +254,11 @@ def steering_report(model: "HyperMORLModel", points: int, change_steps: Iterable
         "objective_names": list(model.objective_names),
         "summary": steering_summary(episodes),
         "episodes": [{"start": a.tolist(), "target": b.tolist(), "change_step": int(step),
-                      "objectives": f.tolist(), "length": int(length), "fell": bool(fell)}
-                     for a, b, step, f, length, fell in zip(
+                      "stairs": int(stairs), "objectives": f.tolist(), "length": int(length),
+                      "fell": bool(fell)}
+                     for a, b, step, stairs, f, length, fell in zip(
                          episodes.starts, episodes.targets, episodes.change_steps,
+                         stair_counts(episodes.starts, episodes.targets, stair),
                          episodes.objectives, episodes.lengths, episodes.fell)],
         "wall_time_s": time.perf_counter() - start,
         "platform": platform_record(),
