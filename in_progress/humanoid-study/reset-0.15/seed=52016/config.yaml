@@ -4,7 +4,7 @@ total_steps: 120000000
 seed: 52016
 num_envs: 8
 num_steps: 2048
-sim_threads: 1
+sim_threads: 2
 gamma: 0.995
 gae_lambda: 0.95
 ppo_epochs: 10
