@@ -187,8 +187,6 @@ def steering_study(model: "HyperMORLModel", points: int, change_steps: Iterable[
     if not (math.isfinite(stair) and 0.0 <= stair <= 1.0):
         raise ValueError(f"the stair must be a preference step in [0, 1] (0: one change), "
                          f"got {stair}")
-    if stair > 0.0 and not (math.isfinite(stair_time) and stair_time > 0.0):
-        raise ValueError(f"stairs need a stair time > 0 s, got {stair_time}")
     starts, targets, steps = steering_pairs(model.obj_dim, points, change_steps)
     stairs = stair_counts(starts, targets, stair)
     workers = workers or os.cpu_count() or 1
