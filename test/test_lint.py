@@ -7,17 +7,21 @@ convention), over the package, its tests, benches and launch file.
 
 from __future__ import annotations
 
-from ament_flake8.main import main_with_errors
+import subprocess
+
 from ament_pep257.main import main as pep257_main
 
-from paths import ROOT
+from paths import BIN, ROOT
 
 NAMES = ("hypermorl_ros", "test", "bench", "launch", "setup.py")
 
 
 def test_flake8() -> None:
-    rc, errors = main_with_errors(argv=[str(ROOT / name) for name in NAMES])
-    assert rc == 0, f"{len(errors)} flake8 error(s):\n" + "\n".join(errors)
+    # In a process of its own: flake8 forks workers, and a fork of a process whose earlier
+    # tests left DDS threads behind (in-process rclpy contexts) hangs.
+    done = subprocess.run([str(BIN / "ament_flake8"), *(str(ROOT / name) for name in NAMES)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
 
 
 def test_pep257() -> None:

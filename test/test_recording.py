@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -162,7 +163,6 @@ def test_sigkill_leaves_a_readable_recording(tmp_path, untrained_model_file) -> 
     states = [m for m in recording.messages if m.topic == "/joint_states"]
     # Everything up to the last complete chunk (64 KiB) survives.
     assert len(states) >= count // 2
-    from rclpy.serialization import deserialize_message
     for message in states:
         deserialize_message(message.data, JointState)
     info = subprocess.run([str(BIN / "hypermorl-replay"), str(bag), "--info"],
@@ -198,6 +198,69 @@ def test_sigkill_leaves_a_readable_recording(tmp_path, untrained_model_file) -> 
     assert missing.stderr.strip().splitlines() == [
         f"error: {fixed} has no topic odom (it has "
         + ", ".join(sorted(read_recording(fixed).topics)) + ")"], missing.stderr
+
+
+def test_a_preference_changed_at_once_leaves_the_first_one_recorded(
+        tmp_path, untrained_model_file) -> None:
+    """
+    The starting preference is in the recording even when another follows at once.
+
+    The active preference is latched with a history of one, and a late-matched reader is
+    handed the history asynchronously: with the recorder started after the first announcement,
+    the next one overwrote it in 14 of 30 runs of this test's loop.  So the controller
+    announces only after its recorder has matched; ten controllers change their preference as
+    soon as they are configured.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from hypermorl_ros.ros.controller import Controller
+
+    model = untrained_model_file("MO-Swimmer-v2")
+    recorded = []
+    for trial in range(10):
+        context = Context()
+        rclpy.init(context=context, args=["controller", "--ros-args", "-r",
+                                          f"__node:=first_{trial}"])
+        try:
+            node = Controller(context=context, parameter_overrides=[
+                Parameter("model", value=str(model)), Parameter("use_sim_time", value=False),
+                Parameter("record", value=str(tmp_path / f"{trial}.mcap"))])
+            assert node.set_parameters([Parameter("preference", value=[1.0, 0.0])])[0] \
+                .successful
+            node.close()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        recording = read_recording(tmp_path / f"{trial}.mcap")
+        recorded.append([deserialize_message(m.data, Float64MultiArray).data.tolist()
+                         for m in recording.messages
+                         if m.topic == f"/first_{trial}/active_preference"])
+    assert recorded == [[[0.5, 0.5], [1.0, 0.0]]] * 10
+
+
+def test_the_recorder_names_the_topics_it_has_not_matched(tmp_path) -> None:
+    import rclpy
+    from rclpy.context import Context
+
+    from hypermorl_ros.ros.interfaces import LATCHED_QOS
+    from hypermorl_ros.ros.recording.recorder import TopicRecorder
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        recorder = TopicRecorder(context, "/", "matcher", tmp_path / "run.mcap",
+                                 [("/published", Float64MultiArray, LATCHED_QOS),
+                                  ("/silent", Float64MultiArray, LATCHED_QOS)], {})
+        node = rclpy.create_node("publisher", context=context)
+        node.create_publisher(Float64MultiArray, "/published", LATCHED_QOS)
+        assert recorder.wait_until_matched(["/published", "/silent"], timeout=0.2) == [
+            "/silent"]
+        recorder.close()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 def test_replay_refuses_a_file_that_is_not_mcap(tmp_path) -> None:

@@ -83,6 +83,9 @@ if TYPE_CHECKING:
 
 # Odometry messages held for the joint states of their stamps (which may come after them).
 ODOMETRY_KEPT = 8
+# The longest configure waits for the recorder to match the controller's own publishers
+# (milliseconds in one process; a bound, so a stalled discovery cannot hang the lifecycle).
+RECORDER_MATCH_TIMEOUT = 5.0
 
 
 class _Window:
@@ -192,8 +195,8 @@ class Controller(LifecycleNode):
                                               self.obj_dim)
             except PreferenceError as exc:
                 raise ValueError(f"parameter preference: {exc}") from None
-            self.apply_preference(initial, ramp=False)
             self.recorder = self.start_recording(self.command_pub.topic_name)
+            self.apply_preference(initial, ramp=False)  # (recorded: after the match)
         except Exception as exc:  # rclpy would swallow it: kept, released, said on one line
             message = str(exc) if isinstance(exc, (ValueError, NameValidationException)) \
                 else f"{type(exc).__name__}: {exc}"  # (a topic name that is none is the former)
@@ -661,12 +664,19 @@ class Controller(LifecycleNode):
         metadata = {**self.model_metadata(),
                     "objective_names": ",".join(self.server.model.objective_names)}
         try:  # the file opens first, so a failure here leaves no node or thread behind
-            return TopicRecorder(self.context, self.get_namespace(),
-                                 f"{self.get_name()}_recorder", recording_path(target), topics,
-                                 metadata)
+            recorder = TopicRecorder(self.context, self.get_namespace(),
+                                     f"{self.get_name()}_recorder", recording_path(target),
+                                     topics, metadata)
         except OSError as exc:
             raise ValueError(f"parameter record: cannot write a recording at {target} "
                              f"({exc.strerror or exc})") from None
+        own = [self.active_pub.topic_name, command_topic, self.action_pub.topic_name]
+        unmatched = recorder.wait_until_matched(own, timeout=RECORDER_MATCH_TIMEOUT)
+        if unmatched:
+            self.get_logger().warning(
+                f"the recorder has not matched {', '.join(unmatched)} after "
+                f"{RECORDER_MATCH_TIMEOUT:g} s; the recording may miss their first messages")
+        return recorder
 
     def model_metadata(self) -> dict[str, str]:
         """Return what a recording says of the model served: file, digest, problem, source."""

@@ -211,6 +211,24 @@ class TopicRecorder:
     def count(self) -> int:
         return self.file.count
 
+    def wait_until_matched(self, topics: list[str], timeout: float) -> list[str]:
+        """
+        Wait until the subscription to each of ``topics`` has matched a publisher.
+
+        Discovery is asynchronous even between two nodes of one process, and a message
+        published before the match is not delivered (of a latched topic, only the last one
+        is).  The controller waits here for its own publishers before it announces its first
+        preference, so the recording holds it.  Returns the topics still unmatched.
+        """
+        subscriptions = dict(self._subscriptions)
+        deadline = time.monotonic() + timeout
+        while True:
+            waiting = [topic for topic in topics
+                       if subscriptions[topic].get_publisher_count() == 0]
+            if not waiting or time.monotonic() >= deadline:
+                return waiting
+            time.sleep(0.005)
+
     @property
     def lost(self) -> int:
         """Messages that were published but are not in the file."""
