@@ -215,10 +215,11 @@ class TopicRecorder:
         """
         Wait until the subscription to each of ``topics`` has matched a publisher.
 
-        Discovery is asynchronous even between two nodes of one process, and a message
-        published before the match is not delivered (of a latched topic, only the last one
-        is).  The controller waits here for its own publishers before it announces its first
-        preference, so the recording holds it.  Returns the topics still unmatched.
+        A message published before the match is not delivered, and of a latched topic the
+        reader matched late is handed the last message asynchronously, so a publication soon
+        after can overwrite it.  So the controller announces its first preference only once
+        the recorder has matched its own publishers (at once in one process with Fast DDS;
+        discovery decides with other middleware).  Returns the topics still unmatched.
         """
         subscriptions = dict(self._subscriptions)
         deadline = time.monotonic() + timeout
