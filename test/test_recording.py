@@ -255,7 +255,8 @@ def test_the_recorder_names_the_topics_it_has_not_matched(tmp_path) -> None:
                                   ("/silent", Float64MultiArray, LATCHED_QOS)], {})
         node = rclpy.create_node("publisher", context=context)
         node.create_publisher(Float64MultiArray, "/published", LATCHED_QOS)
-        assert recorder.wait_until_matched(["/published", "/silent"], timeout=0.2) == [
+        assert recorder.wait_until_matched(["/published"], timeout=30) == []  # (at once)
+        assert recorder.wait_until_matched(["/published", "/silent"], timeout=0.1) == [
             "/silent"]
         recorder.close()
         node.destroy_node()
