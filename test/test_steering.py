@@ -136,8 +136,8 @@ def test_pairs_and_summary() -> None:
         assert np.allclose(np.unique(grid_starts.round(12)), np.arange(points) / (points - 1))
     fell = np.zeros(18, dtype=bool)
     fell[[1, 2, 11]] = True  # two changes at step 0, one at 100 (row 11: (0, 1) -> (1, 0))
-    episodes = SteeringEpisodes(starts, targets, steps, np.zeros((18, 2)),
-                                np.full(18, 500), fell)
+    episodes = SteeringEpisodes(starts, targets, steps, np.ones(18, dtype=np.int64),
+                                np.zeros((18, 2)), np.full(18, 500), fell)
     summary = steering_summary(episodes)
     assert summary["held"] == {"episodes": 6, "falls": 0, "fall_rate": 0.0}
     assert summary["changed"] == {"episodes": 12, "falls": 3, "fall_rate": 0.25}

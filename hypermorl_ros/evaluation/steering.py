@@ -52,6 +52,7 @@ class SteeringEpisodes:
     starts: np.ndarray        # (P, m) preference before the change
     targets: np.ndarray       # (P, m) preference after the ramp
     change_steps: np.ndarray  # (P,) the preference comes just before this state (0: the reset)
+    stairs: np.ndarray        # (P,) equal stairs the change is taken in (1: one change)
     objectives: np.ndarray    # (P, m) undiscounted sums of the raw rewards
     lengths: np.ndarray       # (P,) episode lengths
     fell: np.ndarray          # (P,) ended by the problem's termination, not the time limit
@@ -80,9 +81,8 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
 
     def stair_end(k: np.ndarray) -> np.ndarray:
         """Where stair k ends (k = 0: the start); the last stair ends on the target's bits."""
-        point = starts + (k / stairs)[:, None] * (targets - starts)
-        return np.where((k == stairs)[:, None], targets,
-                        np.where((k == 0)[:, None], starts, point))
+        point = starts + (k / stairs)[:, None] * (targets - starts)  # (k = 0: starts' bits)
+        return np.where((k == stairs)[:, None], targets, point)
 
     sim = make_simulator(env_id, count, num_threads=1)
     obs = np.stack([sim.reset(i, seed=seed) for i in range(count)])
@@ -123,7 +123,7 @@ def steering_rollouts(model: "HyperMORLModel", starts: np.ndarray, targets: np.n
         fell |= alive & terminated & ~truncated
         alive &= ~(terminated | truncated)
     sim.close()
-    return SteeringEpisodes(starts, targets, change_steps, totals, lengths, fell)
+    return SteeringEpisodes(starts, targets, change_steps, stairs, totals, lengths, fell)
 
 
 def default_points(obj_dim: int) -> int:
@@ -256,8 +256,7 @@ def steering_report(model: "HyperMORLModel", points: int, change_steps: Iterable
                       "fell": bool(fell)}
                      for a, b, step, stairs, f, length, fell in zip(
                          episodes.starts, episodes.targets, episodes.change_steps,
-                         stair_counts(episodes.starts, episodes.targets, stair),
-                         episodes.objectives, episodes.lengths, episodes.fell)],
+                         episodes.stairs, episodes.objectives, episodes.lengths, episodes.fell)],
         "wall_time_s": time.perf_counter() - start,
         "platform": platform_record(),
     }
